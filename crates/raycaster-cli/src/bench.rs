@@ -1,0 +1,132 @@
+//! `raycaster bench`: BVH build time and Mrays/s for primary, shadow and
+//! secondary rays, with 1 thread and with all threads.
+//!
+//! Each mode casts the same ray set `--reps` times and reports the best
+//! pass. Primary rays are the pixel-centre camera rays (closest hit).
+//! Shadow rays go from every primary hit to every light (any hit, stop at
+//! the first). Secondary rays are the mirror reflections at every primary
+//! hit (closest hit). The shadow and secondary ray sets are made before
+//! their timers start.
+
+use crate::Failure;
+use clap::Args;
+use raycaster::geometry::Ray;
+use rayon::prelude::*;
+use std::path::PathBuf;
+use std::time::Instant;
+
+#[derive(Args, Debug)]
+pub struct BenchArgs {
+    /// Scene file (.toml, .json, .nff).
+    pub scene: PathBuf,
+    /// Image width (overrides the scene).
+    #[arg(long)]
+    pub width: Option<u32>,
+    /// Image height (overrides the scene).
+    #[arg(long)]
+    pub height: Option<u32>,
+    /// Passes per mode; the fastest is reported.
+    #[arg(long, default_value_t = 5)]
+    pub reps: usize,
+    /// Thread count of the multi-threaded runs (default: all cores).
+    #[arg(long)]
+    pub threads: Option<usize>,
+}
+
+pub fn run(args: BenchArgs) -> Result<(), Failure> {
+    let t0 = Instant::now();
+    let mut loaded = raycaster::formats::read(&args.scene).map_err(|e| Failure::Usage(e.to_string()))?;
+    let parse_ms = t0.elapsed().as_secs_f64() * 1e3;
+    if let Some(w) = args.width {
+        loaded.description.image.width = w;
+    }
+    if let Some(h) = args.height {
+        loaded.description.image.height = h;
+    }
+    let mut build_ms = f64::INFINITY;
+    let mut scene = None;
+    for _ in 0..3 {
+        let t = Instant::now();
+        let s = loaded.build().map_err(|e| Failure::Usage(e.to_string()))?;
+        build_ms = build_ms.min(t.elapsed().as_secs_f64() * 1e3);
+        scene = Some(s);
+    }
+    let scene = scene.expect("built at least once");
+    let (w, h) = (scene.settings.width, scene.settings.height);
+    println!(
+        "# raycaster bench: scene={} surfaces={} bvh_nodes={} lights={} parse_ms={parse_ms:.1} build_ms={build_ms:.1}",
+        args.scene.display(),
+        scene.surface_count(),
+        scene.bvh_node_count(),
+        scene.lights.len()
+    );
+    println!("# image {w}x{h} reps={}", args.reps);
+
+    let primary: Vec<Ray> = (0..h)
+        .flat_map(|y| (0..w).map(move |x| (x, y)))
+        .map(|(x, y)| scene.camera.ray(x as f64 + 0.5, y as f64 + 0.5))
+        .collect();
+    let hits: Vec<_> = primary
+        .iter()
+        .filter_map(|r| scene.intersect(r).map(|(hit, _)| (hit, r.dir)))
+        .collect();
+    let shadow: Vec<Ray> = hits
+        .iter()
+        .flat_map(|(hit, _)| {
+            scene.lights.iter().map(move |l| {
+                let (dir, dist) = l.direction_from(hit.point);
+                let o = hit.spawn_origin(dir);
+                Ray::segment(o, dir, dist - (o - hit.point).length())
+            })
+        })
+        .collect();
+    let secondary: Vec<Ray> = hits
+        .iter()
+        .map(|(hit, d)| {
+            let n = hit.geometric_normal;
+            let r = *d - 2.0 * d.dot(n) * n;
+            Ray::new(hit.spawn_origin(r), r)
+        })
+        .collect();
+
+    let all = args.threads.unwrap_or_else(rayon::current_num_threads).max(1);
+    let mut thread_counts = vec![1];
+    if all > 1 {
+        thread_counts.push(all);
+    }
+    for &threads in &thread_counts {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .map_err(|e| Failure::Other(e.to_string()))?;
+        pool.install(|| {
+            report("primary", threads, &primary, args.reps, |r| {
+                scene.intersect(r).is_some()
+            });
+            report("shadow", threads, &shadow, args.reps, |r| scene.occluded(r));
+            report("secondary", threads, &secondary, args.reps, |r| {
+                scene.intersect(r).is_some()
+            });
+        });
+    }
+    Ok(())
+}
+
+fn report(mode: &str, threads: usize, rays: &[Ray], reps: usize, cast: impl Fn(&Ray) -> bool + Sync) {
+    let mut best = f64::INFINITY;
+    let mut hits = 0;
+    for _ in 0..reps.max(1) {
+        let t = Instant::now();
+        hits = rays
+            .par_chunks(256)
+            .map(|c| c.iter().filter(|r| cast(r)).count())
+            .sum::<usize>();
+        best = best.min(t.elapsed().as_secs_f64());
+    }
+    println!(
+        "mode={mode} threads={threads} rays={} trace_ms={:.2} mrays_per_s={:.2} hits={hits}",
+        rays.len(),
+        best * 1e3,
+        rays.len() as f64 / best / 1e6
+    );
+}

@@ -1,0 +1,74 @@
+//! `raycaster`: the command-line renderer.
+//!
+//! Exit status: 0 on success, 2 for bad usage or a scene that cannot be
+//! read or built, 1 for other failures (e.g. the output cannot be written).
+
+mod bench;
+mod info;
+mod render;
+
+use clap::{Parser, Subcommand};
+use std::process::ExitCode;
+
+/// A classic, exact ray caster and ray tracer.
+///
+/// With no command it renders the built-in showcase scene to showcase.png.
+#[derive(Parser, Debug)]
+#[command(name = "raycaster", version, about, long_about = None)]
+struct Cli {
+    #[command(subcommand)]
+    command: Option<Command>,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Render a scene (.toml, .json or .nff) to a PNG or EXR image.
+    Render(render::RenderArgs),
+    /// Print what a scene holds: objects by type, lights, materials, bounds, image settings.
+    Info(info::InfoArgs),
+    /// Time BVH build and primary, shadow and secondary rays, on 1 thread and all threads.
+    Bench(bench::BenchArgs),
+}
+
+/// A failure with the exit status it maps to.
+pub enum Failure {
+    /// Bad usage or unreadable scene: exit 2.
+    Usage(String),
+    /// Anything else: exit 1.
+    Other(String),
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        None => render::run(render::RenderArgs::default()),
+        Some(Command::Render(args)) => render::run(args),
+        Some(Command::Info(args)) => info::run(args),
+        Some(Command::Bench(args)) => bench::run(args),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(Failure::Usage(m)) => {
+            eprintln!("error: {m}");
+            ExitCode::from(2)
+        }
+        Err(Failure::Other(m)) => {
+            eprintln!("error: {m}");
+            ExitCode::from(1)
+        }
+    }
+}
+
+/// Reads the scene at `path` (or the showcase when `None`) and applies
+/// command-line overrides before building it.
+pub fn load_scene(
+    path: Option<&std::path::Path>,
+    edit: impl FnOnce(&mut raycaster::scene::SceneDescription),
+) -> Result<raycaster::scene::Scene, Failure> {
+    let mut loaded = match path {
+        Some(p) => raycaster::formats::read(p).map_err(|e| Failure::Usage(e.to_string()))?,
+        None => raycaster::formats::showcase(),
+    };
+    edit(&mut loaded.description);
+    loaded.build().map_err(|e| Failure::Usage(e.to_string()))
+}

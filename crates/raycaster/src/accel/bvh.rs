@@ -1,0 +1,340 @@
+//! Bounding volume hierarchy: binned SAH build, flat node array, ordered
+//! traversal.
+//!
+//! Build (Wald, "On fast construction of SAH-based BVHs", 2007): at each
+//! node the primitive centroids are binned into 16 buckets along each axis,
+//! and the split with the least surface-area-heuristic cost is taken when it
+//! beats making a leaf. Nodes live in one `Vec`; an inner node's two
+//! children sit side by side at `first` and `first + 1`, a leaf's primitives
+//! are the range `first .. first + count` of the caller's primitive array,
+//! which the build reorders (no indirection when traversing).
+//!
+//! Traversal keeps a fixed-size stack on the machine stack, tests both
+//! children's boxes with the ray's precomputed reciprocal direction, visits
+//! the nearer first, and skips any node whose entry distance is beyond the
+//! closest hit found so far. Shadow rays stop at the first hit.
+
+use crate::geometry::{Aabb, Ray};
+use crate::math::Vec3;
+
+const BINS: usize = 16;
+/// Deepest tree the build makes; the traversal stack holds this many nodes.
+const MAX_DEPTH: usize = 64;
+/// Cost of one traversal step relative to one primitive test.
+const TRAVERSAL_COST: f64 = 1.0;
+/// Largest leaf the SAH may choose to keep.
+const MAX_LEAF: usize = 8;
+
+#[derive(Clone, Copy, Debug)]
+struct Node {
+    bounds: Aabb,
+    /// Inner: index of the left child (right is `first + 1`).
+    /// Leaf: index of the first primitive.
+    first: u32,
+    /// 0 for inner nodes, else the number of primitives.
+    count: u32,
+}
+
+/// A BVH over primitives given by their bounding boxes.
+#[derive(Clone, Debug, Default)]
+pub struct Bvh {
+    nodes: Vec<Node>,
+}
+
+struct BuildItem {
+    bounds: Aabb,
+    centroid: Vec3,
+    index: u32,
+}
+
+impl Bvh {
+    /// Builds a BVH over `bounds` (all finite). Returns the tree and the
+    /// order in which the caller must store its primitives: position `i`
+    /// of the reordered array holds primitive `order[i]`.
+    pub fn build(bounds: &[Aabb]) -> (Bvh, Vec<u32>) {
+        let mut items: Vec<BuildItem> = bounds
+            .iter()
+            .enumerate()
+            .map(|(i, b)| BuildItem {
+                bounds: *b,
+                centroid: b.center(),
+                index: i as u32,
+            })
+            .collect();
+        let mut bvh = Bvh {
+            nodes: Vec::with_capacity(2 * bounds.len().max(1)),
+        };
+        if !items.is_empty() {
+            bvh.nodes.push(Node {
+                bounds: Aabb::EMPTY,
+                first: 0,
+                count: 0,
+            });
+            bvh.build_node(0, &mut items, 0, 0);
+        }
+        (bvh, items.iter().map(|it| it.index).collect())
+    }
+
+    fn build_node(&mut self, node: usize, items: &mut [BuildItem], offset: usize, depth: usize) {
+        let bounds = items.iter().fold(Aabb::EMPTY, |b, it| b.union(it.bounds));
+        self.nodes[node].bounds = bounds;
+        let n = items.len();
+        let make_leaf = |nodes: &mut Vec<Node>| {
+            nodes[node].first = offset as u32;
+            nodes[node].count = n as u32;
+        };
+        if n <= 1 || depth + 1 >= MAX_DEPTH {
+            return make_leaf(&mut self.nodes);
+        }
+        let centroid_bounds = Aabb::from_points(items.iter().map(|it| it.centroid));
+        let mid = match best_split(items, &centroid_bounds, bounds.surface_area()) {
+            Some((axis, bin, cost)) if cost < n as f64 || n > MAX_LEAF => partition(items, axis, bin, &centroid_bounds),
+            None if n > MAX_LEAF => {
+                // All centroids coincide: split the list in half.
+                n / 2
+            }
+            _ => return make_leaf(&mut self.nodes),
+        };
+        let mid = if mid == 0 || mid == n { n / 2 } else { mid };
+        let left = self.nodes.len();
+        self.nodes[node].first = left as u32;
+        self.nodes[node].count = 0;
+        let blank = Node {
+            bounds: Aabb::EMPTY,
+            first: 0,
+            count: 0,
+        };
+        self.nodes.push(blank);
+        self.nodes.push(blank);
+        let (l, r) = items.split_at_mut(mid);
+        self.build_node(left, l, offset, depth + 1);
+        self.build_node(left + 1, r, offset + mid, depth + 1);
+    }
+
+    /// Number of nodes.
+    pub fn node_count(&self) -> usize {
+        self.nodes.len()
+    }
+
+    /// Bounds of everything in the tree.
+    pub fn bounds(&self) -> Aabb {
+        self.nodes.first().map_or(Aabb::EMPTY, |n| n.bounds)
+    }
+
+    /// Walks the tree for `ray`. `test(i, ray)` must test primitive `i` of
+    /// the reordered array and, on a hit, shorten `ray.t_max` to it and
+    /// return true. With `any_hit` the walk stops at the first hit.
+    /// Returns whether anything was hit.
+    #[inline]
+    pub fn traverse<F: FnMut(usize, &mut Ray) -> bool>(&self, ray: &mut Ray, any_hit: bool, mut test: F) -> bool {
+        if self.nodes.is_empty() {
+            return false;
+        }
+        let inv_dir = ray.dir.recip();
+        let mut stack = [0u32; MAX_DEPTH];
+        let mut sp = 0usize;
+        let mut hit = false;
+        let root = &self.nodes[0];
+        if root
+            .bounds
+            .hit_distance(ray.origin, inv_dir, ray.t_min, ray.t_max)
+            .is_none()
+        {
+            return false;
+        }
+        let mut current = 0usize;
+        loop {
+            let node = &self.nodes[current];
+            if node.count > 0 {
+                let start = node.first as usize;
+                for i in start..start + node.count as usize {
+                    if test(i, ray) {
+                        hit = true;
+                        if any_hit {
+                            return true;
+                        }
+                    }
+                }
+            } else {
+                let l = node.first as usize;
+                let dl = self.nodes[l]
+                    .bounds
+                    .hit_distance(ray.origin, inv_dir, ray.t_min, ray.t_max);
+                let dr = self.nodes[l + 1]
+                    .bounds
+                    .hit_distance(ray.origin, inv_dir, ray.t_min, ray.t_max);
+                match (dl, dr) {
+                    (Some(a), Some(b)) => {
+                        let (near, far) = if a <= b { (l, l + 1) } else { (l + 1, l) };
+                        stack[sp] = far as u32;
+                        sp += 1;
+                        current = near;
+                        continue;
+                    }
+                    (Some(_), None) => {
+                        current = l;
+                        continue;
+                    }
+                    (None, Some(_)) => {
+                        current = l + 1;
+                        continue;
+                    }
+                    (None, None) => {}
+                }
+            }
+            // Pop the next node that can still hold a closer hit.
+            loop {
+                if sp == 0 {
+                    return hit;
+                }
+                sp -= 1;
+                let next = stack[sp] as usize;
+                if self.nodes[next]
+                    .bounds
+                    .hit_distance(ray.origin, inv_dir, ray.t_min, ray.t_max)
+                    .is_some()
+                {
+                    current = next;
+                    break;
+                }
+            }
+        }
+    }
+}
+
+/// The cheapest binned SAH split: (axis, last bin of the left side, cost
+/// in units of primitive tests).
+fn best_split(items: &[BuildItem], centroids: &Aabb, parent_area: f64) -> Option<(usize, usize, f64)> {
+    let mut best: Option<(usize, usize, f64)> = None;
+    let extent = centroids.extent();
+    for axis in 0..3 {
+        if extent[axis] <= 0.0 {
+            continue;
+        }
+        let mut bin_bounds = [Aabb::EMPTY; BINS];
+        let mut bin_count = [0usize; BINS];
+        for it in items {
+            let b = bin_of(it.centroid[axis], centroids.min[axis], extent[axis]);
+            bin_bounds[b] = bin_bounds[b].union(it.bounds);
+            bin_count[b] += 1;
+        }
+        // Sweep from the right to get the right-side areas and counts.
+        let mut right_area = [0.0; BINS];
+        let mut right_count = [0usize; BINS];
+        let (mut acc, mut cnt) = (Aabb::EMPTY, 0);
+        for b in (1..BINS).rev() {
+            acc = acc.union(bin_bounds[b]);
+            cnt += bin_count[b];
+            right_area[b] = acc.surface_area();
+            right_count[b] = cnt;
+        }
+        let (mut acc, mut cnt) = (Aabb::EMPTY, 0);
+        for b in 0..BINS - 1 {
+            acc = acc.union(bin_bounds[b]);
+            cnt += bin_count[b];
+            if cnt == 0 || right_count[b + 1] == 0 {
+                continue;
+            }
+            let cost = TRAVERSAL_COST
+                + (acc.surface_area() * cnt as f64 + right_area[b + 1] * right_count[b + 1] as f64)
+                    / parent_area.max(f64::MIN_POSITIVE);
+            if best.is_none_or(|(_, _, c)| cost < c) {
+                best = Some((axis, b, cost));
+            }
+        }
+    }
+    best
+}
+
+#[inline]
+fn bin_of(c: f64, min: f64, extent: f64) -> usize {
+    (((c - min) / extent * BINS as f64) as usize).min(BINS - 1)
+}
+
+/// Moves items whose centroid bin is ≤ `bin` to the front; returns their count.
+fn partition(items: &mut [BuildItem], axis: usize, bin: usize, centroids: &Aabb) -> usize {
+    let (min, extent) = (centroids.min[axis], centroids.extent()[axis]);
+    let mut i = 0;
+    for j in 0..items.len() {
+        if bin_of(items[j].centroid[axis], min, extent) <= bin {
+            items.swap(i, j);
+            i += 1;
+        }
+    }
+    i
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geometry::Ray;
+    use crate::shapes::{Shape, Sphere};
+
+    /// Spheres on a jittered grid; the BVH must agree with a plain loop.
+    #[test]
+    fn agrees_with_brute_force() {
+        let mut spheres = Vec::new();
+        let mut s = 12345u64;
+        let mut rnd = || {
+            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (s >> 11) as f64 / (1u64 << 53) as f64
+        };
+        for _ in 0..2000 {
+            let c = Vec3::new(rnd() * 20.0 - 10.0, rnd() * 20.0 - 10.0, rnd() * 20.0 - 10.0);
+            spheres.push(Sphere::new(c, 0.05 + rnd() * 0.5));
+        }
+        let bounds: Vec<_> = spheres.iter().map(|s| s.bounds()).collect();
+        let (bvh, order) = Bvh::build(&bounds);
+        let ordered: Vec<_> = order.iter().map(|&i| spheres[i as usize]).collect();
+        for k in 0..500 {
+            let o = Vec3::new(rnd() * 30.0 - 15.0, rnd() * 30.0 - 15.0, rnd() * 30.0 - 15.0);
+            let d = Vec3::new(rnd() - 0.5, rnd() - 0.5, rnd() - 0.5).normalize();
+            let ray = Ray::new(o, d);
+            let brute = spheres
+                .iter()
+                .filter_map(|s| s.intersect(&ray))
+                .map(|h| h.t)
+                .fold(f64::INFINITY, f64::min);
+            let mut r = ray;
+            let mut best = f64::INFINITY;
+            let hit = bvh.traverse(&mut r, false, |i, r| match ordered[i].intersect(r) {
+                Some(h) => {
+                    r.t_max = h.t;
+                    best = h.t;
+                    true
+                }
+                None => false,
+            });
+            assert_eq!(hit, brute.is_finite(), "ray {k}");
+            if hit {
+                assert_eq!(best, brute, "ray {k}");
+            }
+            let mut r = ray;
+            assert_eq!(
+                bvh.traverse(&mut r, true, |i, r| ordered[i].occluded(r)),
+                brute.is_finite()
+            );
+        }
+    }
+
+    #[test]
+    fn empty_and_identical_boxes() {
+        let (bvh, order) = Bvh::build(&[]);
+        assert!(order.is_empty());
+        assert!(!bvh.traverse(&mut Ray::new(Vec3::ZERO, Vec3::X), false, |_, _| true));
+        // 100 identical boxes: must still split (no infinite recursion) and find them.
+        let b = vec![Aabb::new(Vec3::ZERO, Vec3::ONE); 100];
+        let (bvh, order) = Bvh::build(&b);
+        assert_eq!(order.len(), 100);
+        let mut seen = 0;
+        bvh.traverse(
+            &mut Ray::new(Vec3::splat(-1.0), Vec3::ONE.normalize()),
+            false,
+            |_, _| {
+                seen += 1;
+                false
+            },
+        );
+        assert_eq!(seen, 100);
+    }
+}

@@ -1,0 +1,84 @@
+//! Scene file readers, chosen by extension. Each produces a
+//! [`SceneDescription`]; nothing after this step knows the file's format.
+
+pub mod locate;
+pub mod native;
+pub mod nff;
+
+use crate::scene::{Scene, SceneDescription};
+use crate::SceneError;
+use locate::Syntax;
+use std::path::Path;
+
+/// The built-in showcase scene (TOML), rendered when no scene is given.
+pub const SHOWCASE: &str = include_str!("../../../../examples/scenes/showcase.toml");
+/// The name under which the showcase appears in messages.
+pub const SHOWCASE_NAME: &str = "(built-in) showcase.toml";
+
+/// A scene file read into its description, with its text kept so that
+/// later errors can still point into it.
+#[derive(Clone, Debug)]
+pub struct LoadedScene {
+    /// The description.
+    pub description: SceneDescription,
+    source: String,
+    syntax: Option<Syntax>,
+    file: std::path::PathBuf,
+}
+
+impl LoadedScene {
+    /// Builds the scene; an error points at the offending place in the file
+    /// when the format allows.
+    pub fn build(&self) -> Result<Scene, SceneError> {
+        Scene::build(&self.description).map_err(|e| {
+            let pos = self.syntax.and_then(|s| locate::locate(&self.source, s, &e.path));
+            let message = format!("{}: {}", e.path, e.message);
+            match pos {
+                Some((line, col)) => SceneError::at(&self.file, line, Some(col), message),
+                None => SceneError::new(&self.file, message),
+            }
+        })
+    }
+}
+
+/// Parses scene text whose format is given by `file`'s extension.
+pub fn parse(source: String, file: &Path) -> Result<LoadedScene, SceneError> {
+    let ext = file.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
+    let (description, syntax) = match ext.as_deref() {
+        Some("toml") => (native::parse_toml(&source, file)?, Some(Syntax::Toml)),
+        Some("json") => (native::parse_json(&source, file)?, Some(Syntax::Json)),
+        Some("nff") => (nff::parse_nff(&source, file)?, None),
+        other => {
+            return Err(SceneError::new(
+                file,
+                format!(
+                    "unknown scene format {}: expected a .toml, .json or .nff file",
+                    other.map_or("(no extension)".to_string(), |e| format!("`.{e}`"))
+                ),
+            ))
+        }
+    };
+    Ok(LoadedScene {
+        description,
+        source,
+        syntax,
+        file: file.to_path_buf(),
+    })
+}
+
+/// Reads and parses the scene file at `path`.
+pub fn read(path: &Path) -> Result<LoadedScene, SceneError> {
+    let bytes = std::fs::read(path).map_err(|e| SceneError::new(path, format!("cannot read the scene file: {e}")))?;
+    let source = String::from_utf8(bytes).map_err(|e| {
+        let at = e.utf8_error().valid_up_to();
+        let text = String::from_utf8_lossy(&e.as_bytes()[..at]).into_owned();
+        let (line, col) = locate::line_col(&text, text.len());
+        SceneError::at(path, line, Some(col), "this is not a text scene file (invalid UTF-8)")
+    })?;
+    parse(source, path)
+}
+
+/// The built-in showcase scene.
+pub fn showcase() -> LoadedScene {
+    parse(SHOWCASE.to_string(), Path::new(SHOWCASE_NAME)).expect("the built-in showcase scene is valid")
+}

@@ -1,0 +1,152 @@
+//! Axis-aligned bounding boxes.
+
+use crate::math::Vec3;
+
+/// An axis-aligned box `[min, max]`; empty when any `min > max`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Aabb {
+    /// Smallest corner.
+    pub min: Vec3,
+    /// Largest corner.
+    pub max: Vec3,
+}
+
+impl Default for Aabb {
+    fn default() -> Self {
+        Self::EMPTY
+    }
+}
+
+impl Aabb {
+    /// The empty box: the identity of `union`.
+    pub const EMPTY: Self = Self {
+        min: Vec3::splat(f64::INFINITY),
+        max: Vec3::splat(f64::NEG_INFINITY),
+    };
+
+    /// The box spanned by two corners in any order.
+    #[inline]
+    pub fn new(a: Vec3, b: Vec3) -> Self {
+        Self {
+            min: a.min(b),
+            max: a.max(b),
+        }
+    }
+
+    /// The smallest box holding all `points`.
+    pub fn from_points(points: impl IntoIterator<Item = Vec3>) -> Self {
+        points.into_iter().fold(Self::EMPTY, |b, p| b.include(p))
+    }
+
+    /// True when the box holds no point.
+    #[inline]
+    pub fn is_empty(&self) -> bool {
+        self.min.cmpgt(self.max).any()
+    }
+
+    /// True when every bound is finite.
+    #[inline]
+    pub fn is_finite(&self) -> bool {
+        self.min.is_finite() && self.max.is_finite()
+    }
+
+    /// This box grown to hold `p`.
+    #[inline]
+    pub fn include(self, p: Vec3) -> Self {
+        Self {
+            min: self.min.min(p),
+            max: self.max.max(p),
+        }
+    }
+
+    /// The smallest box holding both.
+    #[inline]
+    pub fn union(self, o: Self) -> Self {
+        Self {
+            min: self.min.min(o.min),
+            max: self.max.max(o.max),
+        }
+    }
+
+    /// Size along each axis.
+    #[inline]
+    pub fn extent(&self) -> Vec3 {
+        self.max - self.min
+    }
+
+    /// Centre point.
+    #[inline]
+    pub fn center(&self) -> Vec3 {
+        0.5 * (self.min + self.max)
+    }
+
+    /// Surface area (0 for an empty box).
+    #[inline]
+    pub fn surface_area(&self) -> f64 {
+        if self.is_empty() {
+            return 0.0;
+        }
+        let e = self.extent();
+        2.0 * (e.x * e.y + e.y * e.z + e.z * e.x)
+    }
+
+    /// This box grown by `margin` on every side.
+    #[inline]
+    pub fn padded(self, margin: f64) -> Self {
+        Self {
+            min: self.min - Vec3::splat(margin),
+            max: self.max + Vec3::splat(margin),
+        }
+    }
+
+    /// Slab test: the entry parameter when the ray, given as origin and
+    /// reciprocal direction, meets the box within `(t_min, t_max)`.
+    ///
+    /// NaNs from `0 · ∞` (a ray in a slab's plane) fall out of `min`/`max`
+    /// and the box is treated as hit, which is conservative. The exit
+    /// distance is widened by 2γ₃ as in pbrt so that a ray grazing a box
+    /// edge is never culled by rounding.
+    #[inline]
+    pub fn hit_distance(&self, origin: Vec3, inv_dir: Vec3, t_min: f64, t_max: f64) -> Option<f64> {
+        let t0 = (self.min - origin) * inv_dir;
+        let t1 = (self.max - origin) * inv_dir;
+        let near = t0.min(t1).max_element().max(t_min);
+        let far = t0.max(t1).min_element() * (1.0 + 4.0 * f64::EPSILON);
+        let far = far.min(t_max);
+        (near <= far).then_some(near)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn slab_test_hits_misses_and_parallel_rays() {
+        let b = Aabb::new(Vec3::splat(-1.0), Vec3::splat(1.0));
+        let inv = |d: Vec3| d.recip();
+        let o = Vec3::new(0.0, 0.0, -5.0);
+        assert_eq!(b.hit_distance(o, inv(Vec3::Z), 0.0, f64::INFINITY), Some(4.0));
+        assert_eq!(b.hit_distance(o, inv(-Vec3::Z), 0.0, f64::INFINITY), None);
+        // Parallel to the x slabs, inside them.
+        let d = Vec3::new(0.0, 0.0, 1.0);
+        assert!(b
+            .hit_distance(Vec3::new(0.5, 0.5, -5.0), inv(d), 0.0, f64::INFINITY)
+            .is_some());
+        // Parallel, outside.
+        assert!(b
+            .hit_distance(Vec3::new(2.0, 0.5, -5.0), inv(d), 0.0, f64::INFINITY)
+            .is_none());
+        // t_max before the box.
+        assert!(b.hit_distance(o, inv(Vec3::Z), 0.0, 3.0).is_none());
+    }
+
+    #[test]
+    fn union_and_area() {
+        let a = Aabb::new(Vec3::ZERO, Vec3::ONE);
+        assert_eq!(a.surface_area(), 6.0);
+        assert_eq!(Aabb::EMPTY.union(a), a);
+        assert!(Aabb::EMPTY.is_empty());
+        assert_eq!(Aabb::EMPTY.surface_area(), 0.0);
+    }
+}

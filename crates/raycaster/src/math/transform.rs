@@ -1,0 +1,125 @@
+//! Affine transforms with their inverse and the normal matrix kept together.
+
+use super::Vec3;
+use glam::{DMat3, DMat4};
+
+/// An affine transform with its inverse, so that rays can go into object
+/// space and normals come back through the inverse transpose without
+/// inverting per ray.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Transform {
+    /// Object space to world space.
+    pub world_from_object: DMat4,
+    /// World space to object space (the inverse of `world_from_object`).
+    pub object_from_world: DMat4,
+}
+
+impl Default for Transform {
+    fn default() -> Self {
+        Self::IDENTITY
+    }
+}
+
+impl Transform {
+    /// The identity.
+    pub const IDENTITY: Self = Self {
+        world_from_object: DMat4::IDENTITY,
+        object_from_world: DMat4::IDENTITY,
+    };
+
+    /// Wraps an affine matrix; `None` when it is singular or not finite.
+    pub fn from_matrix(m: DMat4) -> Option<Self> {
+        let det = m.determinant();
+        if !det.is_finite() || det.abs() < 1e-300 {
+            return None;
+        }
+        let inv = m.inverse();
+        if !inv.is_finite() {
+            return None;
+        }
+        Some(Self {
+            world_from_object: m,
+            object_from_world: inv,
+        })
+    }
+
+    /// `then` applied after `self`.
+    pub fn then(&self, then: &Transform) -> Transform {
+        Transform {
+            world_from_object: then.world_from_object * self.world_from_object,
+            object_from_world: self.object_from_world * then.object_from_world,
+        }
+    }
+
+    /// True when this is exactly the identity.
+    pub fn is_identity(&self) -> bool {
+        self.world_from_object == DMat4::IDENTITY
+    }
+
+    /// Maps a point from object to world space.
+    #[inline]
+    pub fn point_to_world(&self, p: Vec3) -> Vec3 {
+        self.world_from_object.transform_point3(p)
+    }
+
+    /// Maps a direction from object to world space.
+    #[inline]
+    pub fn vector_to_world(&self, v: Vec3) -> Vec3 {
+        self.world_from_object.transform_vector3(v)
+    }
+
+    /// Maps a point from world to object space.
+    #[inline]
+    pub fn point_to_object(&self, p: Vec3) -> Vec3 {
+        self.object_from_world.transform_point3(p)
+    }
+
+    /// Maps a direction from world to object space.
+    #[inline]
+    pub fn vector_to_object(&self, v: Vec3) -> Vec3 {
+        self.object_from_world.transform_vector3(v)
+    }
+
+    /// Maps an object-space normal to world space through the inverse
+    /// transpose; the result is not normalized.
+    #[inline]
+    pub fn normal_to_world(&self, n: Vec3) -> Vec3 {
+        DMat3::from_mat4(self.object_from_world).transpose() * n
+    }
+
+    /// Largest absolute row sum of the linear part of `world_from_object`:
+    /// the factor by which it can grow a component-wise error bound.
+    pub fn error_gain(&self) -> f64 {
+        let m = DMat3::from_mat4(self.world_from_object).transpose();
+        (0..3).map(|r| m.col(r).abs().element_sum()).fold(0.0, f64::max)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn normals_stay_perpendicular_under_non_uniform_scale() {
+        let t =
+            Transform::from_matrix(DMat4::from_scale(Vec3::new(4.0, 1.0, 1.0)) * DMat4::from_rotation_z(0.3)).unwrap();
+        // A tangent and normal of the unit circle at 45°.
+        let tangent = Vec3::new(-1.0, 1.0, 0.0);
+        let normal = Vec3::new(1.0, 1.0, 0.0);
+        let tw = t.vector_to_world(tangent);
+        let nw = t.normal_to_world(normal);
+        assert!(tw.dot(nw).abs() < 1e-12);
+    }
+
+    #[test]
+    fn singular_matrix_is_refused() {
+        assert!(Transform::from_matrix(DMat4::from_scale(Vec3::new(1.0, 0.0, 1.0))).is_none());
+    }
+
+    #[test]
+    fn round_trip() {
+        let t = Transform::from_matrix(DMat4::from_translation(Vec3::new(1.0, 2.0, 3.0))).unwrap();
+        let p = Vec3::new(0.5, -1.0, 2.0);
+        assert!((t.point_to_object(t.point_to_world(p)) - p).length() < 1e-12);
+    }
+}

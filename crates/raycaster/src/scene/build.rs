@@ -1,0 +1,328 @@
+//! `Scene::build`: the one place where descriptions become render-ready
+//! data — materials resolved to indices, shapes to [`Surface`]s (placed by
+//! their transforms), the BVH built.
+
+use super::description::{
+    LightDesc, MaterialDesc, ObjectDesc, SceneDescription, ShapeDesc, TextureDesc, TransformStep,
+};
+use super::{RenderSettings, Scene, SurfaceTag};
+use crate::accel::Bvh;
+use crate::camera::Camera;
+use crate::math::{Transform, Vec2, Vec3};
+use crate::shading::{Light, Material, Texture};
+use crate::shapes::polygon::PolygonAttributes;
+use crate::shapes::{
+    AaBox, Cone, Cylinder, Plane, Polygon, Shape, Sphere, Surface, Transformed, Triangle, VertexAttributes,
+};
+use glam::DMat4;
+use std::collections::HashMap;
+
+/// The largest image, in pixels, the renderer agrees to allocate
+/// (16384 × 16384 ≈ 268 megapixels, about 6.4 GB of f64 colour).
+pub const MAX_PIXELS: u64 = 16384 * 16384;
+
+/// Why a description cannot be built; `path` says where, in the terms of
+/// the native format (e.g. `objects[3].material`), so that readers can turn
+/// it into a file position.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+#[error("{path}: {message}")]
+pub struct BuildError {
+    /// Dotted path to the offending value.
+    pub path: String,
+    /// What is wrong.
+    pub message: String,
+}
+
+fn err(path: impl Into<String>, message: impl Into<String>) -> BuildError {
+    BuildError {
+        path: path.into(),
+        message: message.into(),
+    }
+}
+
+fn v3(a: [f64; 3]) -> Vec3 {
+    Vec3::from_array(a)
+}
+
+impl Scene {
+    /// Builds a scene from its description.
+    pub fn build(desc: &SceneDescription) -> Result<Scene, BuildError> {
+        if desc.version != 1 {
+            return Err(err(
+                "version",
+                format!(
+                    "unsupported scene format version {} (this raycaster reads version 1)",
+                    desc.version
+                ),
+            ));
+        }
+        if let Some(name) = desc.defines.keys().next() {
+            return Err(err(
+                format!("define.{name}"),
+                "`[define]` and `instance` objects are part of the scene format but are not supported by this version of raycaster yet",
+            ));
+        }
+        let image = &desc.image;
+        if image.width == 0 || image.height == 0 {
+            return Err(err(
+                "image",
+                format!(
+                    "width and height must be at least 1, got {} × {}",
+                    image.width, image.height
+                ),
+            ));
+        }
+        let pixels = image.width as u64 * image.height as u64;
+        if pixels > MAX_PIXELS {
+            return Err(err(
+                "image",
+                format!(
+                    "{} × {} = {pixels} pixels is more than the limit of {MAX_PIXELS} pixels (16384 × 16384)",
+                    image.width, image.height
+                ),
+            ));
+        }
+        if image.samples == 0 {
+            return Err(err("image.samples", "samples must be at least 1"));
+        }
+        if image.samples > 65536 {
+            return Err(err(
+                "image.samples",
+                format!("{} samples per pixel is more than the limit of 65536", image.samples),
+            ));
+        }
+        if desc.render.max_depth == 0 || desc.render.max_depth > 64 {
+            return Err(err(
+                "render.max_depth",
+                format!("max_depth must be between 1 and 64, got {}", desc.render.max_depth),
+            ));
+        }
+        let c = &desc.camera;
+        let camera = Camera::new(v3(c.eye), v3(c.look_at), v3(c.up), c.fov, image.width, image.height)
+            .map_err(|e| err("camera", e.to_string()))?;
+
+        // Material 0 is the default; names map to indices.
+        let mut materials = vec![Material::default()];
+        let mut by_name: HashMap<&str, u32> = HashMap::new();
+        for (name, m) in &desc.materials {
+            if name == "default" {
+                // Overriding the default material is allowed.
+                materials[0] = material(m);
+                continue;
+            }
+            by_name.insert(name.as_str(), materials.len() as u32);
+            materials.push(material(m));
+        }
+
+        let lights = desc
+            .lights
+            .iter()
+            .enumerate()
+            .map(|(i, l)| light(l).map_err(|m| err(format!("lights[{i}]"), m)))
+            .collect::<Result<Vec<_>, _>>()?;
+
+        let mut bounded: Vec<(Surface, SurfaceTag)> = Vec::with_capacity(desc.objects.len());
+        let mut unbounded = Vec::new();
+        let mut object_types = Vec::with_capacity(desc.objects.len());
+        for (i, obj) in desc.objects.iter().enumerate() {
+            let material = match obj.material.as_deref() {
+                None | Some("default") => 0,
+                Some(name) => *by_name.get(name).ok_or_else(|| {
+                    let known: Vec<&str> = desc.materials.keys().map(String::as_str).collect();
+                    err(
+                        format!("objects[{i}].material"),
+                        format!(
+                            "unknown material `{name}` (defined: {})",
+                            if known.is_empty() {
+                                "none".to_string()
+                            } else {
+                                known.join(", ")
+                            }
+                        ),
+                    )
+                })?,
+            };
+            let surface =
+                surface(obj).map_err(|m| err(format!("objects[{i}]"), format!("{} {m}", obj.shape.type_name())))?;
+            let tag = SurfaceTag {
+                object: i as u32,
+                primitive: 0,
+                material,
+            };
+            object_types.push(obj.shape.type_name());
+            let b = surface.bounds();
+            if b.is_finite() {
+                bounded.push((surface, tag));
+            } else {
+                unbounded.push((surface, tag));
+            }
+        }
+
+        let bounds: Vec<_> = bounded.iter().map(|(s, _)| s.bounds()).collect();
+        let (bvh, order) = Bvh::build(&bounds);
+        let mut slots: Vec<Option<(Surface, SurfaceTag)>> = bounded.into_iter().map(Some).collect();
+        let (surfaces, tags) = order
+            .iter()
+            .map(|&i| slots[i as usize].take().expect("BVH order is a permutation"))
+            .unzip();
+        let has_transmissive = materials.iter().any(|m| m.transmit > 0.0);
+        Ok(Scene {
+            camera,
+            settings: RenderSettings {
+                width: image.width,
+                height: image.height,
+                samples: image.samples,
+                background: v3(image.background),
+                ambient: v3(desc.render.ambient),
+                shadows: desc.render.shadows,
+                max_depth: desc.render.max_depth,
+            },
+            materials,
+            lights,
+            surfaces,
+            tags,
+            bvh,
+            unbounded,
+            has_transmissive,
+            object_types,
+        })
+    }
+}
+
+fn material(m: &MaterialDesc) -> Material {
+    Material {
+        color: v3(m.color),
+        ambient: m.ambient,
+        diffuse: m.diffuse,
+        specular: m.specular,
+        shininess: m.shininess,
+        specular_color: v3(m.specular_color),
+        reflect: m.reflect,
+        transmit: m.transmit,
+        ior: m.ior,
+        texture: match &m.texture {
+            None | Some(TextureDesc::Image(_)) => Texture::Solid,
+            Some(TextureDesc::Checker { even, odd, scale }) => Texture::Checker {
+                even: v3(*even),
+                odd: v3(*odd),
+                scale: *scale,
+            },
+        },
+    }
+}
+
+fn light(l: &LightDesc) -> Result<Light, String> {
+    Ok(match l {
+        LightDesc::Point {
+            position,
+            color,
+            intensity,
+        } => Light::Point {
+            position: v3(*position),
+            radiance: v3(*color) * *intensity,
+        },
+        LightDesc::Directional {
+            direction,
+            color,
+            intensity,
+        } => {
+            let d = v3(*direction);
+            if d.length_squared() == 0.0 {
+                return Err("a directional light needs a non-zero direction".into());
+            }
+            Light::Directional {
+                to_light: -d.normalize(),
+                radiance: v3(*color) * *intensity,
+            }
+        }
+    })
+}
+
+/// The object's transform, composed from its steps (first step first).
+fn transform(steps: &[TransformStep]) -> Result<Transform, String> {
+    let mut m = DMat4::IDENTITY;
+    for (k, step) in steps.iter().enumerate() {
+        let s = match step {
+            TransformStep::Scale(s) => DMat4::from_scale(v3(*s)),
+            TransformStep::Translate(t) => DMat4::from_translation(v3(*t)),
+            TransformStep::Rotate { axis, degrees } => {
+                let a = v3(*axis);
+                if a.length_squared() == 0.0 {
+                    return Err(format!("transform[{k}]: the rotation axis is zero"));
+                }
+                DMat4::from_axis_angle(a.normalize(), degrees.to_radians())
+            }
+            TransformStep::Matrix(r) => {
+                if r[12..16] != [0.0, 0.0, 0.0, 1.0] {
+                    return Err(format!("transform[{k}]: the matrix's last row must be 0 0 0 1"));
+                }
+                // Row-major in the file; glam is column-major.
+                DMat4::from_cols_array(r).transpose()
+            }
+        };
+        m = s * m;
+    }
+    Transform::from_matrix(m).ok_or_else(|| "the transform is singular (it flattens the object)".to_string())
+}
+
+fn to_vec2(a: &[[f64; 2]]) -> Vec<Vec2> {
+    a.iter().map(|&[u, v]| Vec2::new(u, v)).collect()
+}
+
+fn to_vec3(a: &[[f64; 3]]) -> Vec<Vec3> {
+    a.iter().map(|&p| v3(p)).collect()
+}
+
+/// Builds the surface of an object; the error message completes
+/// "<type> ...".
+fn surface(obj: &ObjectDesc) -> Result<Surface, String> {
+    let s = match &obj.shape {
+        ShapeDesc::Sphere { center, radius } => Surface::Sphere(Sphere::new(v3(*center), *radius)),
+        ShapeDesc::Plane { point, normal } => Surface::Plane(Plane::new(v3(*point), v3(*normal))),
+        ShapeDesc::Triangle { vertices, data } => {
+            let three = |v: &Vec<[f64; 3]>| -> [Vec3; 3] { [v3(v[0]), v3(v[1]), v3(v[2])] };
+            let attributes = VertexAttributes {
+                normals: data.normals.as_ref().map(three),
+                colors: data.colors.as_ref().map(three),
+                uvs: data.uvs.as_ref().map(|t| {
+                    let t = to_vec2(t);
+                    [t[0], t[1], t[2]]
+                }),
+            };
+            Surface::Triangle(Triangle::with_attributes(vertices.map(v3), Some(attributes)))
+        }
+        ShapeDesc::Polygon { vertices, data } => {
+            let attributes = PolygonAttributes {
+                normals: data.normals.as_deref().map(to_vec3),
+                colors: data.colors.as_deref().map(to_vec3),
+                uvs: data.uvs.as_deref().map(to_vec2),
+            };
+            let poly = Polygon::with_attributes(to_vec3(vertices), attributes).map_err(|e| e.to_string())?;
+            Surface::Polygon(poly)
+        }
+        ShapeDesc::Box { min, max } => Surface::Box(AaBox::new(v3(*min), v3(*max))),
+        ShapeDesc::Cylinder {
+            base,
+            apex,
+            radius,
+            capped,
+        } => Surface::Cylinder(Cylinder::new(v3(*base), v3(*apex), *radius, *capped)),
+        ShapeDesc::Cone {
+            base,
+            base_radius,
+            apex,
+            apex_radius,
+            capped,
+        } => Surface::Cone(Cone::new(v3(*base), *base_radius, v3(*apex), *apex_radius, *capped)),
+        ShapeDesc::Ellipsoid { center, radii } => {
+            let m = DMat4::from_translation(v3(*center)) * DMat4::from_scale(v3(*radii));
+            let t = Transform::from_matrix(m).ok_or("radii must be positive")?;
+            Surface::Transformed(Transformed::new(Surface::Sphere(Sphere::new(Vec3::ZERO, 1.0)), t))
+        }
+    };
+    if obj.transform.is_empty() {
+        return Ok(s);
+    }
+    let t = transform(&obj.transform)?;
+    Ok(Surface::Transformed(Transformed::new(s, t)))
+}

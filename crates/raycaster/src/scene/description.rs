@@ -1,0 +1,901 @@
+//! `SceneDescription`: the plain data every format reader produces and
+//! [`crate::scene::build`] consumes. The serde attributes make it the native
+//! TOML/JSON schema of `docs/scene-format.md`; the NFF and OBJ readers fill
+//! it in code. Field validation that needs no context (finite numbers,
+//! vector lengths, positive radii) happens while deserialising, so that the
+//! parser's error carries the line and column.
+
+use serde::de::{self, Deserializer, IgnoredAny, SeqAccess, Visitor};
+use serde::Deserialize;
+use std::collections::BTreeMap;
+use std::fmt;
+
+/// A whole scene.
+#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct SceneDescription {
+    /// Format version; only 1 exists.
+    #[serde(default = "one")]
+    pub version: u32,
+    /// The pinhole camera.
+    pub camera: CameraDesc,
+    /// Image size, sampling and background.
+    #[serde(default)]
+    pub image: ImageDesc,
+    /// Global rendering settings.
+    #[serde(default)]
+    pub render: RenderDesc,
+    /// Named materials.
+    #[serde(default)]
+    pub materials: BTreeMap<String, MaterialDesc>,
+    /// Light sources.
+    #[serde(default)]
+    pub lights: Vec<LightDesc>,
+    /// The objects, in order; an object's index is its `id` in AOVs.
+    #[serde(default)]
+    pub objects: Vec<ObjectDesc>,
+    /// Reusable geometry for `instance` objects (not built yet; refused).
+    #[serde(default, rename = "define")]
+    pub defines: BTreeMap<String, IgnoredTable>,
+}
+
+fn one() -> u32 {
+    1
+}
+
+/// A table that is read and kept only to be refused with a clear message.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct IgnoredTable;
+
+impl<'de> Deserialize<'de> for IgnoredTable {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        IgnoredAny::deserialize(d)?;
+        Ok(IgnoredTable)
+    }
+}
+
+/// Three finite numbers: a point, direction or colour.
+pub type V3 = [f64; 3];
+
+/// Camera: `eye` looking at `look_at`, `fov` the vertical field of view in
+/// degrees measured between the top and bottom image edges.
+#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct CameraDesc {
+    /// Eye position.
+    #[serde(deserialize_with = "vec3")]
+    pub eye: V3,
+    /// Point at the image centre.
+    #[serde(deserialize_with = "vec3")]
+    pub look_at: V3,
+    /// Up direction (need not be perpendicular to the view).
+    #[serde(default = "y_up", deserialize_with = "vec3")]
+    pub up: V3,
+    /// Vertical field of view, degrees, in (0, 180).
+    #[serde(default = "default_fov", deserialize_with = "finite")]
+    pub fov: f64,
+}
+
+fn y_up() -> V3 {
+    [0.0, 1.0, 0.0]
+}
+fn default_fov() -> f64 {
+    45.0
+}
+
+/// Image settings.
+#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct ImageDesc {
+    /// Width in pixels.
+    #[serde(default = "default_width")]
+    pub width: u32,
+    /// Height in pixels.
+    #[serde(default = "default_height")]
+    pub height: u32,
+    /// Rays per pixel (stratified and jittered when > 1).
+    #[serde(default = "one")]
+    pub samples: u32,
+    /// Colour of rays that hit nothing.
+    #[serde(default, deserialize_with = "colour")]
+    pub background: V3,
+}
+
+fn default_width() -> u32 {
+    640
+}
+fn default_height() -> u32 {
+    480
+}
+
+impl Default for ImageDesc {
+    fn default() -> Self {
+        Self {
+            width: default_width(),
+            height: default_height(),
+            samples: 1,
+            background: [0.0; 3],
+        }
+    }
+}
+
+/// Global rendering settings.
+#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct RenderDesc {
+    /// Global ambient light.
+    #[serde(default = "default_ambient", deserialize_with = "colour")]
+    pub ambient: V3,
+    /// Whether lights cast shadows.
+    #[serde(default = "yes")]
+    pub shadows: bool,
+    /// Ray depth: 1 = ray casting, more = reflection/refraction bounces.
+    #[serde(default = "one")]
+    pub max_depth: u32,
+}
+
+fn default_ambient() -> V3 {
+    [0.1; 3]
+}
+fn yes() -> bool {
+    true
+}
+
+impl Default for RenderDesc {
+    fn default() -> Self {
+        Self {
+            ambient: default_ambient(),
+            shadows: true,
+            max_depth: 1,
+        }
+    }
+}
+
+/// A Phong material.
+#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct MaterialDesc {
+    /// Diffuse colour.
+    #[serde(default = "default_color", deserialize_with = "colour")]
+    pub color: V3,
+    /// Ambient coefficient ka.
+    #[serde(default = "default_ka", deserialize_with = "non_negative")]
+    pub ambient: f64,
+    /// Diffuse coefficient kd.
+    #[serde(default = "default_kd", deserialize_with = "non_negative")]
+    pub diffuse: f64,
+    /// Specular coefficient ks.
+    #[serde(default, deserialize_with = "non_negative")]
+    pub specular: f64,
+    /// Phong exponent.
+    #[serde(default = "default_shininess", deserialize_with = "non_negative")]
+    pub shininess: f64,
+    /// Colour of highlights.
+    #[serde(default = "white", deserialize_with = "colour")]
+    pub specular_color: V3,
+    /// Mirror reflectance (used when max_depth > 1).
+    #[serde(default, deserialize_with = "non_negative")]
+    pub reflect: f64,
+    /// Transmittance (used when max_depth > 1).
+    #[serde(default, deserialize_with = "non_negative")]
+    pub transmit: f64,
+    /// Index of refraction.
+    #[serde(default = "default_ior", deserialize_with = "positive")]
+    pub ior: f64,
+    /// Optional texture replacing `color`.
+    #[serde(default)]
+    pub texture: Option<TextureDesc>,
+}
+
+fn default_color() -> V3 {
+    [0.8; 3]
+}
+fn default_ka() -> f64 {
+    0.1
+}
+fn default_kd() -> f64 {
+    0.8
+}
+fn default_shininess() -> f64 {
+    32.0
+}
+fn white() -> V3 {
+    [1.0; 3]
+}
+fn default_ior() -> f64 {
+    1.0
+}
+
+impl Default for MaterialDesc {
+    fn default() -> Self {
+        Self {
+            color: default_color(),
+            ambient: default_ka(),
+            diffuse: default_kd(),
+            specular: 0.0,
+            shininess: default_shininess(),
+            specular_color: white(),
+            reflect: 0.0,
+            transmit: 0.0,
+            ior: 1.0,
+            texture: None,
+        }
+    }
+}
+
+/// A texture: replaces the material's colour by a function of (u, v).
+#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(rename_all = "snake_case", deny_unknown_fields)]
+pub enum TextureDesc {
+    /// Squares of `even` and `odd`, `scale` squares per unit of u and v.
+    Checker {
+        /// Colour where floor(u·scale) + floor(v·scale) is even.
+        #[serde(deserialize_with = "colour")]
+        even: V3,
+        /// Colour where it is odd.
+        #[serde(deserialize_with = "colour")]
+        odd: V3,
+        /// Squares per unit of (u, v).
+        #[serde(default = "default_checker_scale", deserialize_with = "positive")]
+        scale: f64,
+    },
+    /// An image file sampled at (u, v) (not built yet; refused).
+    Image(String),
+}
+
+fn default_checker_scale() -> f64 {
+    1.0
+}
+
+/// A light source.
+#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(tag = "type", rename_all = "snake_case", deny_unknown_fields)]
+pub enum LightDesc {
+    /// Light from a point, with no fall-off (as in classic ray tracers).
+    Point {
+        /// Position.
+        #[serde(deserialize_with = "vec3")]
+        position: V3,
+        /// Colour.
+        #[serde(default = "white", deserialize_with = "colour")]
+        color: V3,
+        /// Multiplier of `color`.
+        #[serde(default = "unit_intensity", deserialize_with = "non_negative")]
+        intensity: f64,
+    },
+    /// Parallel light travelling along `direction`.
+    Directional {
+        /// Direction the light travels.
+        #[serde(deserialize_with = "vec3")]
+        direction: V3,
+        /// Colour.
+        #[serde(default = "white", deserialize_with = "colour")]
+        color: V3,
+        /// Multiplier of `color`.
+        #[serde(default = "unit_intensity", deserialize_with = "non_negative")]
+        intensity: f64,
+    },
+}
+
+fn unit_intensity() -> f64 {
+    1.0
+}
+
+/// One step of an object's transform.
+#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(rename_all = "snake_case", deny_unknown_fields)]
+pub enum TransformStep {
+    /// Scale by one number or per axis.
+    Scale(#[serde(deserialize_with = "scale")] V3),
+    /// Rotate about an axis through the origin.
+    Rotate {
+        /// Axis.
+        #[serde(deserialize_with = "vec3")]
+        axis: V3,
+        /// Angle, degrees, counter-clockwise looking down the axis.
+        #[serde(deserialize_with = "finite")]
+        degrees: f64,
+    },
+    /// Translate.
+    Translate(#[serde(deserialize_with = "vec3")] V3),
+    /// A 4×4 matrix, row-major, last row 0 0 0 1.
+    Matrix(#[serde(deserialize_with = "matrix")] [f64; 16]),
+}
+
+/// An object: its shape plus the material and transform every shape takes.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ObjectDesc {
+    /// The shape and its parameters.
+    pub shape: ShapeDesc,
+    /// Material name; `None` or `"default"` is the default material.
+    pub material: Option<String>,
+    /// Transform steps, first step applied first.
+    pub transform: Vec<TransformStep>,
+}
+
+impl ObjectDesc {
+    /// An object with no material or transform.
+    pub fn new(shape: ShapeDesc) -> Self {
+        Self {
+            shape,
+            material: None,
+            transform: Vec::new(),
+        }
+    }
+
+    /// The same object with a material.
+    pub fn with_material(mut self, name: impl Into<String>) -> Self {
+        self.material = Some(name.into());
+        self
+    }
+}
+
+/// Per-vertex data lists of a triangle or polygon.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct VertexData {
+    /// Shading normals.
+    pub normals: Option<Vec<V3>>,
+    /// Colours.
+    pub colors: Option<Vec<V3>>,
+    /// Texture coordinates.
+    pub uvs: Option<Vec<[f64; 2]>>,
+}
+
+/// The shape of an object.
+#[derive(Clone, Debug, PartialEq)]
+pub enum ShapeDesc {
+    /// Sphere.
+    Sphere {
+        /// Centre.
+        center: V3,
+        /// Radius > 0.
+        radius: f64,
+    },
+    /// Infinite plane.
+    Plane {
+        /// A point on it.
+        point: V3,
+        /// Its normal (non-zero).
+        normal: V3,
+    },
+    /// Triangle.
+    Triangle {
+        /// Three vertices.
+        vertices: [V3; 3],
+        /// Per-vertex data (three each).
+        data: VertexData,
+    },
+    /// Planar polygon, n ≥ 3, convex or concave.
+    Polygon {
+        /// Vertices.
+        vertices: Vec<V3>,
+        /// Per-vertex data (n each).
+        data: VertexData,
+    },
+    /// Axis-aligned box before its transform.
+    Box {
+        /// Smallest corner.
+        min: V3,
+        /// Largest corner.
+        max: V3,
+    },
+    /// Finite cylinder.
+    Cylinder {
+        /// Centre of the base.
+        base: V3,
+        /// Centre of the top.
+        apex: V3,
+        /// Radius > 0.
+        radius: f64,
+        /// Closed with discs.
+        capped: bool,
+    },
+    /// Truncated cone.
+    Cone {
+        /// Centre of the base.
+        base: V3,
+        /// Base radius ≥ 0.
+        base_radius: f64,
+        /// Centre of the top.
+        apex: V3,
+        /// Top radius ≥ 0.
+        apex_radius: f64,
+        /// Closed with discs.
+        capped: bool,
+    },
+    /// Ellipsoid: a unit sphere scaled by `radii` and moved to `center`.
+    Ellipsoid {
+        /// Centre.
+        center: V3,
+        /// Semi-axes along x, y, z (> 0).
+        radii: V3,
+    },
+}
+
+impl ShapeDesc {
+    /// The type name used in scene files.
+    pub fn type_name(&self) -> &'static str {
+        match self {
+            ShapeDesc::Sphere { .. } => "sphere",
+            ShapeDesc::Plane { .. } => "plane",
+            ShapeDesc::Triangle { .. } => "triangle",
+            ShapeDesc::Polygon { .. } => "polygon",
+            ShapeDesc::Box { .. } => "box",
+            ShapeDesc::Cylinder { .. } => "cylinder",
+            ShapeDesc::Cone { .. } => "cone",
+            ShapeDesc::Ellipsoid { .. } => "ellipsoid",
+        }
+    }
+}
+
+/// Object types of the format that this version does not build yet.
+pub const NOT_YET_SUPPORTED: &[&str] = &[
+    "quadric",
+    "torus",
+    "superquadric",
+    "bezier_patch",
+    "implicit",
+    "mesh",
+    "scene",
+    "instance",
+];
+
+// ---- Native (TOML/JSON) object schema -------------------------------------
+
+/// The serde form of one `[[objects]]` table; every variant repeats the
+/// common `material` and `transform` so that unknown keys are refused.
+#[derive(Deserialize)]
+#[serde(tag = "type", rename_all = "snake_case", deny_unknown_fields)]
+enum RawObject {
+    Sphere {
+        #[serde(deserialize_with = "vec3")]
+        center: V3,
+        #[serde(deserialize_with = "positive")]
+        radius: f64,
+        #[serde(default)]
+        material: Option<String>,
+        #[serde(default)]
+        transform: Vec<TransformStep>,
+    },
+    Plane {
+        #[serde(deserialize_with = "vec3")]
+        point: V3,
+        #[serde(deserialize_with = "nonzero_vec3")]
+        normal: V3,
+        #[serde(default)]
+        material: Option<String>,
+        #[serde(default)]
+        transform: Vec<TransformStep>,
+    },
+    Triangle {
+        #[serde(deserialize_with = "vec3_list")]
+        vertices: Vec<V3>,
+        #[serde(default, deserialize_with = "opt_vec3_list")]
+        normals: Option<Vec<V3>>,
+        #[serde(default, deserialize_with = "opt_colour_list")]
+        colors: Option<Vec<V3>>,
+        #[serde(default, deserialize_with = "opt_uv_list")]
+        uvs: Option<Vec<[f64; 2]>>,
+        #[serde(default)]
+        material: Option<String>,
+        #[serde(default)]
+        transform: Vec<TransformStep>,
+    },
+    Polygon {
+        #[serde(deserialize_with = "vec3_list")]
+        vertices: Vec<V3>,
+        #[serde(default, deserialize_with = "opt_vec3_list")]
+        normals: Option<Vec<V3>>,
+        #[serde(default, deserialize_with = "opt_colour_list")]
+        colors: Option<Vec<V3>>,
+        #[serde(default, deserialize_with = "opt_uv_list")]
+        uvs: Option<Vec<[f64; 2]>>,
+        #[serde(default)]
+        material: Option<String>,
+        #[serde(default)]
+        transform: Vec<TransformStep>,
+    },
+    Box {
+        #[serde(deserialize_with = "vec3")]
+        min: V3,
+        #[serde(deserialize_with = "vec3")]
+        max: V3,
+        #[serde(default)]
+        material: Option<String>,
+        #[serde(default)]
+        transform: Vec<TransformStep>,
+    },
+    Cylinder {
+        #[serde(deserialize_with = "vec3")]
+        base: V3,
+        #[serde(deserialize_with = "vec3")]
+        apex: V3,
+        #[serde(deserialize_with = "positive")]
+        radius: f64,
+        #[serde(default = "yes")]
+        capped: bool,
+        #[serde(default)]
+        material: Option<String>,
+        #[serde(default)]
+        transform: Vec<TransformStep>,
+    },
+    Cone {
+        #[serde(deserialize_with = "vec3")]
+        base: V3,
+        #[serde(deserialize_with = "non_negative")]
+        base_radius: f64,
+        #[serde(deserialize_with = "vec3")]
+        apex: V3,
+        #[serde(deserialize_with = "non_negative")]
+        apex_radius: f64,
+        #[serde(default = "yes")]
+        capped: bool,
+        #[serde(default)]
+        material: Option<String>,
+        #[serde(default)]
+        transform: Vec<TransformStep>,
+    },
+    Ellipsoid {
+        #[serde(deserialize_with = "vec3")]
+        center: V3,
+        #[serde(deserialize_with = "positive_vec3")]
+        radii: V3,
+        #[serde(default)]
+        material: Option<String>,
+        #[serde(default)]
+        transform: Vec<TransformStep>,
+    },
+    Quadric(NotYet<0>),
+    Torus(NotYet<1>),
+    Superquadric(NotYet<2>),
+    BezierPatch(NotYet<3>),
+    Implicit(NotYet<4>),
+    Mesh(NotYet<5>),
+    Scene(NotYet<6>),
+    Instance(NotYet<7>),
+}
+
+/// Deserialises any table and then refuses it, naming the object type
+/// `NOT_YET_SUPPORTED[N]`.
+struct NotYet<const N: usize>;
+
+impl<'de, const N: usize> Deserialize<'de> for NotYet<N> {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        IgnoredAny::deserialize(d)?;
+        Err(de::Error::custom(format!(
+            "object type `{}` is part of the scene format but is not supported by this version of raycaster yet",
+            NOT_YET_SUPPORTED[N]
+        )))
+    }
+}
+
+impl<'de> Deserialize<'de> for ObjectDesc {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        fn data(normals: Option<Vec<V3>>, colors: Option<Vec<V3>>, uvs: Option<Vec<[f64; 2]>>) -> VertexData {
+            VertexData { normals, colors, uvs }
+        }
+        fn count<E: de::Error, T>(what: &str, list: &Option<Vec<T>>, n: usize) -> Result<(), E> {
+            match list {
+                Some(l) if l.len() != n => Err(E::custom(format!(
+                    "`{what}` has {} entries but there are {n} vertices",
+                    l.len()
+                ))),
+                _ => Ok(()),
+            }
+        }
+        let (shape, material, transform) = match RawObject::deserialize(d)? {
+            RawObject::Sphere {
+                center,
+                radius,
+                material,
+                transform,
+            } => (ShapeDesc::Sphere { center, radius }, material, transform),
+            RawObject::Plane {
+                point,
+                normal,
+                material,
+                transform,
+            } => (ShapeDesc::Plane { point, normal }, material, transform),
+            RawObject::Triangle {
+                vertices,
+                normals,
+                colors,
+                uvs,
+                material,
+                transform,
+            } => {
+                let vertices: [V3; 3] = vertices.try_into().map_err(|v: Vec<V3>| {
+                    de::Error::custom(format!("a triangle needs exactly 3 vertices, got {}", v.len()))
+                })?;
+                count::<D::Error, _>("normals", &normals, 3)?;
+                count::<D::Error, _>("colors", &colors, 3)?;
+                count::<D::Error, _>("uvs", &uvs, 3)?;
+                (
+                    ShapeDesc::Triangle {
+                        vertices,
+                        data: data(normals, colors, uvs),
+                    },
+                    material,
+                    transform,
+                )
+            }
+            RawObject::Polygon {
+                vertices,
+                normals,
+                colors,
+                uvs,
+                material,
+                transform,
+            } => {
+                if vertices.len() < 3 {
+                    return Err(de::Error::custom(format!(
+                        "a polygon needs at least 3 vertices, got {}",
+                        vertices.len()
+                    )));
+                }
+                let n = vertices.len();
+                count::<D::Error, _>("normals", &normals, n)?;
+                count::<D::Error, _>("colors", &colors, n)?;
+                count::<D::Error, _>("uvs", &uvs, n)?;
+                (
+                    ShapeDesc::Polygon {
+                        vertices,
+                        data: data(normals, colors, uvs),
+                    },
+                    material,
+                    transform,
+                )
+            }
+            RawObject::Box {
+                min,
+                max,
+                material,
+                transform,
+            } => {
+                if (0..3).any(|i| min[i] >= max[i]) {
+                    return Err(de::Error::custom(format!(
+                        "a box needs min < max on every axis, got min {min:?} and max {max:?}"
+                    )));
+                }
+                (ShapeDesc::Box { min, max }, material, transform)
+            }
+            RawObject::Cylinder {
+                base,
+                apex,
+                radius,
+                capped,
+                material,
+                transform,
+            } => {
+                if base == apex {
+                    return Err(de::Error::custom("a cylinder's base and apex must differ"));
+                }
+                (
+                    ShapeDesc::Cylinder {
+                        base,
+                        apex,
+                        radius,
+                        capped,
+                    },
+                    material,
+                    transform,
+                )
+            }
+            RawObject::Cone {
+                base,
+                base_radius,
+                apex,
+                apex_radius,
+                capped,
+                material,
+                transform,
+            } => {
+                if base == apex {
+                    return Err(de::Error::custom("a cone's base and apex must differ"));
+                }
+                if base_radius == 0.0 && apex_radius == 0.0 {
+                    return Err(de::Error::custom("a cone needs a positive base_radius or apex_radius"));
+                }
+                (
+                    ShapeDesc::Cone {
+                        base,
+                        base_radius,
+                        apex,
+                        apex_radius,
+                        capped,
+                    },
+                    material,
+                    transform,
+                )
+            }
+            RawObject::Ellipsoid {
+                center,
+                radii,
+                material,
+                transform,
+            } => (ShapeDesc::Ellipsoid { center, radii }, material, transform),
+            RawObject::Quadric(_)
+            | RawObject::Torus(_)
+            | RawObject::Superquadric(_)
+            | RawObject::BezierPatch(_)
+            | RawObject::Implicit(_)
+            | RawObject::Mesh(_)
+            | RawObject::Scene(_)
+            | RawObject::Instance(_) => unreachable!("NotYet always fails to deserialise"),
+        };
+        Ok(ObjectDesc {
+            shape,
+            material,
+            transform,
+        })
+    }
+}
+
+// ---- Validating field deserialisers ---------------------------------------
+
+fn check_finite<E: de::Error>(x: f64) -> Result<f64, E> {
+    if x.is_finite() {
+        Ok(x)
+    } else {
+        Err(E::custom(format!("expected a finite number, got {x}")))
+    }
+}
+
+fn finite<'de, D: Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+    check_finite(f64::deserialize(d)?)
+}
+
+fn positive<'de, D: Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+    let x = finite(d)?;
+    if x > 0.0 {
+        Ok(x)
+    } else {
+        Err(de::Error::custom(format!("expected a positive number, got {x}")))
+    }
+}
+
+fn non_negative<'de, D: Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+    let x = finite(d)?;
+    if x >= 0.0 {
+        Ok(x)
+    } else {
+        Err(de::Error::custom(format!("expected a number ≥ 0, got {x}")))
+    }
+}
+
+/// A list of exactly `N` finite numbers, with a message that says so.
+struct FixedNumbers<const N: usize>(&'static str);
+
+impl<'de, const N: usize> Visitor<'de> for FixedNumbers<N> {
+    type Value = [f64; N];
+
+    fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+        write!(f, "{} (a list of {N} numbers)", self.0)
+    }
+
+    fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> Result<Self::Value, A::Error> {
+        let mut out = [0.0; N];
+        let mut n = 0;
+        while let Some(x) = seq.next_element::<f64>()? {
+            if n < N {
+                out[n] = check_finite(x)?;
+            }
+            n += 1;
+        }
+        if n != N {
+            return Err(de::Error::custom(format!(
+                "expected {} (a list of {N} numbers), got {n} number{}",
+                self.0,
+                if n == 1 { "" } else { "s" }
+            )));
+        }
+        Ok(out)
+    }
+}
+
+fn vec3<'de, D: Deserializer<'de>>(d: D) -> Result<V3, D::Error> {
+    d.deserialize_seq(FixedNumbers::<3>("a vector [x, y, z]"))
+}
+
+fn nonzero_vec3<'de, D: Deserializer<'de>>(d: D) -> Result<V3, D::Error> {
+    let v = vec3(d)?;
+    if v == [0.0; 3] {
+        return Err(de::Error::custom("expected a non-zero vector, got [0, 0, 0]"));
+    }
+    Ok(v)
+}
+
+fn positive_vec3<'de, D: Deserializer<'de>>(d: D) -> Result<V3, D::Error> {
+    let v = vec3(d)?;
+    if v.iter().any(|&x| x <= 0.0) {
+        return Err(de::Error::custom(format!("expected three positive numbers, got {v:?}")));
+    }
+    Ok(v)
+}
+
+fn colour<'de, D: Deserializer<'de>>(d: D) -> Result<V3, D::Error> {
+    let c = d.deserialize_seq(FixedNumbers::<3>("a colour [r, g, b]"))?;
+    if c.iter().any(|&x| x < 0.0) {
+        return Err(de::Error::custom(format!("colour components must be ≥ 0, got {c:?}")));
+    }
+    Ok(c)
+}
+
+fn matrix<'de, D: Deserializer<'de>>(d: D) -> Result<[f64; 16], D::Error> {
+    d.deserialize_seq(FixedNumbers::<16>("a 4×4 matrix, row-major"))
+}
+
+/// A list of vectors, each checked like [`vec3`].
+fn list_of<'de, D: Deserializer<'de>, const N: usize>(d: D, what: &'static str) -> Result<Vec<[f64; N]>, D::Error> {
+    struct Item<const N: usize>([f64; N]);
+    struct ItemSeed<const N: usize>(&'static str);
+    impl<'de, const N: usize> de::DeserializeSeed<'de> for ItemSeed<N> {
+        type Value = Item<N>;
+        fn deserialize<D: Deserializer<'de>>(self, d: D) -> Result<Item<N>, D::Error> {
+            d.deserialize_seq(FixedNumbers::<N>(self.0)).map(Item)
+        }
+    }
+    struct ListVisitor<const N: usize>(&'static str);
+    impl<'de, const N: usize> Visitor<'de> for ListVisitor<N> {
+        type Value = Vec<[f64; N]>;
+        fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+            write!(f, "a list of {}", self.0)
+        }
+        fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> Result<Self::Value, A::Error> {
+            let mut out = Vec::new();
+            while let Some(Item(v)) = seq.next_element_seed(ItemSeed::<N>(self.0))? {
+                out.push(v);
+            }
+            Ok(out)
+        }
+    }
+    d.deserialize_seq(ListVisitor::<N>(what))
+}
+
+fn vec3_list<'de, D: Deserializer<'de>>(d: D) -> Result<Vec<V3>, D::Error> {
+    list_of::<D, 3>(d, "points [x, y, z]")
+}
+
+fn opt_vec3_list<'de, D: Deserializer<'de>>(d: D) -> Result<Option<Vec<V3>>, D::Error> {
+    vec3_list(d).map(Some)
+}
+
+fn opt_colour_list<'de, D: Deserializer<'de>>(d: D) -> Result<Option<Vec<V3>>, D::Error> {
+    let list = list_of::<D, 3>(d, "colours [r, g, b]")?;
+    if list.iter().flatten().any(|&x| x < 0.0) {
+        return Err(de::Error::custom("colour components must be ≥ 0"));
+    }
+    Ok(Some(list))
+}
+
+fn opt_uv_list<'de, D: Deserializer<'de>>(d: D) -> Result<Option<Vec<[f64; 2]>>, D::Error> {
+    list_of::<D, 2>(d, "texture coordinates [u, v]").map(Some)
+}
+
+/// `scale = 2.0` or `scale = [sx, sy, sz]`.
+fn scale<'de, D: Deserializer<'de>>(d: D) -> Result<V3, D::Error> {
+    struct ScaleVisitor;
+    impl<'de> Visitor<'de> for ScaleVisitor {
+        type Value = V3;
+        fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+            f.write_str("a number or a list of 3 numbers")
+        }
+        fn visit_f64<E: de::Error>(self, x: f64) -> Result<V3, E> {
+            Ok([check_finite(x)?; 3])
+        }
+        fn visit_i64<E: de::Error>(self, x: i64) -> Result<V3, E> {
+            self.visit_f64(x as f64)
+        }
+        fn visit_u64<E: de::Error>(self, x: u64) -> Result<V3, E> {
+            self.visit_f64(x as f64)
+        }
+        fn visit_seq<A: SeqAccess<'de>>(self, seq: A) -> Result<V3, A::Error> {
+            FixedNumbers::<3>("a scale [sx, sy, sz]").visit_seq(seq)
+        }
+    }
+    let s = d.deserialize_any(ScaleVisitor)?;
+    if s.contains(&0.0) {
+        return Err(de::Error::custom("a scale factor of 0 flattens the object"));
+    }
+    Ok(s)
+}

@@ -1,0 +1,143 @@
+//! Surfaces. Each file owns one surface and its intersection code behind the
+//! [`Shape`] trait; [`Surface`] is the closed set the scene stores in flat
+//! arrays, dispatched by `match` rather than a virtual call per hit.
+//!
+//! Adding a surface is adding a file here, a variant to [`Surface`] and a
+//! line in each of its three `match`es.
+
+pub mod aabox;
+pub mod cone;
+pub mod cylinder;
+pub mod plane;
+pub mod polygon;
+pub mod sphere;
+pub mod transformed;
+pub mod triangle;
+
+pub use aabox::AaBox;
+pub use cone::Cone;
+pub use cylinder::Cylinder;
+pub use plane::Plane;
+pub use polygon::Polygon;
+pub use sphere::Sphere;
+pub use transformed::Transformed;
+pub use triangle::{Triangle, VertexAttributes};
+
+use crate::geometry::{Aabb, Hit, Ray};
+
+/// The three questions the renderer asks of every surface.
+///
+/// `intersect` returns the closest hit with `ray.t_min < t < ray.t_max`,
+/// with a unit geometric normal oriented as the surface defines it (outward
+/// for solids) and a bound on the hit point's error. `occluded` answers
+/// whether any such hit exists and may stop at the first one.
+pub trait Shape: Send + Sync {
+    /// The closest hit in the ray's interval.
+    fn intersect(&self, ray: &Ray) -> Option<Hit>;
+    /// Whether the ray meets the surface anywhere in its interval.
+    fn occluded(&self, ray: &Ray) -> bool {
+        self.intersect(ray).is_some()
+    }
+    /// A box holding the whole surface; infinite for unbounded surfaces.
+    fn bounds(&self) -> Aabb;
+}
+
+/// Every surface the scene can hold.
+#[derive(Clone, Debug)]
+pub enum Surface {
+    /// See [`Sphere`].
+    Sphere(Sphere),
+    /// See [`Plane`].
+    Plane(Plane),
+    /// See [`Triangle`].
+    Triangle(Triangle),
+    /// See [`Polygon`].
+    Polygon(Polygon),
+    /// See [`AaBox`].
+    Box(AaBox),
+    /// See [`Cylinder`].
+    Cylinder(Cylinder),
+    /// See [`Cone`].
+    Cone(Cone),
+    /// See [`Transformed`].
+    Transformed(Transformed),
+}
+
+impl Surface {
+    /// Short lower-case name of the surface type, as in scene files.
+    pub fn type_name(&self) -> &'static str {
+        match self {
+            Surface::Sphere(_) => "sphere",
+            Surface::Plane(_) => "plane",
+            Surface::Triangle(_) => "triangle",
+            Surface::Polygon(_) => "polygon",
+            Surface::Box(_) => "box",
+            Surface::Cylinder(_) => "cylinder",
+            Surface::Cone(_) => "cone",
+            Surface::Transformed(t) => t.inner.type_name(),
+        }
+    }
+}
+
+impl Shape for Surface {
+    #[inline]
+    fn intersect(&self, ray: &Ray) -> Option<Hit> {
+        match self {
+            Surface::Sphere(s) => s.intersect(ray),
+            Surface::Plane(s) => s.intersect(ray),
+            Surface::Triangle(s) => s.intersect(ray),
+            Surface::Polygon(s) => s.intersect(ray),
+            Surface::Box(s) => s.intersect(ray),
+            Surface::Cylinder(s) => s.intersect(ray),
+            Surface::Cone(s) => s.intersect(ray),
+            Surface::Transformed(s) => s.intersect(ray),
+        }
+    }
+
+    #[inline]
+    fn occluded(&self, ray: &Ray) -> bool {
+        match self {
+            Surface::Sphere(s) => s.occluded(ray),
+            Surface::Plane(s) => s.occluded(ray),
+            Surface::Triangle(s) => s.occluded(ray),
+            Surface::Polygon(s) => s.occluded(ray),
+            Surface::Box(s) => s.occluded(ray),
+            Surface::Cylinder(s) => s.occluded(ray),
+            Surface::Cone(s) => s.occluded(ray),
+            Surface::Transformed(s) => s.occluded(ray),
+        }
+    }
+
+    fn bounds(&self) -> Aabb {
+        match self {
+            Surface::Sphere(s) => s.bounds(),
+            Surface::Plane(s) => s.bounds(),
+            Surface::Triangle(s) => s.bounds(),
+            Surface::Polygon(s) => s.bounds(),
+            Surface::Box(s) => s.bounds(),
+            Surface::Cylinder(s) => s.bounds(),
+            Surface::Cone(s) => s.bounds(),
+            Surface::Transformed(s) => s.bounds(),
+        }
+    }
+}
+
+#[cfg(test)]
+pub(crate) mod test_util {
+    //! Helpers shared by the shape tests.
+    use crate::geometry::Hit;
+    use crate::math::Vec3;
+
+    /// Asserts the invariants every hit must satisfy.
+    pub fn assert_valid_hit(h: &Hit) {
+        assert!(h.t.is_finite() && h.point.is_finite(), "{h:?}");
+        assert!((h.geometric_normal.length() - 1.0).abs() < 1e-9, "{h:?}");
+        assert!((h.shading_normal.length() - 1.0).abs() < 1e-9, "{h:?}");
+        assert!(h.point_error >= 0.0);
+    }
+
+    /// Approximate vector equality.
+    pub fn close(a: Vec3, b: Vec3, tol: f64) -> bool {
+        (a - b).length() <= tol
+    }
+}

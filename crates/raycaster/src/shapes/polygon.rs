@@ -1,0 +1,454 @@
+//! Planar polygon with any number of vertices, convex or concave, either
+//! winding, with optional per-vertex normals, colours and texture
+//! coordinates.
+//!
+//! Intersection: ray–plane, then the crossings (even–odd) test of Haines
+//! (Graphics Gems IV, "Point in Polygon Strategies") on the vertices projected
+//! onto the coordinate plane that drops the normal's largest component, where
+//! the projection is best conditioned. Even–odd makes concave outlines (U,
+//! star, arrow head) and both windings work with no triangulation.
+//!
+//! Guarantees: a ray parallel to the plane misses; the hit point is
+//! projected back onto the plane (error a few ulps of `|p|`). The plane's
+//! normal is the Newell (area-weighted) normal, oriented by the winding
+//! (counter-clockwise seen from the front), so a concave first corner does
+//! not flip it.
+//!
+//! Per-vertex values are blended with mean value coordinates (Floater 2003,
+//! in the robust form of Hormann & Floater 2006): smooth inside any simple
+//! polygon, equal to the barycentric coordinates on a triangle, computed
+//! without allocating.
+//!
+//! (u, v): the interpolated `uvs` when given, else the hit's coordinates
+//! in the plane, in scene units, with origin at vertex 0, u along the first
+//! edge and v = normal × u.
+
+use super::Shape;
+use crate::geometry::{Aabb, Hit, Ray};
+use crate::math::{max_abs, Color, Vec2, Vec3, ERROR_SCALE};
+
+/// Per-vertex data of a polygon (each list as long as the vertex list).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct PolygonAttributes {
+    /// Shading normals.
+    pub normals: Option<Vec<Vec3>>,
+    /// Vertex colours.
+    pub colors: Option<Vec<Color>>,
+    /// Texture coordinates.
+    pub uvs: Option<Vec<Vec2>>,
+}
+
+/// A planar polygon.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Polygon {
+    vertices: Vec<Vec3>,
+    /// Vertices projected on the dominant coordinate plane (crossings test).
+    projected: Vec<Vec2>,
+    /// Vertices in the plane's own orthonormal basis (uv, interpolation).
+    planar: Vec<Vec2>,
+    normal: Vec3,
+    offset: f64,
+    drop_axis: usize,
+    u_axis: Vec3,
+    v_axis: Vec3,
+    bounds: Aabb,
+    attributes: Option<Box<PolygonAttributes>>,
+}
+
+/// Why a polygon cannot be built.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum PolygonError {
+    /// Fewer than three vertices.
+    #[error("a polygon needs at least 3 vertices, got {0}")]
+    TooFewVertices(usize),
+    /// All vertices on a line (or a point).
+    #[error("the polygon's vertices are collinear: it has no area")]
+    Degenerate,
+    /// A per-vertex list whose length differs from the vertex count.
+    #[error("{what} has {got} entries but the polygon has {expected} vertices")]
+    AttributeCount {
+        /// The list.
+        what: &'static str,
+        /// Its length.
+        got: usize,
+        /// The vertex count.
+        expected: usize,
+    },
+}
+
+impl Polygon {
+    /// A polygon without per-vertex data.
+    pub fn new(vertices: Vec<Vec3>) -> Result<Self, PolygonError> {
+        Self::with_attributes(vertices, PolygonAttributes::default())
+    }
+
+    /// A polygon with per-vertex data.
+    pub fn with_attributes(vertices: Vec<Vec3>, attributes: PolygonAttributes) -> Result<Self, PolygonError> {
+        let n = vertices.len();
+        if n < 3 {
+            return Err(PolygonError::TooFewVertices(n));
+        }
+        for (what, got) in [
+            ("normals", attributes.normals.as_ref().map(Vec::len)),
+            ("colors", attributes.colors.as_ref().map(Vec::len)),
+            ("uvs", attributes.uvs.as_ref().map(Vec::len)),
+        ] {
+            if let Some(got) = got.filter(|&g| g != n) {
+                return Err(PolygonError::AttributeCount { what, got, expected: n });
+            }
+        }
+        // Newell's normal, relative to v0 for precision far from the origin.
+        let v0 = vertices[0];
+        let mut newell = Vec3::ZERO;
+        for i in 0..n {
+            let a = vertices[i] - v0;
+            let b = vertices[(i + 1) % n] - v0;
+            newell += a.cross(b);
+        }
+        let area2 = newell.length();
+        if area2 == 0.0 || !area2.is_finite() {
+            return Err(PolygonError::Degenerate);
+        }
+        let normal = newell / area2;
+        let drop_axis = normal.abs().max_position();
+        let (a, b) = ((drop_axis + 1) % 3, (drop_axis + 2) % 3);
+        let projected = vertices.iter().map(|p| Vec2::new(p[a], p[b])).collect();
+        let first_edge = vertices
+            .iter()
+            .map(|&p| p - v0)
+            .find(|e| e.cross(normal).length_squared() > 0.0)
+            .ok_or(PolygonError::Degenerate)?;
+        let u_axis = (first_edge - normal * normal.dot(first_edge)).normalize();
+        let v_axis = normal.cross(u_axis);
+        let planar = vertices
+            .iter()
+            .map(|&p| Vec2::new((p - v0).dot(u_axis), (p - v0).dot(v_axis)))
+            .collect();
+        let has_attributes = attributes.normals.is_some() || attributes.colors.is_some() || attributes.uvs.is_some();
+        Ok(Self {
+            bounds: Aabb::from_points(vertices.iter().copied()),
+            offset: normal.dot(v0),
+            vertices,
+            projected,
+            planar,
+            normal,
+            drop_axis,
+            u_axis,
+            v_axis,
+            attributes: has_attributes.then(|| Box::new(attributes)),
+        })
+    }
+
+    /// The vertices, in the order given.
+    pub fn vertices(&self) -> &[Vec3] {
+        &self.vertices
+    }
+
+    /// The unit plane normal (counter-clockwise winding seen from its tip).
+    pub fn normal(&self) -> Vec3 {
+        self.normal
+    }
+
+    /// Even–odd crossings test of a point given in the projected plane.
+    #[inline]
+    fn contains_projected(&self, p: Vec2) -> bool {
+        let pts = &self.projected;
+        let mut inside = false;
+        let mut j = pts.len() - 1;
+        for i in 0..pts.len() {
+            let (vi, vj) = (pts[i], pts[j]);
+            // Half-open rule on y: a vertex exactly at p.y counts once.
+            if (vi.y > p.y) != (vj.y > p.y) {
+                let x = vj.x + (p.y - vj.y) * (vi.x - vj.x) / (vi.y - vj.y);
+                if p.x < x {
+                    inside = !inside;
+                }
+            }
+            j = i;
+        }
+        inside
+    }
+
+    /// Ray parameter and (unprojected) hit point, if the ray meets the inside.
+    #[inline]
+    fn hit_t(&self, ray: &Ray) -> Option<(f64, Vec3)> {
+        let denom = self.normal.dot(ray.dir);
+        if denom == 0.0 {
+            return None;
+        }
+        let t = (self.offset - self.normal.dot(ray.origin)) / denom;
+        if !ray.accepts(t) {
+            return None;
+        }
+        let p = ray.at(t);
+        let (a, b) = ((self.drop_axis + 1) % 3, (self.drop_axis + 2) % 3);
+        self.contains_projected(Vec2::new(p[a], p[b])).then_some((t, p))
+    }
+
+    /// Blends per-vertex values at planar point `q` with mean value
+    /// coordinates; `f(i, w)` receives each vertex and its weight.
+    fn mean_value_blend(&self, q: Vec2, mut f: impl FnMut(usize, f64)) {
+        let pts = &self.planar;
+        let n = pts.len();
+        let s = |i: usize| pts[i % n] - q;
+        // tan(αᵢ/2) for the angle at q between vertices i and i+1.
+        let half_tan = |i: usize| -> f64 {
+            let (si, sj) = (s(i), s(i + 1));
+            let area = si.perp_dot(sj);
+            let r = si.length() * sj.length() - si.dot(sj);
+            if area == 0.0 {
+                0.0
+            } else {
+                r / area
+            }
+        };
+        // On a vertex or an edge the weights are exact linear ones.
+        for i in 0..n {
+            let (si, sj) = (s(i), s(i + 1));
+            let (ri, rj) = (si.length(), sj.length());
+            if ri == 0.0 {
+                f(i, 1.0);
+                return;
+            }
+            if si.perp_dot(sj).abs() <= 1e-12 * ri * rj && si.dot(sj) < 0.0 {
+                f(i, rj / (ri + rj));
+                f((i + 1) % n, ri / (ri + rj));
+                return;
+            }
+        }
+        let weight = |i: usize| (half_tan(i + n - 1) + half_tan(i)) / s(i).length();
+        let total: f64 = (0..n).map(weight).sum();
+        if total == 0.0 || !total.is_finite() {
+            return;
+        }
+        for i in 0..n {
+            f(i, weight(i) / total);
+        }
+    }
+}
+
+impl Shape for Polygon {
+    fn intersect(&self, ray: &Ray) -> Option<Hit> {
+        let (t, p) = self.hit_t(ray)?;
+        let v0 = self.vertices[0];
+        let rel = p - v0;
+        let rel = rel - self.normal * self.normal.dot(rel);
+        let point = v0 + rel;
+        let error = ERROR_SCALE * (max_abs(v0) + max_abs(rel));
+        let planar = Vec2::new(rel.dot(self.u_axis), rel.dot(self.v_axis));
+        let mut hit = Hit::new(t, point, error, self.normal, planar);
+        if let Some(attr) = &self.attributes {
+            let (mut n, mut c, mut uv) = (Vec3::ZERO, Color::ZERO, Vec2::ZERO);
+            self.mean_value_blend(planar, |i, w| {
+                if let Some(ns) = &attr.normals {
+                    n += w * ns[i];
+                }
+                if let Some(cs) = &attr.colors {
+                    c += w * cs[i];
+                }
+                if let Some(uvs) = &attr.uvs {
+                    uv += w * uvs[i];
+                }
+            });
+            if attr.normals.is_some() && n.length_squared() > 0.0 {
+                hit.shading_normal = n.normalize();
+            }
+            if attr.colors.is_some() {
+                hit.vertex_color = Some(c);
+            }
+            if attr.uvs.is_some() {
+                hit.uv = uv;
+                hit.barycentrics = uv;
+            }
+        }
+        Some(hit)
+    }
+
+    fn occluded(&self, ray: &Ray) -> bool {
+        self.hit_t(ray).is_some()
+    }
+
+    fn bounds(&self) -> Aabb {
+        self.bounds
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::shapes::test_util::*;
+
+    /// Embeds 2-D outline points in a plane whose dominant normal axis is `axis`
+    /// (tilted a little so that the plane is not axis-aligned).
+    fn embed(outline: &[(f64, f64)], axis: usize) -> Vec<Vec3> {
+        outline
+            .iter()
+            .map(|&(x, y)| {
+                let tilt = 0.1 * x + 0.05 * y;
+                match axis {
+                    0 => Vec3::new(tilt, x, y),
+                    1 => Vec3::new(y, tilt, x),
+                    _ => Vec3::new(x, y, tilt),
+                }
+            })
+            .collect()
+    }
+
+    /// Casts a ray at outline point (x, y) along -axis.
+    fn hits(poly: &Polygon, x: f64, y: f64, axis: usize) -> bool {
+        let target = embed(&[(x, y)], axis)[0];
+        let mut dir = Vec3::ZERO;
+        dir[axis] = -1.0;
+        poly.intersect(&Ray::new(target - 10.0 * dir, dir)).is_some()
+    }
+
+    fn check(outline: &[(f64, f64)], inside: &[(f64, f64)], outside: &[(f64, f64)]) {
+        for axis in 0..3 {
+            for reversed in [false, true] {
+                let mut o = outline.to_vec();
+                if reversed {
+                    o.reverse();
+                }
+                let poly = Polygon::new(embed(&o, axis)).unwrap();
+                assert_eq!(poly.normal().abs().max_position(), axis);
+                for &(x, y) in inside {
+                    assert!(hits(&poly, x, y, axis), "({x},{y}) axis {axis} reversed {reversed}");
+                }
+                for &(x, y) in outside {
+                    assert!(!hits(&poly, x, y, axis), "({x},{y}) axis {axis} reversed {reversed}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn u_shape() {
+        let u = [
+            (0.0, 0.0),
+            (3.0, 0.0),
+            (3.0, 3.0),
+            (2.0, 3.0),
+            (2.0, 1.0),
+            (1.0, 1.0),
+            (1.0, 3.0),
+            (0.0, 3.0),
+        ];
+        check(
+            &u,
+            &[(0.5, 2.5), (2.5, 2.5), (1.5, 0.5)],
+            &[(1.5, 2.0), (1.5, 2.9), (4.0, 1.0), (-0.1, 0.5)],
+        );
+    }
+
+    #[test]
+    fn star() {
+        // Five-pointed star polygon (concave, 10 vertices).
+        let star: Vec<(f64, f64)> = (0..10)
+            .map(|i| {
+                let a = std::f64::consts::PI / 2.0 + i as f64 * std::f64::consts::PI / 5.0;
+                let r = if i % 2 == 0 { 1.0 } else { 0.38 };
+                (r * a.cos(), r * a.sin())
+            })
+            .collect();
+        // Centre and a tip inside; the notch between two tips outside.
+        let notch = {
+            let a = std::f64::consts::PI / 2.0 + std::f64::consts::PI / 5.0;
+            (0.6 * a.cos(), 0.6 * a.sin())
+        };
+        check(&star, &[(0.0, 0.0), (0.0, 0.9)], &[notch, (0.0, 1.1)]);
+    }
+
+    #[test]
+    fn arrow_head() {
+        let arrow = [(0.0, 0.0), (2.0, 1.0), (0.0, 2.0), (0.7, 1.0)];
+        check(
+            &arrow,
+            &[(1.0, 1.0), (1.5, 1.0), (0.1, 1.9)],
+            &[(0.3, 1.0), (0.1, 1.5), (2.1, 1.0)],
+        );
+    }
+
+    #[test]
+    fn normal_follows_winding_even_with_concave_first_corner() {
+        // Counter-clockwise in XY, first corner (at vertex 1) reflex.
+        let p = Polygon::new(vec![
+            Vec3::new(0.0, 1.0, 0.0),
+            Vec3::new(0.5, 0.5, 0.0),
+            Vec3::new(1.0, 1.0, 0.0),
+            Vec3::new(0.5, -1.0, 0.0),
+        ])
+        .unwrap();
+        // Clockwise overall although the first corner turns left: Newell's
+        // normal follows the whole outline, not the first three vertices.
+        assert!(p.normal().z < 0.0);
+        let ccw = Polygon::new(vec![Vec3::ZERO, Vec3::X, Vec3::new(1.0, 1.0, 0.0), Vec3::Y]).unwrap();
+        assert_eq!(ccw.normal(), Vec3::Z);
+    }
+
+    #[test]
+    fn parallel_ray_misses() {
+        let p = Polygon::new(vec![Vec3::ZERO, Vec3::X, Vec3::Y]).unwrap();
+        assert!(p.intersect(&Ray::new(Vec3::new(-1.0, 0.1, 0.0), Vec3::X)).is_none());
+    }
+
+    #[test]
+    fn invalid_polygons_are_refused() {
+        assert_eq!(
+            Polygon::new(vec![Vec3::ZERO, Vec3::X]).unwrap_err(),
+            PolygonError::TooFewVertices(2)
+        );
+        assert_eq!(
+            Polygon::new(vec![Vec3::ZERO, Vec3::X, 2.0 * Vec3::X]).unwrap_err(),
+            PolygonError::Degenerate
+        );
+    }
+
+    #[test]
+    fn mean_value_interpolation_matches_barycentrics_on_a_triangle_and_is_linear_on_a_quad() {
+        let colors = vec![Vec3::X, Vec3::Y, Vec3::Z];
+        let tri = Polygon::with_attributes(
+            vec![Vec3::ZERO, Vec3::X, Vec3::Y],
+            PolygonAttributes {
+                colors: Some(colors),
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        let h = tri.intersect(&Ray::new(Vec3::new(0.25, 0.5, 1.0), -Vec3::Z)).unwrap();
+        assert!(close(h.vertex_color.unwrap(), Vec3::new(0.25, 0.25, 0.5), 1e-12));
+        // A linear function of position is reproduced exactly (linear precision),
+        // here on a concave L shape.
+        let verts = vec![
+            Vec3::ZERO,
+            Vec3::new(2.0, 0.0, 0.0),
+            Vec3::new(2.0, 1.0, 0.0),
+            Vec3::new(1.0, 1.0, 0.0),
+            Vec3::new(1.0, 2.0, 0.0),
+            Vec3::new(0.0, 2.0, 0.0),
+        ];
+        let uvs = verts.iter().map(|p| Vec2::new(p.x, p.y)).collect();
+        let l = Polygon::with_attributes(
+            verts,
+            PolygonAttributes {
+                uvs: Some(uvs),
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        for (x, y) in [(0.5, 0.5), (1.5, 0.5), (0.5, 1.5), (1.0, 0.5)] {
+            let h = l.intersect(&Ray::new(Vec3::new(x, y, 1.0), -Vec3::Z)).unwrap();
+            assert!((h.uv - Vec2::new(x, y)).length() < 1e-12, "{:?}", h.uv);
+        }
+    }
+
+    #[test]
+    fn hit_point_is_on_plane_far_from_origin() {
+        let o = Vec3::new(1e6, -2e6, 3e6);
+        let p = Polygon::new(vec![o, o + Vec3::new(1e4, 0.0, 1.0), o + Vec3::new(0.0, 1e4, 2.0)]).unwrap();
+        let h = p
+            .intersect(&Ray::new(o + Vec3::new(10.0, 10.0, 100.0), -Vec3::Z))
+            .unwrap();
+        assert!(p.normal().dot(h.point - o).abs() <= h.point_error * 3.0);
+        assert_valid_hit(&h);
+    }
+}

@@ -1,0 +1,100 @@
+//! A surface placed by an affine transform (instancing).
+//!
+//! The ray is mapped into object space by the inverse transform without
+//! renormalising its direction, so `t` means the same in both spaces; the
+//! hit point goes back through the transform and normals through the
+//! inverse transpose. The error bound is the object-space bound grown by
+//! the transform's largest row sum, plus the rounding of the mapping itself.
+
+use super::{Shape, Surface};
+use crate::geometry::{Aabb, Hit, Ray};
+use crate::math::{max_abs, Transform, Vec3, ERROR_SCALE};
+
+/// `inner` under `transform`.
+#[derive(Clone, Debug)]
+pub struct Transformed {
+    /// The surface in its own space.
+    pub inner: Box<Surface>,
+    /// Object to world.
+    pub transform: Transform,
+    bounds: Aabb,
+    gain: f64,
+}
+
+impl Transformed {
+    /// Places `inner` in the world with `transform`.
+    pub fn new(inner: Surface, transform: Transform) -> Self {
+        let b = inner.bounds();
+        let bounds = if b.is_finite() {
+            let corners = (0..8).map(|i| {
+                let pick = |bit: usize, axis: usize| if i & bit != 0 { b.max[axis] } else { b.min[axis] };
+                transform.point_to_world(Vec3::new(pick(1, 0), pick(2, 1), pick(4, 2)))
+            });
+            Aabb::from_points(corners)
+        } else {
+            Aabb::new(Vec3::splat(f64::NEG_INFINITY), Vec3::splat(f64::INFINITY))
+        };
+        Self {
+            inner: Box::new(inner),
+            gain: transform.error_gain(),
+            transform,
+            bounds,
+        }
+    }
+
+    #[inline]
+    fn to_object(&self, ray: &Ray) -> Ray {
+        Ray {
+            origin: self.transform.point_to_object(ray.origin),
+            dir: self.transform.vector_to_object(ray.dir),
+            ..*ray
+        }
+    }
+}
+
+impl Shape for Transformed {
+    fn intersect(&self, ray: &Ray) -> Option<Hit> {
+        let mut hit = self.inner.intersect(&self.to_object(ray))?;
+        let t = &self.transform;
+        hit.point = t.point_to_world(hit.point);
+        hit.point_error = hit.point_error * self.gain + ERROR_SCALE * max_abs(hit.point);
+        hit.geometric_normal = t.normal_to_world(hit.geometric_normal).normalize();
+        hit.shading_normal = t.normal_to_world(hit.shading_normal).normalize();
+        Some(hit)
+    }
+
+    fn occluded(&self, ray: &Ray) -> bool {
+        self.inner.occluded(&self.to_object(ray))
+    }
+
+    fn bounds(&self) -> Aabb {
+        self.bounds
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::shapes::Sphere;
+    use glam::DMat4;
+
+    #[test]
+    fn scaled_sphere_is_an_ellipsoid_with_correct_normals() {
+        let m = DMat4::from_translation(Vec3::new(0.0, 0.0, 10.0)) * DMat4::from_scale(Vec3::new(2.0, 1.0, 1.0));
+        let e = Transformed::new(
+            Surface::Sphere(Sphere::new(Vec3::ZERO, 1.0)),
+            Transform::from_matrix(m).unwrap(),
+        );
+        let h = e.intersect(&Ray::new(Vec3::new(-5.0, 0.0, 10.0), Vec3::X)).unwrap();
+        assert!((h.t - 3.0).abs() < 1e-12);
+        assert!((h.geometric_normal - -Vec3::X).length() < 1e-12);
+        // At 45° in object space the world normal is (1/2, 1, 0) normalised, not (1, 1, 0).
+        let p_obj = Vec3::new(1.0, 1.0, 0.0).normalize();
+        let p = e.transform.point_to_world(p_obj);
+        let h = e.intersect(&Ray::new(p + Vec3::new(0.0, 5.0, 0.0), -Vec3::Y)).unwrap();
+        assert!((h.point - p).length() < 1e-9);
+        assert!((h.geometric_normal - Vec3::new(0.5, 1.0, 0.0).normalize()).length() < 1e-9);
+        let b = e.bounds();
+        assert!((b.min - Vec3::new(-2.0, -1.0, 9.0)).length() < 1e-12);
+    }
+}
