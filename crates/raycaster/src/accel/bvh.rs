@@ -130,16 +130,14 @@ impl Bvh {
         if self.nodes.is_empty() {
             return false;
         }
-        let inv_dir = ray.dir.recip();
-        let mut stack = [0u32; MAX_DEPTH];
+        let pre = RayBoxTest::new(ray);
+        // Pending far children with their entry distances: a popped node is
+        // skipped when the closest hit found meanwhile lies before it.
+        let mut stack = [(0u32, 0.0f64); MAX_DEPTH];
         let mut sp = 0usize;
         let mut hit = false;
         let root = &self.nodes[0];
-        if root
-            .bounds
-            .hit_distance(ray.origin, inv_dir, ray.t_min, ray.t_max)
-            .is_none()
-        {
+        if pre.entry(&root.bounds, ray.t_max).is_none() {
             return false;
         }
         let mut current = 0usize;
@@ -157,16 +155,12 @@ impl Bvh {
                 }
             } else {
                 let l = node.first as usize;
-                let dl = self.nodes[l]
-                    .bounds
-                    .hit_distance(ray.origin, inv_dir, ray.t_min, ray.t_max);
-                let dr = self.nodes[l + 1]
-                    .bounds
-                    .hit_distance(ray.origin, inv_dir, ray.t_min, ray.t_max);
+                let dl = pre.entry(&self.nodes[l].bounds, ray.t_max);
+                let dr = pre.entry(&self.nodes[l + 1].bounds, ray.t_max);
                 match (dl, dr) {
                     (Some(a), Some(b)) => {
-                        let (near, far) = if a <= b { (l, l + 1) } else { (l + 1, l) };
-                        stack[sp] = far as u32;
+                        let (near, far, far_t) = if a <= b { (l, l + 1, b) } else { (l + 1, l, a) };
+                        stack[sp] = (far as u32, far_t);
                         sp += 1;
                         current = near;
                         continue;
@@ -188,17 +182,81 @@ impl Bvh {
                     return hit;
                 }
                 sp -= 1;
-                let next = stack[sp] as usize;
-                if self.nodes[next]
-                    .bounds
-                    .hit_distance(ray.origin, inv_dir, ray.t_min, ray.t_max)
-                    .is_some()
-                {
-                    current = next;
+                let (next, entry) = stack[sp];
+                if entry < ray.t_max {
+                    current = next as usize;
                     break;
                 }
             }
         }
+    }
+}
+
+/// A ray prepared for many slab tests: its reciprocal direction (computed
+/// once) and, per axis, whether the ray runs towards −∞ so that the near
+/// and far slab planes are chosen by the ray's sign, not by comparing the
+/// two distances (Williams et al. 2005).
+///
+/// A ray lying exactly in a slab's plane computes `0 · ∞ = NaN` for that
+/// plane; every comparison below is written so that a NaN loses, which
+/// leaves the ray's interval unchanged on that axis — the box counts as hit,
+/// which is conservative.
+struct RayBoxTest {
+    origin: Vec3,
+    inv_dir: Vec3,
+    neg: [bool; 3],
+    t_min: f64,
+}
+
+/// Keeps `acc` unless `t` is larger (a NaN `t` never wins).
+#[inline(always)]
+fn raise(acc: f64, t: f64) -> f64 {
+    if t > acc {
+        t
+    } else {
+        acc
+    }
+}
+
+/// Keeps `acc` unless `t` is smaller (a NaN `t` never wins).
+#[inline(always)]
+fn lower(acc: f64, t: f64) -> f64 {
+    if t < acc {
+        t
+    } else {
+        acc
+    }
+}
+
+impl RayBoxTest {
+    #[inline]
+    fn new(ray: &Ray) -> Self {
+        let inv_dir = ray.dir.recip();
+        Self {
+            origin: ray.origin,
+            inv_dir,
+            neg: [inv_dir.x < 0.0, inv_dir.y < 0.0, inv_dir.z < 0.0],
+            t_min: ray.t_min,
+        }
+    }
+
+    /// Entry distance into `b` when the ray meets it before `t_max`. Exit
+    /// distances are widened by 2γ₃ (pbrt) so that rounding never culls a
+    /// box the ray grazes.
+    #[inline(always)]
+    fn entry(&self, b: &Aabb, t_max: f64) -> Option<f64> {
+        const WIDEN: f64 = 1.0 + 4.0 * f64::EPSILON;
+        let (o, inv) = (self.origin, self.inv_dir);
+        let mut near = self.t_min;
+        let mut far = t_max;
+        for axis in 0..3 {
+            let t0 = (b.min[axis] - o[axis]) * inv[axis];
+            let t1 = (b.max[axis] - o[axis]) * inv[axis];
+            let (tn, tf) = if self.neg[axis] { (t1, t0) } else { (t0, t1) };
+            near = raise(near, tn);
+            far = lower(far, tf * WIDEN);
+        }
+        (near <= far).then_some(near)
     }
 }
 
@@ -315,6 +373,25 @@ mod tests {
                 brute.is_finite()
             );
         }
+    }
+
+    #[test]
+    fn slab_test_hits_misses_and_parallel_rays() {
+        let b = Aabb::new(Vec3::splat(-1.0), Vec3::splat(1.0));
+        let entry = |o: Vec3, d: Vec3, t_max: f64| RayBoxTest::new(&Ray::new(o, d)).entry(&b, t_max);
+        let o = Vec3::new(0.0, 0.0, -5.0);
+        assert_eq!(entry(o, Vec3::Z, f64::INFINITY), Some(4.0));
+        assert_eq!(entry(o, -Vec3::Z, f64::INFINITY), None);
+        assert_eq!(entry(o, Vec3::Z, 3.0), None);
+        // Parallel to the x and y slabs: inside them, outside them, and
+        // exactly in a slab's plane (0 · ∞ must not turn into a miss).
+        assert!(entry(Vec3::new(0.5, 0.5, -5.0), Vec3::Z, f64::INFINITY).is_some());
+        assert!(entry(Vec3::new(1.5, 0.5, -5.0), Vec3::Z, f64::INFINITY).is_none());
+        assert!(entry(Vec3::new(1.0, -1.0, -5.0), Vec3::Z, f64::INFINITY).is_some());
+        assert!(entry(Vec3::new(-1.0, 1.0, 5.0), -Vec3::Z, f64::INFINITY).is_some());
+        // A ray grazing an edge diagonally is kept.
+        let d = Vec3::new(1.0, 1.0, 0.0).normalize();
+        assert!(entry(Vec3::new(-2.0, -4.0, 0.0), d, f64::INFINITY).is_some());
     }
 
     #[test]

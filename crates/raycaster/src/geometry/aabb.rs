@@ -98,48 +98,11 @@ impl Aabb {
             max: self.max + Vec3::splat(margin),
         }
     }
-
-    /// Slab test: the entry parameter when the ray, given as origin and
-    /// reciprocal direction, meets the box within `(t_min, t_max)`.
-    ///
-    /// NaNs from `0 · ∞` (a ray in a slab's plane) fall out of `min`/`max`
-    /// and the box is treated as hit, which is conservative. The exit
-    /// distance is widened by 2γ₃ as in pbrt so that a ray grazing a box
-    /// edge is never culled by rounding.
-    #[inline]
-    pub fn hit_distance(&self, origin: Vec3, inv_dir: Vec3, t_min: f64, t_max: f64) -> Option<f64> {
-        let t0 = (self.min - origin) * inv_dir;
-        let t1 = (self.max - origin) * inv_dir;
-        let near = t0.min(t1).max_element().max(t_min);
-        let far = t0.max(t1).min_element() * (1.0 + 4.0 * f64::EPSILON);
-        let far = far.min(t_max);
-        (near <= far).then_some(near)
-    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn slab_test_hits_misses_and_parallel_rays() {
-        let b = Aabb::new(Vec3::splat(-1.0), Vec3::splat(1.0));
-        let inv = |d: Vec3| d.recip();
-        let o = Vec3::new(0.0, 0.0, -5.0);
-        assert_eq!(b.hit_distance(o, inv(Vec3::Z), 0.0, f64::INFINITY), Some(4.0));
-        assert_eq!(b.hit_distance(o, inv(-Vec3::Z), 0.0, f64::INFINITY), None);
-        // Parallel to the x slabs, inside them.
-        let d = Vec3::new(0.0, 0.0, 1.0);
-        assert!(b
-            .hit_distance(Vec3::new(0.5, 0.5, -5.0), inv(d), 0.0, f64::INFINITY)
-            .is_some());
-        // Parallel, outside.
-        assert!(b
-            .hit_distance(Vec3::new(2.0, 0.5, -5.0), inv(d), 0.0, f64::INFINITY)
-            .is_none());
-        // t_max before the box.
-        assert!(b.hit_distance(o, inv(Vec3::Z), 0.0, 3.0).is_none());
-    }
 
     #[test]
     fn union_and_area() {

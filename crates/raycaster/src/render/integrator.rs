@@ -12,8 +12,8 @@
 //! - No shadow ray is cast towards a light behind the surface.
 //! - Shadow rays pass through transparent surfaces: each surface between
 //!   the point and the light multiplies the light by its material's
-//!   `transmit` (no refraction of the shadow ray, no colour filtering),
-//!   so glass casts a lighter shadow than stone.
+//!   `transmit`, once per surface (no refraction of the shadow ray, no
+//!   colour filtering), so glass casts a lighter shadow than stone.
 //! - Refraction assumes the medium outside every solid has index 1. Total
 //!   internal reflection sends the transmitted weight along the mirror ray.
 //! - Secondary rays start at [`Hit::spawn_origin`], the hit point moved by
@@ -50,22 +50,41 @@ impl RayCounts {
     }
 }
 
+/// Per-thread state of the integrator: ray counts and, per light, the
+/// surface that blocked the last shadow ray (see [`Scene::occluded_cached`]).
+#[derive(Clone, Debug)]
+pub struct TraceContext {
+    /// Rays cast so far.
+    pub counts: RayCounts,
+    shadow_cache: Vec<u32>,
+}
+
+impl TraceContext {
+    /// A fresh context for `scene`.
+    pub fn new(scene: &Scene) -> Self {
+        Self {
+            counts: RayCounts::default(),
+            shadow_cache: vec![u32::MAX; scene.lights.len()],
+        }
+    }
+}
+
 /// The colour seen along a camera ray. Returns the first hit as well, for
 /// the AOVs.
-pub fn trace_primary(scene: &Scene, ray: &Ray, counts: &mut RayCounts) -> (Color, Option<Hit>) {
-    counts.primary += 1;
+pub fn trace_primary(scene: &Scene, ray: &Ray, ctx: &mut TraceContext) -> (Color, Option<Hit>) {
+    ctx.counts.primary += 1;
     match scene.intersect(ray) {
         None => (scene.settings.background, None),
-        Some((hit, material)) => (shade(scene, ray, &hit, material, 1, counts), Some(hit)),
+        Some((hit, material)) => (shade(scene, ray, &hit, material, 1, ctx), Some(hit)),
     }
 }
 
 /// The colour seen along a secondary ray of depth `depth`.
-fn trace(scene: &Scene, ray: &Ray, depth: u32, counts: &mut RayCounts) -> Color {
-    counts.secondary += 1;
+fn trace(scene: &Scene, ray: &Ray, depth: u32, ctx: &mut TraceContext) -> Color {
+    ctx.counts.secondary += 1;
     match scene.intersect(ray) {
         None => scene.settings.background,
-        Some((hit, material)) => shade(scene, ray, &hit, material, depth, counts),
+        Some((hit, material)) => shade(scene, ray, &hit, material, depth, ctx),
     }
 }
 
@@ -89,7 +108,7 @@ fn refract(d: Vec3, n: Vec3, eta: f64) -> Option<Vec3> {
     (k >= 0.0).then(|| (eta * d + (eta * cos_i - k.sqrt()) * n).normalize())
 }
 
-fn shade(scene: &Scene, ray: &Ray, hit: &Hit, material: u32, depth: u32, counts: &mut RayCounts) -> Color {
+fn shade(scene: &Scene, ray: &Ray, hit: &Hit, material: u32, depth: u32, ctx: &mut TraceContext) -> Color {
     let m = &scene.materials[material as usize];
     let s = &scene.settings;
     let d = ray.dir;
@@ -110,15 +129,15 @@ fn shade(scene: &Scene, ray: &Ray, hit: &Hit, material: u32, depth: u32, counts:
 
     let mut color = phong::ambient(s.ambient, m, base);
     if m.diffuse > 0.0 || m.specular > 0.0 {
-        for light in &scene.lights {
+        for (li, light) in scene.lights.iter().enumerate() {
             let (l, dist) = light.direction_from(hit.point);
             // A light behind the surface (geometrically) casts no shadow ray.
             if ng.dot(l) <= 0.0 || ns.dot(l) <= 0.0 {
                 continue;
             }
             let visibility = if s.shadows {
-                counts.shadow += 1;
-                light_visibility(scene, hit, l, dist)
+                ctx.counts.shadow += 1;
+                light_visibility(scene, hit, l, dist, &mut ctx.shadow_cache[li])
             } else {
                 1.0
             };
@@ -135,7 +154,7 @@ fn shade(scene: &Scene, ray: &Ray, hit: &Hit, material: u32, depth: u32, counts:
             match refract(d, ng, eta) {
                 Some(t) => {
                     let r = Ray::new(hit.spawn_origin(t), t);
-                    color += m.transmit * trace(scene, &r, depth + 1, counts);
+                    color += m.transmit * trace(scene, &r, depth + 1, ctx);
                 }
                 None => mirror_weight += m.transmit,
             }
@@ -148,7 +167,7 @@ fn shade(scene: &Scene, ray: &Ray, hit: &Hit, material: u32, depth: u32, counts:
                 r = reflect(d, ng);
             }
             let ray = Ray::new(hit.spawn_origin(r), r);
-            color += mirror_weight * trace(scene, &ray, depth + 1, counts);
+            color += mirror_weight * trace(scene, &ray, depth + 1, ctx);
         }
     }
     color
@@ -156,35 +175,18 @@ fn shade(scene: &Scene, ray: &Ray, hit: &Hit, material: u32, depth: u32, counts:
 
 /// Fraction of the light arriving along `l` from distance `dist`: 0 behind
 /// an opaque surface, the product of `transmit` over transparent ones.
-fn light_visibility(scene: &Scene, hit: &Hit, l: Vec3, dist: f64) -> f64 {
+fn light_visibility(scene: &Scene, hit: &Hit, l: Vec3, dist: f64, last_blocker: &mut u32) -> f64 {
     let origin = hit.spawn_origin(l);
     // Shorten the segment by the offset so it never reaches past the light.
     let t_max = dist - (origin - hit.point).length();
     let ray = Ray::segment(origin, l, t_max);
-    if !scene.has_transmissive() {
-        return if scene.occluded(&ray) { 0.0 } else { 1.0 };
+    if scene.has_transmissive() {
+        scene.transmittance(&ray)
+    } else if scene.occluded_cached(&ray, last_blocker) {
+        0.0
+    } else {
+        1.0
     }
-    let mut visibility = 1.0;
-    let mut ray = ray;
-    // Bounded walk through the transparent surfaces along the segment.
-    for _ in 0..64 {
-        match scene.intersect(&ray) {
-            None => return visibility,
-            Some((h, mat)) => {
-                let t = scene.materials[mat as usize].transmit.min(1.0);
-                visibility *= t;
-                if visibility <= 0.0 {
-                    return 0.0;
-                }
-                let o = h.spawn_origin(l);
-                ray = Ray::segment(o, l, ray.t_max - h.t - (o - h.point).length());
-                if ray.t_max <= 0.0 {
-                    return visibility;
-                }
-            }
-        }
-    }
-    visibility
 }
 
 #[cfg(test)]

@@ -9,5 +9,5 @@ pub mod tiles;
 
 pub use aov::AovBuffer;
 pub use film::Film;
-pub use integrator::RayCounts;
+pub use integrator::{RayCounts, TraceContext};
 pub use tiles::{render, RenderOptions, RenderOutput};

@@ -6,7 +6,7 @@
 
 use super::aov::{AovBuffer, AovSample};
 use super::film::Film;
-use super::integrator::{trace_primary, RayCounts};
+use super::integrator::{trace_primary, RayCounts, TraceContext};
 use super::sampling::{stratified_offset, PixelRng};
 use crate::math::Color;
 use crate::scene::Scene;
@@ -96,7 +96,7 @@ fn render_tile(scene: &Scene, x0: u32, y0: u32, w: u32, h: u32, want_aov: bool) 
     let n = scene.settings.samples;
     let mut colors = Vec::with_capacity((w * h) as usize);
     let mut aov = Vec::with_capacity(if want_aov { (w * h) as usize } else { 0 });
-    let mut rays = RayCounts::default();
+    let mut ctx = TraceContext::new(scene);
     for y in y0..y0 + h {
         for x in x0..x0 + w {
             let mut rng = PixelRng::for_pixel(x, y);
@@ -104,7 +104,7 @@ fn render_tile(scene: &Scene, x0: u32, y0: u32, w: u32, h: u32, want_aov: bool) 
             for i in 0..n {
                 let (dx, dy) = stratified_offset(i, n, &mut rng);
                 let ray = scene.camera.ray(x as f64 + dx, y as f64 + dy);
-                let (c, hit) = trace_primary(scene, &ray, &mut rays);
+                let (c, hit) = trace_primary(scene, &ray, &mut ctx);
                 sum += c;
                 if want_aov && n == 1 {
                     aov.push(hit.map_or(AovSample::MISS, |h| AovSample::from_hit(&h, ray.dir)));
@@ -126,6 +126,6 @@ fn render_tile(scene: &Scene, x0: u32, y0: u32, w: u32, h: u32, want_aov: bool) 
         h,
         colors,
         aov,
-        rays,
+        rays: ctx.counts,
     }
 }

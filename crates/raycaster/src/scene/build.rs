@@ -105,6 +105,12 @@ impl Scene {
         let mut materials = vec![Material::default()];
         let mut by_name: HashMap<&str, u32> = HashMap::new();
         for (name, m) in &desc.materials {
+            if matches!(m.texture, Some(TextureDesc::Image(_))) {
+                return Err(err(
+                    format!("materials.{name}.texture"),
+                    "image textures are part of the scene format but are not supported by this version of raycaster yet",
+                ));
+            }
             if name == "default" {
                 // Overriding the default material is allowed.
                 materials[0] = material(m);
@@ -298,7 +304,7 @@ fn surface(obj: &ObjectDesc) -> Result<Surface, String> {
                 uvs: data.uvs.as_deref().map(to_vec2),
             };
             let poly = Polygon::with_attributes(to_vec3(vertices), attributes).map_err(|e| e.to_string())?;
-            Surface::Polygon(poly)
+            Surface::Polygon(Box::new(poly))
         }
         ShapeDesc::Box { min, max } => Surface::Box(AaBox::new(v3(*min), v3(*max))),
         ShapeDesc::Cylinder {
@@ -306,23 +312,32 @@ fn surface(obj: &ObjectDesc) -> Result<Surface, String> {
             apex,
             radius,
             capped,
-        } => Surface::Cylinder(Cylinder::new(v3(*base), v3(*apex), *radius, *capped)),
+        } => Surface::Cylinder(Box::new(Cylinder::new(v3(*base), v3(*apex), *radius, *capped))),
         ShapeDesc::Cone {
             base,
             base_radius,
             apex,
             apex_radius,
             capped,
-        } => Surface::Cone(Cone::new(v3(*base), *base_radius, v3(*apex), *apex_radius, *capped)),
+        } => Surface::Cone(Box::new(Cone::new(
+            v3(*base),
+            *base_radius,
+            v3(*apex),
+            *apex_radius,
+            *capped,
+        ))),
         ShapeDesc::Ellipsoid { center, radii } => {
             let m = DMat4::from_translation(v3(*center)) * DMat4::from_scale(v3(*radii));
             let t = Transform::from_matrix(m).ok_or("radii must be positive")?;
-            Surface::Transformed(Transformed::new(Surface::Sphere(Sphere::new(Vec3::ZERO, 1.0)), t))
+            Surface::Transformed(Box::new(Transformed::new(
+                Surface::Sphere(Sphere::new(Vec3::ZERO, 1.0)),
+                t,
+            )))
         }
     };
     if obj.transform.is_empty() {
         return Ok(s);
     }
     let t = transform(&obj.transform)?;
-    Ok(Surface::Transformed(Transformed::new(s, t)))
+    Ok(Surface::Transformed(Box::new(Transformed::new(s, t))))
 }

@@ -71,30 +71,42 @@ pub struct Scene {
 
 impl Scene {
     /// The closest hit along `ray`, with its object, primitive and material.
+    ///
+    /// The BVH walk asks only for hit distances; the full [`Hit`] (normal,
+    /// (u, v), ...) is built once, for the winner.
     #[inline]
     pub fn intersect(&self, ray: &Ray) -> Option<(Hit, u32)> {
         let mut r = *ray;
-        let mut best: Option<(Hit, SurfaceTag)> = None;
-        for (s, tag) in &self.unbounded {
-            if let Some(h) = s.intersect(&r) {
-                r.t_max = h.t;
-                best = Some((h, *tag));
+        // Index into `unbounded` (as usize::MAX - i) or into `surfaces`.
+        let mut best: Option<usize> = None;
+        for (i, (s, _)) in self.unbounded.iter().enumerate() {
+            if let Some(t) = s.intersect_t(&r) {
+                r.t_max = t;
+                best = Some(usize::MAX - i);
             }
         }
-        let (surfaces, tags) = (&self.surfaces, &self.tags);
-        self.bvh.traverse(&mut r, false, |i, r| match surfaces[i].intersect(r) {
-            Some(h) => {
-                r.t_max = h.t;
-                best = Some((h, tags[i]));
-                true
-            }
-            None => false,
-        });
-        best.map(|(mut h, tag)| {
-            h.object = tag.object;
-            h.primitive = tag.primitive;
-            (h, tag.material)
-        })
+        let surfaces = &self.surfaces;
+        self.bvh
+            .traverse(&mut r, false, |i, r| match surfaces[i].intersect_t(r) {
+                Some(t) => {
+                    r.t_max = t;
+                    best = Some(i);
+                    true
+                }
+                None => false,
+            });
+        let best = best?;
+        let (surface, tag) = if best < self.surfaces.len() {
+            (&self.surfaces[best], self.tags[best])
+        } else {
+            let (s, tag) = &self.unbounded[usize::MAX - best];
+            (s, *tag)
+        };
+        // Same ray, same surface: the same closest root, now with all fields.
+        let mut h = surface.intersect(ray)?;
+        h.object = tag.object;
+        h.primitive = tag.primitive;
+        Some((h, tag.material))
     }
 
     /// Whether anything lies along `ray` within its interval.
@@ -106,6 +118,63 @@ impl Scene {
         let surfaces = &self.surfaces;
         let mut r = *ray;
         self.bvh.traverse(&mut r, true, |i, r| surfaces[i].occluded(r))
+    }
+
+    /// Like [`Scene::occluded`], trying first the surface that blocked the
+    /// previous shadow ray towards the same light (`last`, updated here):
+    /// neighbouring pixels are usually shadowed by the same object
+    /// (Haines and Greenberg's light buffer idea in its simplest form).
+    #[inline]
+    pub fn occluded_cached(&self, ray: &Ray, last: &mut u32) -> bool {
+        let surfaces = &self.surfaces;
+        if let Some(s) = surfaces.get(*last as usize) {
+            if s.occluded(ray) {
+                return true;
+            }
+        }
+        if self.unbounded.iter().any(|(s, _)| s.occluded(ray)) {
+            return true;
+        }
+        let mut r = *ray;
+        self.bvh.traverse(&mut r, true, |i, r| {
+            let hit = surfaces[i].occluded(r);
+            if hit {
+                *last = i as u32;
+            }
+            hit
+        })
+    }
+
+    /// Fraction of light that passes along the segment `ray`: 0 when an
+    /// opaque surface blocks it, else the product of `transmit` over the
+    /// transparent surfaces it crosses (each surface counted once). The walk
+    /// stops at the first opaque surface.
+    #[inline]
+    pub fn transmittance(&self, ray: &Ray) -> f64 {
+        let materials = &self.materials;
+        let mut through = 1.0;
+        for (s, tag) in &self.unbounded {
+            if s.occluded(ray) {
+                through *= materials[tag.material as usize].transmit.min(1.0);
+            }
+        }
+        if through == 0.0 {
+            return 0.0;
+        }
+        let (surfaces, tags) = (&self.surfaces, &self.tags);
+        let mut r = *ray;
+        let blocked = self.bvh.traverse(&mut r, true, |i, r| {
+            if !surfaces[i].occluded(r) {
+                return false;
+            }
+            through *= materials[tags[i].material as usize].transmit.min(1.0);
+            through == 0.0
+        });
+        if blocked {
+            0.0
+        } else {
+            through
+        }
     }
 
     /// Whether any material transmits light.

@@ -84,6 +84,11 @@ impl Shape for AaBox {
     }
 
     #[inline]
+    fn intersect_t(&self, ray: &Ray) -> Option<f64> {
+        self.hit_face(ray).map(|f| f.0)
+    }
+
+    #[inline]
     fn occluded(&self, ray: &Ray) -> bool {
         self.hit_face(ray).is_some()
     }

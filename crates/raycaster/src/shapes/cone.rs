@@ -176,6 +176,11 @@ impl Shape for Cone {
     }
 
     #[inline]
+    fn intersect_t(&self, ray: &Ray) -> Option<f64> {
+        self.closest(ray, &self.local(ray)).map(|c| c.0)
+    }
+
+    #[inline]
     fn occluded(&self, ray: &Ray) -> bool {
         self.closest(ray, &self.local(ray)).is_some()
     }

@@ -259,6 +259,11 @@ impl Shape for Cylinder {
     }
 
     #[inline]
+    fn intersect_t(&self, ray: &Ray) -> Option<f64> {
+        self.closest(ray, &self.local(ray)).map(|c| c.0)
+    }
+
+    #[inline]
     fn occluded(&self, ray: &Ray) -> bool {
         self.closest(ray, &self.local(ray)).is_some()
     }

@@ -34,6 +34,12 @@ use crate::geometry::{Aabb, Hit, Ray};
 pub trait Shape: Send + Sync {
     /// The closest hit in the ray's interval.
     fn intersect(&self, ray: &Ray) -> Option<Hit>;
+    /// The parameter of the closest hit only: what the BVH needs to find
+    /// the nearest surface without building a [`Hit`] for every candidate.
+    /// Must equal `intersect(ray).map(|h| h.t)`.
+    fn intersect_t(&self, ray: &Ray) -> Option<f64> {
+        self.intersect(ray).map(|h| h.t)
+    }
     /// Whether the ray meets the surface anywhere in its interval.
     fn occluded(&self, ray: &Ray) -> bool {
         self.intersect(ray).is_some()
@@ -51,16 +57,16 @@ pub enum Surface {
     Plane(Plane),
     /// See [`Triangle`].
     Triangle(Triangle),
-    /// See [`Polygon`].
-    Polygon(Polygon),
+    /// See [`Polygon`] (boxed: it owns its vertex lists).
+    Polygon(Box<Polygon>),
     /// See [`AaBox`].
     Box(AaBox),
-    /// See [`Cylinder`].
-    Cylinder(Cylinder),
-    /// See [`Cone`].
-    Cone(Cone),
-    /// See [`Transformed`].
-    Transformed(Transformed),
+    /// See [`Cylinder`] (boxed: it carries its frame).
+    Cylinder(Box<Cylinder>),
+    /// See [`Cone`] (boxed: it carries its frame).
+    Cone(Box<Cone>),
+    /// See [`Transformed`] (boxed: it carries two matrices).
+    Transformed(Box<Transformed>),
 }
 
 impl Surface {
@@ -91,6 +97,20 @@ impl Shape for Surface {
             Surface::Cylinder(s) => s.intersect(ray),
             Surface::Cone(s) => s.intersect(ray),
             Surface::Transformed(s) => s.intersect(ray),
+        }
+    }
+
+    #[inline]
+    fn intersect_t(&self, ray: &Ray) -> Option<f64> {
+        match self {
+            Surface::Sphere(s) => s.intersect_t(ray),
+            Surface::Plane(s) => s.intersect_t(ray),
+            Surface::Triangle(s) => s.intersect_t(ray),
+            Surface::Polygon(s) => s.intersect_t(ray),
+            Surface::Box(s) => s.intersect_t(ray),
+            Surface::Cylinder(s) => s.intersect_t(ray),
+            Surface::Cone(s) => s.intersect_t(ray),
+            Surface::Transformed(s) => s.intersect_t(ray),
         }
     }
 

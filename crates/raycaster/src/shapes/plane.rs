@@ -60,6 +60,11 @@ impl Shape for Plane {
     }
 
     #[inline]
+    fn intersect_t(&self, ray: &Ray) -> Option<f64> {
+        self.hit_t(ray)
+    }
+
+    #[inline]
     fn occluded(&self, ray: &Ray) -> bool {
         self.hit_t(ray).is_some()
     }

@@ -264,6 +264,10 @@ impl Shape for Polygon {
         Some(hit)
     }
 
+    fn intersect_t(&self, ray: &Ray) -> Option<f64> {
+        self.hit_t(ray).map(|(t, _)| t)
+    }
+
     fn occluded(&self, ray: &Ray) -> bool {
         self.hit_t(ray).is_some()
     }

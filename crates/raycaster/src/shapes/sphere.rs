@@ -44,10 +44,29 @@ impl Sphere {
         let oc = ray.origin - self.center;
         let a = ray.dir.length_squared();
         let b_half = oc.dot(ray.dir);
-        let f = oc - (b_half / a) * ray.dir;
-        let lf = f.length();
+        if a == 0.0 {
+            return None;
+        }
+        let inv_a = 1.0 / a;
+        // Parameter of the closest approach to the centre: when the whole
+        // sphere lies outside (t_min, t_max) there is nothing to solve.
+        // (Cheap culling for scenes of many overlapping spheres.)
+        let t_center = -b_half * inv_a;
+        let t_radius = self.radius * inv_a.sqrt() * (1.0 + 1e-9);
+        if t_center - t_radius >= ray.t_max || t_center + t_radius <= ray.t_min {
+            return None;
+        }
+        let f = oc + t_center * ray.dir;
+        let r2 = self.radius * self.radius;
+        let lf2 = f.length_squared();
+        // Clear misses are rejected before any square root; near tangency
+        // the factored form below decides.
+        if lf2 > r2 * (1.0 + 1e-6) {
+            return None;
+        }
+        let lf = lf2.sqrt();
         let disc = a * (self.radius - lf) * (self.radius + lf);
-        if disc < 0.0 || a == 0.0 {
+        if disc < 0.0 {
             return None;
         }
         // c = |oc|² − r², as (|oc| − r)(|oc| + r) for the same reason.
@@ -57,7 +76,7 @@ impl Sphere {
         if q == 0.0 {
             return Some((0.0, 0.0));
         }
-        let (t0, t1) = (q / a, c / q);
+        let (t0, t1) = (q * inv_a, c / q);
         Some(if t0 <= t1 { (t0, t1) } else { (t1, t0) })
     }
 
@@ -89,6 +108,11 @@ impl Shape for Sphere {
         let u = 0.5 + n.x.atan2(n.z) / (2.0 * PI);
         let v = 1.0 - n.y.clamp(-1.0, 1.0).acos() / PI;
         Some(Hit::new(t, point, error, n, Vec2::new(u, v)))
+    }
+
+    #[inline]
+    fn intersect_t(&self, ray: &Ray) -> Option<f64> {
+        self.closest_root(ray)
     }
 
     #[inline]

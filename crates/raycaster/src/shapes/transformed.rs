@@ -63,6 +63,10 @@ impl Shape for Transformed {
         Some(hit)
     }
 
+    fn intersect_t(&self, ray: &Ray) -> Option<f64> {
+        self.inner.intersect_t(&self.to_object(ray))
+    }
+
     fn occluded(&self, ray: &Ray) -> bool {
         self.inner.occluded(&self.to_object(ray))
     }

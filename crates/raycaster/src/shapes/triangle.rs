@@ -172,6 +172,11 @@ impl Shape for Triangle {
     }
 
     #[inline]
+    fn intersect_t(&self, ray: &Ray) -> Option<f64> {
+        self.barycentric(ray).map(|b| b.t)
+    }
+
+    #[inline]
     fn occluded(&self, ray: &Ray) -> bool {
         self.barycentric(ray).is_some()
     }
