@@ -20,16 +20,16 @@ pub struct BenchArgs {
     /// Scene file (.toml, .json, .nff).
     pub scene: PathBuf,
     /// Image width (overrides the scene).
-    #[arg(long)]
+    #[arg(long, value_parser = crate::render::at_least_one::<u32>)]
     pub width: Option<u32>,
     /// Image height (overrides the scene).
-    #[arg(long)]
+    #[arg(long, value_parser = crate::render::at_least_one::<u32>)]
     pub height: Option<u32>,
     /// Passes per mode; the fastest is reported.
     #[arg(long, default_value_t = 5)]
     pub reps: usize,
     /// Thread count of the multi-threaded runs (default: all cores).
-    #[arg(long)]
+    #[arg(long, value_parser = crate::render::at_least_one::<usize>)]
     pub threads: Option<usize>,
 }
 

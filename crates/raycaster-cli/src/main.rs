@@ -14,7 +14,13 @@ use std::process::ExitCode;
 ///
 /// With no command it renders the built-in showcase scene to showcase.png.
 #[derive(Parser, Debug)]
-#[command(name = "raycaster", version, about, long_about = None)]
+#[command(
+    name = "raycaster",
+    version,
+    about,
+    long_about = None,
+    after_help = "Examples:\n  raycaster                                  render the built-in showcase to showcase.png\n  raycaster render scene.toml -o out.png     render a scene\n  raycaster render balls.nff --samples 4 --aov aov.exr\n  raycaster info scene.toml\n\nRun 'raycaster render --help' for the rendering options (--width, --height, --samples, --threads, --aov, --quiet)."
+)]
 struct Cli {
     #[command(subcommand)]
     command: Option<Command>,

@@ -17,16 +17,16 @@ pub struct RenderArgs {
     #[arg(short, long, value_name = "OUT")]
     pub output: Option<PathBuf>,
     /// Image width in pixels (overrides the scene).
-    #[arg(long, value_name = "W")]
+    #[arg(long, value_name = "W", value_parser = at_least_one::<u32>)]
     pub width: Option<u32>,
     /// Image height in pixels (overrides the scene).
-    #[arg(long, value_name = "H")]
+    #[arg(long, value_name = "H", value_parser = at_least_one::<u32>)]
     pub height: Option<u32>,
     /// Rays per pixel, stratified and jittered (overrides the scene).
-    #[arg(long, value_name = "N")]
+    #[arg(long, value_name = "N", value_parser = at_least_one::<u32>)]
     pub samples: Option<u32>,
     /// Worker threads (default: all cores).
-    #[arg(long, value_name = "N")]
+    #[arg(long, value_name = "N", value_parser = at_least_one::<usize>)]
     pub threads: Option<usize>,
     /// Also write AOVs of the pixel-centre rays (Z, N.X/Y/Z, id, prim, u, v) to this .exr file.
     #[arg(long, value_name = "FILE.exr")]
@@ -54,9 +54,6 @@ pub fn run(args: RenderArgs) -> Result<(), Failure> {
                 aov.display()
             )));
         }
-    }
-    if args.threads == Some(0) {
-        return Err(Failure::Usage("--threads must be at least 1".into()));
     }
     let scene = load_scene(args.scene.as_deref(), |d| {
         if let Some(w) = args.width {
@@ -144,4 +141,13 @@ fn default_output(scene: Option<&Path>) -> PathBuf {
         Some(stem) => PathBuf::from(stem).with_extension("png"),
         None => PathBuf::from("showcase.png"),
     }
+}
+
+/// Parses a count that must be at least 1.
+pub fn at_least_one<T: std::str::FromStr + PartialEq + From<u8>>(s: &str) -> Result<T, String> {
+    let n: T = s.parse().map_err(|_| format!("`{s}` is not a whole number"))?;
+    if n == T::from(0) {
+        return Err("must be at least 1".into());
+    }
+    Ok(n)
 }

@@ -328,8 +328,6 @@ fn negative_and_zero_radius_must_be_positive() {
 
 /// Better than the header: the line of the offending field, and its name.
 #[test]
-#[ignore = "bug: field errors inside [[objects]] point at the object's header (TOML) or its closing brace \
-            (JSON) and do not name the field"]
 fn object_field_errors_point_at_the_field_and_name_it() {
     let dir = tempdir();
     let scene = format!("{HEADER}[[objects]]\ntype = \"sphere\"\ncenter = [0, 0, 0]\nradius = -1\n");
@@ -381,8 +379,6 @@ fn zero_width_on_the_command_line_is_refused() {
 /// The file says `width = 8`; a message blaming `x.toml:4` for a width of 0
 /// sends the user to the wrong place.
 #[test]
-#[ignore = "bug: `--width 0` / `--height 0` / `--samples 0` are reported as errors in the scene file (at its \
-            [image] line) instead of naming the option"]
 fn zero_size_options_name_the_option_not_the_file() {
     let dir = tempdir();
     write(&dir, "x.toml", HEADER);
@@ -702,7 +698,6 @@ fn render_help_mentions_samples() {
 }
 
 #[test]
-#[ignore = "the top-level help lists only the subcommands; it does not mention --samples (see report)"]
 fn top_level_help_mentions_samples() {
     let dir = tempdir();
     raycaster(&dir)

@@ -441,293 +441,345 @@ pub const NOT_YET_SUPPORTED: &[&str] = &[
 ];
 
 // ---- Native (TOML/JSON) object schema -------------------------------------
+//
+// An `[[objects]]` table is read key by key rather than through a serde
+// tagged enum: a tagged enum buffers the whole table first, which loses the
+// position of each value, so an error would point at the table's header
+// instead of the bad value. Every key has one meaning whatever the object
+// type, so each value is checked as it is read, inside its own
+// deserialiser, and the parser's error carries the value's line and column.
 
-/// The serde form of one `[[objects]]` table; every variant repeats the
-/// common `material` and `transform` so that unknown keys are refused.
-#[derive(Deserialize)]
-#[serde(tag = "type", rename_all = "snake_case", deny_unknown_fields)]
-enum RawObject {
-    Sphere {
-        #[serde(deserialize_with = "vec3")]
-        center: V3,
-        #[serde(deserialize_with = "positive")]
-        radius: f64,
-        #[serde(default)]
-        material: Option<String>,
-        #[serde(default)]
-        transform: Vec<TransformStep>,
-    },
-    Plane {
-        #[serde(deserialize_with = "vec3")]
-        point: V3,
-        #[serde(deserialize_with = "nonzero_vec3")]
-        normal: V3,
-        #[serde(default)]
-        material: Option<String>,
-        #[serde(default)]
-        transform: Vec<TransformStep>,
-    },
-    Triangle {
-        #[serde(deserialize_with = "vec3_list")]
-        vertices: Vec<V3>,
-        #[serde(default, deserialize_with = "opt_vec3_list")]
-        normals: Option<Vec<V3>>,
-        #[serde(default, deserialize_with = "opt_colour_list")]
-        colors: Option<Vec<V3>>,
-        #[serde(default, deserialize_with = "opt_uv_list")]
-        uvs: Option<Vec<[f64; 2]>>,
-        #[serde(default)]
-        material: Option<String>,
-        #[serde(default)]
-        transform: Vec<TransformStep>,
-    },
-    Polygon {
-        #[serde(deserialize_with = "vec3_list")]
-        vertices: Vec<V3>,
-        #[serde(default, deserialize_with = "opt_vec3_list")]
-        normals: Option<Vec<V3>>,
-        #[serde(default, deserialize_with = "opt_colour_list")]
-        colors: Option<Vec<V3>>,
-        #[serde(default, deserialize_with = "opt_uv_list")]
-        uvs: Option<Vec<[f64; 2]>>,
-        #[serde(default)]
-        material: Option<String>,
-        #[serde(default)]
-        transform: Vec<TransformStep>,
-    },
-    Box {
-        #[serde(deserialize_with = "vec3")]
-        min: V3,
-        #[serde(deserialize_with = "vec3")]
-        max: V3,
-        #[serde(default)]
-        material: Option<String>,
-        #[serde(default)]
-        transform: Vec<TransformStep>,
-    },
-    Cylinder {
-        #[serde(deserialize_with = "vec3")]
-        base: V3,
-        #[serde(deserialize_with = "vec3")]
-        apex: V3,
-        #[serde(deserialize_with = "positive")]
-        radius: f64,
-        #[serde(default = "yes")]
-        capped: bool,
-        #[serde(default)]
-        material: Option<String>,
-        #[serde(default)]
-        transform: Vec<TransformStep>,
-    },
-    Cone {
-        #[serde(deserialize_with = "vec3")]
-        base: V3,
-        #[serde(deserialize_with = "non_negative")]
-        base_radius: f64,
-        #[serde(deserialize_with = "vec3")]
-        apex: V3,
-        #[serde(deserialize_with = "non_negative")]
-        apex_radius: f64,
-        #[serde(default = "yes")]
-        capped: bool,
-        #[serde(default)]
-        material: Option<String>,
-        #[serde(default)]
-        transform: Vec<TransformStep>,
-    },
-    Ellipsoid {
-        #[serde(deserialize_with = "vec3")]
-        center: V3,
-        #[serde(deserialize_with = "positive_vec3")]
-        radii: V3,
-        #[serde(default)]
-        material: Option<String>,
-        #[serde(default)]
-        transform: Vec<TransformStep>,
-    },
-    Quadric(NotYet<0>),
-    Torus(NotYet<1>),
-    Superquadric(NotYet<2>),
-    BezierPatch(NotYet<3>),
-    Implicit(NotYet<4>),
-    Mesh(NotYet<5>),
-    Scene(NotYet<6>),
-    Instance(NotYet<7>),
+/// How the value of one object key is read and checked.
+#[derive(Clone, Copy)]
+enum Kind {
+    Vec3,
+    NonZeroVec3,
+    PositiveVec3,
+    Positive,
+    NonNegative,
+    Bool,
+    Points,
+    Colours,
+    Uvs,
+    Text,
+    Transform,
 }
 
-/// Deserialises any table and then refuses it, naming the object type
-/// `NOT_YET_SUPPORTED[N]`.
-struct NotYet<const N: usize>;
+/// The value of one object key.
+enum Value {
+    V3(V3),
+    Number(f64),
+    Bool(bool),
+    Points(Vec<V3>),
+    Uvs(Vec<[f64; 2]>),
+    Text(String),
+    Transform(Vec<TransformStep>),
+}
 
-impl<'de, const N: usize> Deserialize<'de> for NotYet<N> {
-    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+/// Object keys and how each is read.
+const OBJECT_KEYS: &[(&str, Kind)] = &[
+    ("center", Kind::Vec3),
+    ("radius", Kind::Positive),
+    ("point", Kind::Vec3),
+    ("normal", Kind::NonZeroVec3),
+    ("vertices", Kind::Points),
+    ("normals", Kind::Points),
+    ("colors", Kind::Colours),
+    ("uvs", Kind::Uvs),
+    ("min", Kind::Vec3),
+    ("max", Kind::Vec3),
+    ("base", Kind::Vec3),
+    ("apex", Kind::Vec3),
+    ("capped", Kind::Bool),
+    ("base_radius", Kind::NonNegative),
+    ("apex_radius", Kind::NonNegative),
+    ("radii", Kind::PositiveVec3),
+    ("material", Kind::Text),
+    ("transform", Kind::Transform),
+];
+
+/// Object types built by this version: (name, required keys, optional keys).
+const OBJECT_TYPES: &[(&str, &[&str], &[&str])] = &[
+    ("sphere", &["center", "radius"], &[]),
+    ("plane", &["point", "normal"], &[]),
+    ("triangle", &["vertices"], &["normals", "colors", "uvs"]),
+    ("polygon", &["vertices"], &["normals", "colors", "uvs"]),
+    ("box", &["min", "max"], &[]),
+    ("cylinder", &["base", "apex", "radius"], &["capped"]),
+    ("cone", &["base", "base_radius", "apex", "apex_radius"], &["capped"]),
+    ("ellipsoid", &["center", "radii"], &[]),
+];
+
+/// Keys every object type accepts.
+const COMMON_KEYS: &[&str] = &["type", "material", "transform"];
+
+/// Reads one key's value, prefixing any error with the key's name.
+struct ValueSeed {
+    key: &'static str,
+    kind: Kind,
+}
+
+impl<'de> de::DeserializeSeed<'de> for ValueSeed {
+    type Value = Value;
+
+    fn deserialize<D: Deserializer<'de>>(self, d: D) -> Result<Value, D::Error> {
+        let r = match self.kind {
+            Kind::Vec3 => vec3(d).map(Value::V3),
+            Kind::NonZeroVec3 => nonzero_vec3(d).map(Value::V3),
+            Kind::PositiveVec3 => positive_vec3(d).map(Value::V3),
+            Kind::Positive => positive(d).map(Value::Number),
+            Kind::NonNegative => non_negative(d).map(Value::Number),
+            Kind::Bool => bool::deserialize(d).map(Value::Bool),
+            Kind::Points => vec3_list(d).map(Value::Points),
+            Kind::Colours => opt_colour_list(d).map(|c| Value::Points(c.unwrap_or_default())),
+            Kind::Uvs => opt_uv_list(d).map(|c| Value::Uvs(c.unwrap_or_default())),
+            Kind::Text => String::deserialize(d).map(Value::Text),
+            Kind::Transform => Vec::<TransformStep>::deserialize(d).map(Value::Transform),
+        };
+        r.map_err(|e| de::Error::custom(format!("`{}`: {e}", self.key)))
+    }
+}
+
+/// Reads a value only to fail on it with `message`, so that the error
+/// points at that value.
+struct Reject(String);
+
+impl<'de> de::DeserializeSeed<'de> for Reject {
+    type Value = ();
+
+    fn deserialize<D: Deserializer<'de>>(self, d: D) -> Result<(), D::Error> {
         IgnoredAny::deserialize(d)?;
+        Err(de::Error::custom(self.0))
+    }
+}
+
+/// Checks the `type` string as it is read.
+struct TypeSeed;
+
+impl<'de> de::DeserializeSeed<'de> for TypeSeed {
+    type Value = usize;
+
+    fn deserialize<D: Deserializer<'de>>(self, d: D) -> Result<usize, D::Error> {
+        let name = String::deserialize(d)?;
+        if let Some(i) = OBJECT_TYPES.iter().position(|(n, _, _)| *n == name) {
+            return Ok(i);
+        }
+        if NOT_YET_SUPPORTED.contains(&name.as_str()) {
+            return Err(de::Error::custom(format!(
+                "object type `{name}` is part of the scene format but is not supported by this version of raycaster yet"
+            )));
+        }
+        let known: Vec<&str> = OBJECT_TYPES.iter().map(|(n, _, _)| *n).collect();
         Err(de::Error::custom(format!(
-            "object type `{}` is part of the scene format but is not supported by this version of raycaster yet",
-            NOT_YET_SUPPORTED[N]
+            "unknown object type `{name}`: expected one of {}",
+            known.join(", ")
         )))
     }
 }
 
+struct ObjectVisitor;
+
+impl<'de> Visitor<'de> for ObjectVisitor {
+    type Value = ObjectDesc;
+
+    fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+        f.write_str("an object table with a `type`")
+    }
+
+    fn visit_map<A: de::MapAccess<'de>>(self, mut map: A) -> Result<ObjectDesc, A::Error> {
+        let mut ty: Option<usize> = None;
+        let mut values: Vec<(&'static str, Value)> = Vec::new();
+        let mut unknown: Option<String> = None;
+        while let Some(key) = map.next_key::<String>()? {
+            if key == "type" {
+                ty = Some(map.next_value_seed(TypeSeed)?);
+                continue;
+            }
+            let Some(&(name, kind)) = OBJECT_KEYS.iter().find(|(k, _)| *k == key) else {
+                match ty {
+                    Some(t) => {
+                        let expected = allowed_keys(t).join(", ");
+                        return Err(reject(
+                            &mut map,
+                            format!("unknown key `{key}`: expected one of {expected}"),
+                        ));
+                    }
+                    None => {
+                        // Judged once the type is known (it may be a type
+                        // that is not built yet, which deserves that message).
+                        unknown.get_or_insert(key);
+                        map.next_value::<IgnoredAny>()?;
+                        continue;
+                    }
+                }
+            };
+            if let Some(t) = ty {
+                if !allowed_keys(t).contains(&name) {
+                    let type_name = OBJECT_TYPES[t].0;
+                    let message = format!(
+                        "a {type_name} has no key `{name}`: expected one of {}",
+                        allowed_keys(t).join(", ")
+                    );
+                    return Err(reject(&mut map, message));
+                }
+            }
+            values.push((name, map.next_value_seed(ValueSeed { key: name, kind })?));
+        }
+        let t = ty.ok_or_else(|| de::Error::missing_field("type"))?;
+        if let Some(key) = unknown {
+            let expected = allowed_keys(t).join(", ");
+            return Err(de::Error::custom(format!(
+                "unknown key `{key}`: expected one of {expected}"
+            )));
+        }
+        build_object(t, values)
+    }
+}
+
+/// An error located at the map's next value.
+fn reject<'de, A: de::MapAccess<'de>>(map: &mut A, message: String) -> A::Error {
+    match map.next_value_seed(Reject(message.clone())) {
+        Err(e) => e,
+        Ok(()) => de::Error::custom(message),
+    }
+}
+
+fn allowed_keys(t: usize) -> Vec<&'static str> {
+    let (_, required, optional) = OBJECT_TYPES[t];
+    required.iter().chain(optional).chain(COMMON_KEYS).copied().collect()
+}
+
+/// Assembles a shape from its checked key values.
+fn build_object<E: de::Error>(t: usize, values: Vec<(&'static str, Value)>) -> Result<ObjectDesc, E> {
+    let (type_name, required, _) = OBJECT_TYPES[t];
+    for key in values.iter().map(|(k, _)| *k) {
+        if !allowed_keys(t).contains(&key) {
+            return Err(E::custom(format!(
+                "a {type_name} has no key `{key}`: expected one of {}",
+                allowed_keys(t).join(", ")
+            )));
+        }
+    }
+    if let Some(missing) = required.iter().find(|r| !values.iter().any(|(k, _)| k == *r)) {
+        return Err(E::custom(format!("a {type_name} needs `{missing}`")));
+    }
+    let mut material = None;
+    let mut transform = Vec::new();
+    let mut v3s: BTreeMap<&str, V3> = BTreeMap::new();
+    let mut numbers: BTreeMap<&str, f64> = BTreeMap::new();
+    let mut lists: BTreeMap<&str, Vec<V3>> = BTreeMap::new();
+    let mut uvs = None;
+    let mut capped = true;
+    for (key, value) in values {
+        match value {
+            Value::V3(v) => {
+                v3s.insert(key, v);
+            }
+            Value::Number(x) => {
+                numbers.insert(key, x);
+            }
+            Value::Bool(b) => capped = b,
+            Value::Points(p) => {
+                lists.insert(key, p);
+            }
+            Value::Uvs(u) => uvs = Some(u),
+            Value::Text(s) => material = Some(s),
+            Value::Transform(steps) => transform = steps,
+        }
+    }
+    let v = |k: &str| v3s[k];
+    let n = |k: &str| numbers[k];
+    let shape = match type_name {
+        "sphere" => ShapeDesc::Sphere {
+            center: v("center"),
+            radius: n("radius"),
+        },
+        "plane" => ShapeDesc::Plane {
+            point: v("point"),
+            normal: v("normal"),
+        },
+        "triangle" | "polygon" => {
+            let vertices = lists.remove("vertices").unwrap_or_default();
+            let data = VertexData {
+                normals: lists.remove("normals"),
+                colors: lists.remove("colors"),
+                uvs,
+            };
+            let count = vertices.len();
+            for (what, len) in [
+                ("normals", data.normals.as_ref().map(Vec::len)),
+                ("colors", data.colors.as_ref().map(Vec::len)),
+                ("uvs", data.uvs.as_ref().map(Vec::len)),
+            ] {
+                if let Some(len) = len.filter(|&l| l != count) {
+                    return Err(E::custom(format!(
+                        "`{what}` has {len} entries but there are {count} vertices"
+                    )));
+                }
+            }
+            if type_name == "triangle" {
+                let vertices: [V3; 3] = vertices
+                    .try_into()
+                    .map_err(|v: Vec<V3>| E::custom(format!("a triangle needs exactly 3 vertices, got {}", v.len())))?;
+                ShapeDesc::Triangle { vertices, data }
+            } else {
+                if count < 3 {
+                    return Err(E::custom(format!("a polygon needs at least 3 vertices, got {count}")));
+                }
+                ShapeDesc::Polygon { vertices, data }
+            }
+        }
+        "box" => {
+            let (min, max) = (v("min"), v("max"));
+            if (0..3).any(|i| min[i] >= max[i]) {
+                return Err(E::custom(format!(
+                    "a box needs min < max on every axis, got min {min:?} and max {max:?}"
+                )));
+            }
+            ShapeDesc::Box { min, max }
+        }
+        "cylinder" => {
+            if v("base") == v("apex") {
+                return Err(E::custom("a cylinder's base and apex must differ"));
+            }
+            ShapeDesc::Cylinder {
+                base: v("base"),
+                apex: v("apex"),
+                radius: n("radius"),
+                capped,
+            }
+        }
+        "cone" => {
+            if v("base") == v("apex") {
+                return Err(E::custom("a cone's base and apex must differ"));
+            }
+            if n("base_radius") == 0.0 && n("apex_radius") == 0.0 {
+                return Err(E::custom("a cone needs a positive base_radius or apex_radius"));
+            }
+            ShapeDesc::Cone {
+                base: v("base"),
+                base_radius: n("base_radius"),
+                apex: v("apex"),
+                apex_radius: n("apex_radius"),
+                capped,
+            }
+        }
+        "ellipsoid" => ShapeDesc::Ellipsoid {
+            center: v("center"),
+            radii: v("radii"),
+        },
+        other => unreachable!("OBJECT_TYPES lists `{other}` but build_object does not build it"),
+    };
+    Ok(ObjectDesc {
+        shape,
+        material,
+        transform,
+    })
+}
+
 impl<'de> Deserialize<'de> for ObjectDesc {
     fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
-        fn data(normals: Option<Vec<V3>>, colors: Option<Vec<V3>>, uvs: Option<Vec<[f64; 2]>>) -> VertexData {
-            VertexData { normals, colors, uvs }
-        }
-        fn count<E: de::Error, T>(what: &str, list: &Option<Vec<T>>, n: usize) -> Result<(), E> {
-            match list {
-                Some(l) if l.len() != n => Err(E::custom(format!(
-                    "`{what}` has {} entries but there are {n} vertices",
-                    l.len()
-                ))),
-                _ => Ok(()),
-            }
-        }
-        let (shape, material, transform) = match RawObject::deserialize(d)? {
-            RawObject::Sphere {
-                center,
-                radius,
-                material,
-                transform,
-            } => (ShapeDesc::Sphere { center, radius }, material, transform),
-            RawObject::Plane {
-                point,
-                normal,
-                material,
-                transform,
-            } => (ShapeDesc::Plane { point, normal }, material, transform),
-            RawObject::Triangle {
-                vertices,
-                normals,
-                colors,
-                uvs,
-                material,
-                transform,
-            } => {
-                let vertices: [V3; 3] = vertices.try_into().map_err(|v: Vec<V3>| {
-                    de::Error::custom(format!("a triangle needs exactly 3 vertices, got {}", v.len()))
-                })?;
-                count::<D::Error, _>("normals", &normals, 3)?;
-                count::<D::Error, _>("colors", &colors, 3)?;
-                count::<D::Error, _>("uvs", &uvs, 3)?;
-                (
-                    ShapeDesc::Triangle {
-                        vertices,
-                        data: data(normals, colors, uvs),
-                    },
-                    material,
-                    transform,
-                )
-            }
-            RawObject::Polygon {
-                vertices,
-                normals,
-                colors,
-                uvs,
-                material,
-                transform,
-            } => {
-                if vertices.len() < 3 {
-                    return Err(de::Error::custom(format!(
-                        "a polygon needs at least 3 vertices, got {}",
-                        vertices.len()
-                    )));
-                }
-                let n = vertices.len();
-                count::<D::Error, _>("normals", &normals, n)?;
-                count::<D::Error, _>("colors", &colors, n)?;
-                count::<D::Error, _>("uvs", &uvs, n)?;
-                (
-                    ShapeDesc::Polygon {
-                        vertices,
-                        data: data(normals, colors, uvs),
-                    },
-                    material,
-                    transform,
-                )
-            }
-            RawObject::Box {
-                min,
-                max,
-                material,
-                transform,
-            } => {
-                if (0..3).any(|i| min[i] >= max[i]) {
-                    return Err(de::Error::custom(format!(
-                        "a box needs min < max on every axis, got min {min:?} and max {max:?}"
-                    )));
-                }
-                (ShapeDesc::Box { min, max }, material, transform)
-            }
-            RawObject::Cylinder {
-                base,
-                apex,
-                radius,
-                capped,
-                material,
-                transform,
-            } => {
-                if base == apex {
-                    return Err(de::Error::custom("a cylinder's base and apex must differ"));
-                }
-                (
-                    ShapeDesc::Cylinder {
-                        base,
-                        apex,
-                        radius,
-                        capped,
-                    },
-                    material,
-                    transform,
-                )
-            }
-            RawObject::Cone {
-                base,
-                base_radius,
-                apex,
-                apex_radius,
-                capped,
-                material,
-                transform,
-            } => {
-                if base == apex {
-                    return Err(de::Error::custom("a cone's base and apex must differ"));
-                }
-                if base_radius == 0.0 && apex_radius == 0.0 {
-                    return Err(de::Error::custom("a cone needs a positive base_radius or apex_radius"));
-                }
-                (
-                    ShapeDesc::Cone {
-                        base,
-                        base_radius,
-                        apex,
-                        apex_radius,
-                        capped,
-                    },
-                    material,
-                    transform,
-                )
-            }
-            RawObject::Ellipsoid {
-                center,
-                radii,
-                material,
-                transform,
-            } => (ShapeDesc::Ellipsoid { center, radii }, material, transform),
-            RawObject::Quadric(_)
-            | RawObject::Torus(_)
-            | RawObject::Superquadric(_)
-            | RawObject::BezierPatch(_)
-            | RawObject::Implicit(_)
-            | RawObject::Mesh(_)
-            | RawObject::Scene(_)
-            | RawObject::Instance(_) => unreachable!("NotYet always fails to deserialise"),
-        };
-        Ok(ObjectDesc {
-            shape,
-            material,
-            transform,
-        })
+        d.deserialize_map(ObjectVisitor)
     }
 }
 
@@ -854,10 +906,6 @@ fn list_of<'de, D: Deserializer<'de>, const N: usize>(d: D, what: &'static str) 
 
 fn vec3_list<'de, D: Deserializer<'de>>(d: D) -> Result<Vec<V3>, D::Error> {
     list_of::<D, 3>(d, "points [x, y, z]")
-}
-
-fn opt_vec3_list<'de, D: Deserializer<'de>>(d: D) -> Result<Option<Vec<V3>>, D::Error> {
-    vec3_list(d).map(Some)
 }
 
 fn opt_colour_list<'de, D: Deserializer<'de>>(d: D) -> Result<Option<Vec<V3>>, D::Error> {
