@@ -19,6 +19,11 @@
 //!   `hither` (the near plane of z-buffer renderers) is read and ignored: a
 //!   ray tracer sees everything in front of the eye. `resolution` is the
 //!   image size. A file must have exactly one `v`.
+//! - **Colours.** NFF colours are display values: the SPD's renderers put
+//!   shaded values straight into the frame buffer, and POV-Ray renders the
+//!   SPD's POV-Ray files that way. So `b`, `f` and `l` colours are decoded
+//!   from sRGB to linear (see [`display_to_linear`]); the PNG output encodes
+//!   them back, so the background keeps exactly its NFF value.
 //! - **Background.** `b`, black when absent.
 //! - **Lights.** Each `l` is a point light, white unless it carries a colour.
 //!   NFF deliberately leaves intensity open; the SPD readme suggests giving
@@ -212,11 +217,27 @@ pub fn parse_nff(source: &str, file: &Path) -> Result<SceneDescription, SceneErr
 /// The relative intensity of each of `light_count` NFF lights, also used for
 /// every channel of the ambient light.
 ///
+/// (The colour rule, for reference: NFF colours are display values; see
+/// [`display_to_linear`].)
+///
 /// NFF leaves light intensity unspecified. The SPD readme suggests
 /// sqrt(N)/(2N) = 1/(2·sqrt(N)) for each of N lights and for the ambient
 /// term, so that the total grows only with sqrt(N) and scenes with many
 /// lights do not wash out. A scene without lights gets the one-light value
 /// (0.5) as ambient.
+/// NFF colours (`b`, `f`, `l`) are display values — the SPD dates from
+/// renderers that wrote shaded values straight to the frame buffer, and
+/// POV-Ray renders the SPD's own POV-Ray files that way — so they are decoded
+/// from sRGB to the linear values our shading uses; the PNG output encodes
+/// them back, and an unlit background keeps exactly its NFF value.
+pub fn display_to_linear(x: f64) -> f64 {
+    if x <= 0.040_45 {
+        x / 12.92
+    } else {
+        ((x + 0.055) / 1.055).powf(2.4)
+    }
+}
+
 fn spd_light_intensity(light_count: usize) -> f64 {
     let n = light_count.max(1) as f64;
     n.sqrt() / (2.0 * n)
@@ -439,7 +460,7 @@ impl<'a> Parser<'a> {
     fn colour(&mut self, ctx: Ctx, what: fmt::Arguments<'_>) -> Result<V3, SceneError> {
         let mut c = [0.0; 3];
         for (x, channel) in c.iter_mut().zip(CHANNELS) {
-            *x = self.non_negative(ctx, format_args!("{channel} of {what}"))?;
+            *x = display_to_linear(self.non_negative(ctx, format_args!("{channel} of {what}"))?);
         }
         Ok(c)
     }
@@ -732,7 +753,11 @@ pp 3
         assert_eq!(d.image.width, 640);
         assert_eq!(d.image.height, 512);
         assert_eq!(d.image.samples, 1);
-        assert_eq!(d.image.background, [0.1, 0.2, 0.3]);
+        let lin = |c: [f64; 3]| c.map(display_to_linear);
+        assert_eq!(d.image.background, lin([0.1, 0.2, 0.3]));
+        // Display values decode to linear ones: 0.5 is about 0.214.
+        assert!((display_to_linear(0.5) - 0.214).abs() < 1e-3);
+        assert_eq!((display_to_linear(0.0), display_to_linear(1.0)), (0.0, 1.0));
 
         let i = 2f64.sqrt() / 4.0;
         assert_eq!(d.render.ambient, [i; 3]);
@@ -748,7 +773,7 @@ pp 3
                 },
                 LightDesc::Point {
                     position: [4.0, 5.0, 6.0],
-                    color: [0.5, 0.25, 1.0],
+                    color: lin([0.5, 0.25, 1.0]),
                     intensity: i
                 },
             ]
@@ -758,7 +783,7 @@ pp 3
         assert_eq!(
             d.materials["nff_f1"],
             MaterialDesc {
-                color: [1.0, 0.5, 0.0],
+                color: lin([1.0, 0.5, 0.0]),
                 ambient: 0.7,
                 diffuse: 0.7,
                 specular: 0.3,
@@ -1328,7 +1353,7 @@ pp 3
                     assert!(matches!(d.objects[0].shape, ShapeDesc::Polygon { .. }));
                     assert_eq!(counts(&d).spheres, 10);
                     assert_eq!(d.lights.len(), 3);
-                    assert_eq!(d.image.background, [0.078, 0.361, 0.753]);
+                    assert_eq!(d.image.background, [0.078, 0.361, 0.753].map(display_to_linear));
                 }
                 "gears-1.nff" => {
                     assert_eq!(d.objects.len(), 147);
