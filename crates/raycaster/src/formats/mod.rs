@@ -5,6 +5,7 @@ pub mod locate;
 pub mod native;
 pub mod nff;
 
+use crate::scene::description::ShapeDesc;
 use crate::scene::{Scene, SceneDescription};
 use crate::SceneError;
 use locate::Syntax;
@@ -41,8 +42,15 @@ impl LoadedScene {
     }
 }
 
-/// Parses scene text whose format is given by `file`'s extension.
+/// Parses scene text whose format is given by `file`'s extension; `scene`
+/// objects are read in from their files.
 pub fn parse(source: String, file: &Path) -> Result<LoadedScene, SceneError> {
+    let mut loaded = parse_without_includes(source, file)?;
+    loaded.expand_includes(0)?;
+    Ok(loaded)
+}
+
+fn parse_without_includes(source: String, file: &Path) -> Result<LoadedScene, SceneError> {
     let ext = file.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
     let (description, syntax) = match ext.as_deref() {
         Some("toml") => (native::parse_toml(&source, file)?, Some(Syntax::Toml)),
@@ -64,6 +72,80 @@ pub fn parse(source: String, file: &Path) -> Result<LoadedScene, SceneError> {
         syntax,
         file: file.to_path_buf(),
     })
+}
+
+/// How deep `scene` objects may include scenes that include scenes.
+const MAX_INCLUDE_DEPTH: usize = 8;
+
+impl LoadedScene {
+    /// An error at `path` (e.g. `objects[2].file`) of this file.
+    fn error_at(&self, path: &str, message: String) -> SceneError {
+        match self.syntax.and_then(|s| locate::locate(&self.source, s, path)) {
+            Some((line, col)) => SceneError::at(&self.file, line, Some(col), message),
+            None => SceneError::new(&self.file, message),
+        }
+    }
+
+    /// Replaces every `scene` object by a group of that file's objects and
+    /// lights. The included materials join this scene's, renamed
+    /// `FILE:NAME` so that two included files cannot clash; the included
+    /// camera and image settings are ignored.
+    fn expand_includes(&mut self, depth: usize) -> Result<(), SceneError> {
+        let dir = self.file.parent().map(Path::to_path_buf).unwrap_or_default();
+        for i in 0..self.description.objects.len() {
+            let ShapeDesc::Scene { file } = &self.description.objects[i].shape else {
+                continue;
+            };
+            let file = file.clone();
+            if depth >= MAX_INCLUDE_DEPTH {
+                return Err(self.error_at(
+                    &format!("objects[{i}].file"),
+                    format!("`{file}` is included {MAX_INCLUDE_DEPTH} levels deep: is a scene including itself?"),
+                ));
+            }
+            let path = dir.join(&file);
+            let bytes = std::fs::read(&path).map_err(|e| {
+                self.error_at(
+                    &format!("objects[{i}].file"),
+                    format!("cannot read the scene `{}`: {e}", path.display()),
+                )
+            })?;
+            let text = String::from_utf8(bytes).map_err(|_| {
+                self.error_at(
+                    &format!("objects[{i}].file"),
+                    format!("`{}` is not a text scene file", path.display()),
+                )
+            })?;
+            let mut inner = parse_without_includes(text, &path)?;
+            inner.expand_includes(depth + 1)?;
+            let prefix = format!("{file}:");
+            let inner = inner.description;
+            for (name, m) in inner.materials {
+                self.description.materials.insert(format!("{prefix}{name}"), m);
+            }
+            let mut objects = inner.objects;
+            for o in &mut objects {
+                rename_materials(o, &prefix);
+            }
+            self.description.objects[i].shape = ShapeDesc::Group {
+                objects,
+                lights: inner.lights,
+            };
+        }
+        Ok(())
+    }
+}
+
+/// Prefixes the material names of `o` (and of a group's members).
+fn rename_materials(o: &mut crate::scene::description::ObjectDesc, prefix: &str) {
+    if let Some(name) = &o.material {
+        o.material = (name != "default").then(|| format!("{prefix}{name}"));
+    }
+    if let ShapeDesc::Group { objects, .. } = &mut o.shape {
+        for m in objects {
+            rename_materials(m, prefix);
+        }
+    }
 }
 
 /// Reads and parses the scene file at `path`.

@@ -130,37 +130,69 @@ impl Scene {
         let mut bounded: Vec<(Surface, SurfaceTag)> = Vec::with_capacity(desc.objects.len());
         let mut unbounded = Vec::new();
         let mut object_types = Vec::with_capacity(desc.objects.len());
+        let mut lights = lights;
         for (i, obj) in desc.objects.iter().enumerate() {
-            let material = match obj.material.as_deref() {
-                None | Some("default") => 0,
-                Some(name) => *by_name.get(name).ok_or_else(|| {
-                    let known: Vec<&str> = desc.materials.keys().map(String::as_str).collect();
-                    err(
-                        format!("objects[{i}].material"),
-                        format!(
-                            "unknown material `{name}` (defined: {})",
-                            if known.is_empty() {
-                                "none".to_string()
-                            } else {
-                                known.join(", ")
-                            }
-                        ),
-                    )
-                })?,
-            };
-            let surface =
-                surface(obj).map_err(|m| err(format!("objects[{i}]"), format!("{} {m}", obj.shape.type_name())))?;
-            let tag = SurfaceTag {
-                object: i as u32,
-                primitive: 0,
-                material,
-            };
             object_types.push(obj.shape.type_name());
-            let b = surface.bounds();
-            if b.is_finite() {
-                bounded.push((surface, tag));
-            } else {
-                unbounded.push((surface, tag));
+            // An included scene is one object whose members are its primitives.
+            let members: Vec<(ObjectDesc, String)> = match &obj.shape {
+                ShapeDesc::Group {
+                    objects,
+                    lights: group_lights,
+                } => {
+                    let t =
+                        transform(&obj.transform).map_err(|m| err(format!("objects[{i}]"), format!("scene {m}")))?;
+                    for (k, l) in group_lights.iter().enumerate() {
+                        let placed = light(l).map_err(|m| err(format!("objects[{i}].lights[{k}]"), m))?;
+                        lights.push(placed_light(placed, &t));
+                    }
+                    objects
+                        .iter()
+                        .enumerate()
+                        .map(|(j, o)| {
+                            let mut o = o.clone();
+                            o.transform.extend(obj.transform.iter().cloned());
+                            (o, format!("objects[{i}] (scene member {j})"))
+                        })
+                        .collect()
+                }
+                ShapeDesc::Scene { file } => {
+                    return Err(err(
+                        format!("objects[{i}]"),
+                        format!("the scene `{file}` was not read in"),
+                    ));
+                }
+                _ => vec![(obj.clone(), format!("objects[{i}]"))],
+            };
+            for (primitive, (member, path)) in members.iter().enumerate() {
+                let material = match member.material.as_deref() {
+                    None | Some("default") => 0,
+                    Some(name) => *by_name.get(name).ok_or_else(|| {
+                        let known: Vec<&str> = desc.materials.keys().map(String::as_str).collect();
+                        err(
+                            format!("{path}.material"),
+                            format!(
+                                "unknown material `{name}` (defined: {})",
+                                if known.is_empty() {
+                                    "none".to_string()
+                                } else {
+                                    known.join(", ")
+                                }
+                            ),
+                        )
+                    })?,
+                };
+                let surface =
+                    surface(member).map_err(|m| err(path.clone(), format!("{} {m}", member.shape.type_name())))?;
+                let tag = SurfaceTag {
+                    object: i as u32,
+                    primitive: primitive as u32,
+                    material,
+                };
+                if surface.bounds().is_finite() {
+                    bounded.push((surface, tag));
+                } else {
+                    unbounded.push((surface, tag));
+                }
             }
         }
 
@@ -213,6 +245,20 @@ fn material(m: &MaterialDesc) -> Material {
                 odd: v3(*odd),
                 scale: *scale,
             },
+        },
+    }
+}
+
+/// A light moved by an including object's transform.
+fn placed_light(l: Light, t: &Transform) -> Light {
+    match l {
+        Light::Point { position, radiance } => Light::Point {
+            position: t.point_to_world(position),
+            radiance,
+        },
+        Light::Directional { to_light, radiance } => Light::Directional {
+            to_light: t.vector_to_world(to_light).normalize(),
+            radiance,
         },
     }
 }
@@ -326,6 +372,9 @@ fn surface(obj: &ObjectDesc) -> Result<Surface, String> {
             *apex_radius,
             *capped,
         ))),
+        ShapeDesc::Scene { .. } | ShapeDesc::Group { .. } => {
+            return Err("cannot be a single surface (it is expanded by the scene builder)".into());
+        }
         ShapeDesc::Ellipsoid { center, radii } => {
             let m = DMat4::from_translation(v3(*center)) * DMat4::from_scale(v3(*radii));
             let t = Transform::from_matrix(m).ok_or("radii must be positive")?;

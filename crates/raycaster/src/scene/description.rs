@@ -410,6 +410,20 @@ pub enum ShapeDesc {
         /// Semi-axes along x, y, z (> 0).
         radii: V3,
     },
+    /// Another scene file, as written; the reader replaces it by a
+    /// [`ShapeDesc::Group`] of that scene's objects and lights.
+    Scene {
+        /// Path, relative to the including file's folder.
+        file: String,
+    },
+    /// Objects and lights of an included scene, placed together by the
+    /// including object's transform; member `i` is primitive `i` of the object.
+    Group {
+        /// The included objects (their materials renamed into the including scene).
+        objects: Vec<ObjectDesc>,
+        /// The included lights.
+        lights: Vec<LightDesc>,
+    },
 }
 
 impl ShapeDesc {
@@ -424,6 +438,7 @@ impl ShapeDesc {
             ShapeDesc::Cylinder { .. } => "cylinder",
             ShapeDesc::Cone { .. } => "cone",
             ShapeDesc::Ellipsoid { .. } => "ellipsoid",
+            ShapeDesc::Scene { .. } | ShapeDesc::Group { .. } => "scene",
         }
     }
 }
@@ -436,7 +451,6 @@ pub const NOT_YET_SUPPORTED: &[&str] = &[
     "bezier_patch",
     "implicit",
     "mesh",
-    "scene",
     "instance",
 ];
 
@@ -496,6 +510,7 @@ const OBJECT_KEYS: &[(&str, Kind)] = &[
     ("radii", Kind::PositiveVec3),
     ("material", Kind::Text),
     ("transform", Kind::Transform),
+    ("file", Kind::Text),
 ];
 
 /// Object types built by this version: (name, required keys, optional keys).
@@ -508,6 +523,7 @@ const OBJECT_TYPES: &[(&str, &[&str], &[&str])] = &[
     ("cylinder", &["base", "apex", "radius"], &["capped"]),
     ("cone", &["base", "base_radius", "apex", "apex_radius"], &["capped"]),
     ("ellipsoid", &["center", "radii"], &[]),
+    ("scene", &["file"], &[]),
 ];
 
 /// Keys every object type accepts.
@@ -664,6 +680,7 @@ fn build_object<E: de::Error>(t: usize, values: Vec<(&'static str, Value)>) -> R
         return Err(E::custom(format!("a {type_name} needs `{missing}`")));
     }
     let mut material = None;
+    let mut file = None;
     let mut transform = Vec::new();
     let mut v3s: BTreeMap<&str, V3> = BTreeMap::new();
     let mut numbers: BTreeMap<&str, f64> = BTreeMap::new();
@@ -683,6 +700,7 @@ fn build_object<E: de::Error>(t: usize, values: Vec<(&'static str, Value)>) -> R
                 lists.insert(key, p);
             }
             Value::Uvs(u) => uvs = Some(u),
+            Value::Text(s) if key == "file" => file = Some(s),
             Value::Text(s) => material = Some(s),
             Value::Transform(steps) => transform = steps,
         }
@@ -767,6 +785,9 @@ fn build_object<E: de::Error>(t: usize, values: Vec<(&'static str, Value)>) -> R
         "ellipsoid" => ShapeDesc::Ellipsoid {
             center: v("center"),
             radii: v("radii"),
+        },
+        "scene" => ShapeDesc::Scene {
+            file: file.unwrap_or_default(),
         },
         other => unreachable!("OBJECT_TYPES lists `{other}` but build_object does not build it"),
     };
