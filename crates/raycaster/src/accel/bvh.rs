@@ -35,10 +35,27 @@ struct Node {
     count: u32,
 }
 
+/// An inner node as traversal sees it: both children's boxes stored in the
+/// parent, lane by lane, so that one visit tests the two boxes together
+/// (the compiler turns each pair of lanes into one SSE2 instruction).
+#[derive(Clone, Copy, Debug)]
+#[repr(C, align(64))]
+struct PairNode {
+    min: [[f64; 2]; 3],
+    max: [[f64; 2]; 3],
+    /// Per child: the index of its `PairNode` (inner) or its first primitive (leaf).
+    child: [u32; 2],
+    /// Per child: 0 for an inner node, else its number of primitives.
+    count: [u32; 2],
+}
+
 /// A BVH over primitives given by their bounding boxes.
 #[derive(Clone, Debug, Default)]
 pub struct Bvh {
+    /// The tree as built (bounds per node), kept for statistics and bounds.
     nodes: Vec<Node>,
+    /// The inner nodes in traversal layout, depth first; the root is 0.
+    pairs: Vec<PairNode>,
 }
 
 struct BuildItem {
@@ -63,6 +80,7 @@ impl Bvh {
             .collect();
         let mut bvh = Bvh {
             nodes: Vec::with_capacity(2 * bounds.len().max(1)),
+            pairs: Vec::new(),
         };
         if !items.is_empty() {
             bvh.nodes.push(Node {
@@ -71,6 +89,7 @@ impl Bvh {
                 count: 0,
             });
             bvh.build_node(0, &mut items, 0, 0);
+            bvh.pack();
         }
         (bvh, items.iter().map(|it| it.index).collect())
     }
@@ -111,6 +130,43 @@ impl Bvh {
         self.build_node(left + 1, r, offset + mid, depth + 1);
     }
 
+    /// Fills `pairs` from `nodes`, depth first so that a node's first child
+    /// usually follows it in memory.
+    fn pack(&mut self) {
+        fn visit(nodes: &[Node], pairs: &mut Vec<PairNode>, n: usize) -> u32 {
+            let index = pairs.len();
+            let l = nodes[n].first as usize;
+            let mut pair = PairNode {
+                min: [[0.0; 2]; 3],
+                max: [[0.0; 2]; 3],
+                child: [0; 2],
+                count: [0; 2],
+            };
+            for (k, c) in [l, l + 1].into_iter().enumerate() {
+                let b = nodes[c].bounds;
+                for axis in 0..3 {
+                    pair.min[axis][k] = b.min[axis];
+                    pair.max[axis][k] = b.max[axis];
+                }
+            }
+            pairs.push(pair);
+            for (k, c) in [l, l + 1].into_iter().enumerate() {
+                let (child, count) = if nodes[c].count > 0 {
+                    (nodes[c].first, nodes[c].count)
+                } else {
+                    (visit(nodes, pairs, c), 0)
+                };
+                pairs[index].child[k] = child;
+                pairs[index].count[k] = count;
+            }
+            index as u32
+        }
+        self.pairs.clear();
+        if self.nodes[0].count == 0 {
+            visit(&self.nodes, &mut self.pairs, 0);
+        }
+    }
+
     /// Number of nodes.
     pub fn node_count(&self) -> usize {
         self.nodes.len()
@@ -127,66 +183,71 @@ impl Bvh {
     /// Returns whether anything was hit.
     #[inline]
     pub fn traverse<F: FnMut(usize, &mut Ray) -> bool>(&self, ray: &mut Ray, any_hit: bool, mut test: F) -> bool {
-        if self.nodes.is_empty() {
+        let Some(root) = self.nodes.first() else {
             return false;
-        }
+        };
         let pre = RayBoxTest::new(ray);
-        // Pending far children with their entry distances: a popped node is
-        // skipped when the closest hit found meanwhile lies before it.
-        let mut stack = [(0u32, 0.0f64); MAX_DEPTH];
-        let mut sp = 0usize;
-        let mut hit = false;
-        let root = &self.nodes[0];
         if pre.entry(&root.bounds, ray.t_max).is_none() {
             return false;
         }
-        let mut current = 0usize;
-        loop {
-            let node = &self.nodes[current];
-            if node.count > 0 {
-                let start = node.first as usize;
-                for i in start..start + node.count as usize {
-                    if test(i, ray) {
-                        hit = true;
-                        if any_hit {
-                            return true;
-                        }
+        let mut hit = false;
+        if root.count > 0 {
+            // The whole tree is one leaf.
+            for i in root.first as usize..(root.first + root.count) as usize {
+                if test(i, ray) {
+                    hit = true;
+                    if any_hit {
+                        return true;
                     }
-                }
-            } else {
-                let l = node.first as usize;
-                let dl = pre.entry(&self.nodes[l].bounds, ray.t_max);
-                let dr = pre.entry(&self.nodes[l + 1].bounds, ray.t_max);
-                match (dl, dr) {
-                    (Some(a), Some(b)) => {
-                        let (near, far, far_t) = if a <= b { (l, l + 1, b) } else { (l + 1, l, a) };
-                        stack[sp] = (far as u32, far_t);
-                        sp += 1;
-                        current = near;
-                        continue;
-                    }
-                    (Some(_), None) => {
-                        current = l;
-                        continue;
-                    }
-                    (None, Some(_)) => {
-                        current = l + 1;
-                        continue;
-                    }
-                    (None, None) => {}
                 }
             }
-            // Pop the next node that can still hold a closer hit.
-            loop {
-                if sp == 0 {
-                    return hit;
+            return hit;
+        }
+        // Pending children (index, primitive count, entry distance): a popped
+        // child is skipped when the closest hit found meanwhile lies before it.
+        let mut stack = [(0u32, 0u32, 0.0f64); MAX_DEPTH];
+        let mut sp = 0usize;
+        // The child to visit next: (index, count); count 0 means a PairNode.
+        let mut next: Option<(u32, u32)> = Some((0, 0));
+        loop {
+            match next {
+                Some((index, 0)) => {
+                    let node = &self.pairs[index as usize];
+                    let [(hit0, near0), (hit1, near1)] = pre.entry_pair(node, ray.t_max);
+                    next = match (hit0, hit1) {
+                        (true, true) => {
+                            let (a, b, far) = if near0 <= near1 { (0, 1, near1) } else { (1, 0, near0) };
+                            stack[sp] = (node.child[b], node.count[b], far);
+                            sp += 1;
+                            Some((node.child[a], node.count[a]))
+                        }
+                        (true, false) => Some((node.child[0], node.count[0])),
+                        (false, true) => Some((node.child[1], node.count[1])),
+                        (false, false) => None,
+                    };
                 }
-                sp -= 1;
-                let (next, entry) = stack[sp];
-                if entry < ray.t_max {
-                    current = next as usize;
-                    break;
+                Some((first, count)) => {
+                    for i in first as usize..(first + count) as usize {
+                        if test(i, ray) {
+                            hit = true;
+                            if any_hit {
+                                return true;
+                            }
+                        }
+                    }
+                    next = None;
                 }
+                None => loop {
+                    if sp == 0 {
+                        return hit;
+                    }
+                    sp -= 1;
+                    let (index, count, entry) = stack[sp];
+                    if entry < ray.t_max {
+                        next = Some((index, count));
+                        break;
+                    }
+                },
             }
         }
     }
@@ -240,22 +301,44 @@ impl RayBoxTest {
         }
     }
 
+    /// For both children of `n`: whether the ray meets the box before
+    /// `t_max`, and its entry distance. The same arithmetic as [`Self::entry`],
+    /// lane by lane.
+    #[inline(always)]
+    fn entry_pair(&self, n: &PairNode, t_max: f64) -> [(bool, f64); 2] {
+        const WIDEN: f64 = 1.0 + 4.0 * f64::EPSILON;
+        let mut near = [self.t_min; 2];
+        let mut far = [t_max; 2];
+        for axis in 0..3 {
+            let (o, inv) = (self.origin[axis], self.inv_dir[axis]);
+            let (lo, hi) = if self.neg[axis] {
+                (n.max[axis], n.min[axis])
+            } else {
+                (n.min[axis], n.max[axis])
+            };
+            for k in 0..2 {
+                near[k] = raise(near[k], (lo[k] - o) * inv);
+                far[k] = lower(far[k], (hi[k] - o) * inv * WIDEN);
+            }
+        }
+        [(near[0] <= far[0], near[0]), (near[1] <= far[1], near[1])]
+    }
+
     /// Entry distance into `b` when the ray meets it before `t_max`. Exit
     /// distances are widened by 2γ₃ (pbrt) so that rounding never culls a
     /// box the ray grazes.
     #[inline(always)]
     fn entry(&self, b: &Aabb, t_max: f64) -> Option<f64> {
         const WIDEN: f64 = 1.0 + 4.0 * f64::EPSILON;
-        let (o, inv) = (self.origin, self.inv_dir);
-        let mut near = self.t_min;
-        let mut far = t_max;
-        for axis in 0..3 {
-            let t0 = (b.min[axis] - o[axis]) * inv[axis];
-            let t1 = (b.max[axis] - o[axis]) * inv[axis];
-            let (tn, tf) = if self.neg[axis] { (t1, t0) } else { (t0, t1) };
-            near = raise(near, tn);
-            far = lower(far, tf * WIDEN);
-        }
+        let (o, inv, neg) = (self.origin, self.inv_dir, self.neg);
+        let (x0, x1) = ((b.min.x - o.x) * inv.x, (b.max.x - o.x) * inv.x);
+        let (y0, y1) = ((b.min.y - o.y) * inv.y, (b.max.y - o.y) * inv.y);
+        let (z0, z1) = ((b.min.z - o.z) * inv.z, (b.max.z - o.z) * inv.z);
+        let (xn, xf) = if neg[0] { (x1, x0) } else { (x0, x1) };
+        let (yn, yf) = if neg[1] { (y1, y0) } else { (y0, y1) };
+        let (zn, zf) = if neg[2] { (z1, z0) } else { (z0, z1) };
+        let near = raise(raise(raise(self.t_min, xn), yn), zn);
+        let far = lower(lower(lower(t_max, xf * WIDEN), yf * WIDEN), zf * WIDEN);
         (near <= far).then_some(near)
     }
 }
