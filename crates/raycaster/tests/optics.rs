@@ -3,10 +3,14 @@
 //! and refraction, never read back from a previous render.
 //!
 //! 1. A perfect mirror shows exactly what a camera mirrored in its plane sees.
-//! 2. An index-matched, fully transmitting object is invisible (and casts no shadow).
-//! 3. A glass slab displaces a ray by `d · sin(θ − θt) / cos θt` (Snell), and a
-//!    ray inside glass beyond the critical angle is totally reflected.
-//! 4. `max_depth = 1` is pure ray casting: a perfect mirror is black.
+//! 2. An index-matched, fully transmitting object of any shape is invisible
+//!    (and casts no shadow); partly transmitting ones weight shadow rays by
+//!    `transmit` once per surface and camera rays once per interface.
+//! 3. A glass slab displaces a ray by `d · sin(θ − θt) / cos θt` (Snell), a
+//!    glass sphere deviates it by 2(θi − θt), and a ray inside glass beyond
+//!    the critical angle is totally reflected.
+//! 4. `max_depth = 1` is pure ray casting: a perfect mirror is black; two
+//!    facing mirrors sum exactly `max_depth` terms of a geometric series.
 
 use raycaster::geometry::Ray;
 use raycaster::math::{Color, Vec3};
@@ -309,14 +313,65 @@ fn max_depth_one_renders_a_perfect_mirror_black() {
     }
 }
 
+/// Two parallel mirrors facing each other (reflect ρ, ambient colour c):
+/// every camera ray bounces between them, and with max_depth N it sees
+/// exactly c · (1 + ρ + … + ρ^(N−1)), for every pixel.
+#[test]
+fn parallel_mirrors_sum_a_geometric_series_up_to_max_depth() {
+    let c = Color::new(0.3, 0.5, 0.7);
+    for rho in [0.5f64, 0.9, 1.0] {
+        for max_depth in [1u32, 2, 3, 7, 12] {
+            let scene = build(&format!(
+                "[camera]\neye = [0.1, 0.2, 0.6]\nlook_at = [0.3, 0.1, 0.0]\nfov = 60.0\n\
+                 [image]\nwidth = 12\nheight = 10\nbackground = [5.0, 5.0, 5.0]\n\
+                 [render]\nambient = [1.0, 1.0, 1.0]\nmax_depth = {max_depth}\n\
+                 [materials.m]\ncolor = {}\nambient = 1.0\ndiffuse = 0.0\nreflect = {rho:?}\n\
+                 [[objects]]\ntype = \"plane\"\npoint = [0.0, 0.0, 0.0]\nnormal = [0.0, 0.0, 1.0]\nmaterial = \"m\"\n\
+                 [[objects]]\ntype = \"plane\"\npoint = [0.0, 0.0, 1.0]\nnormal = [0.0, 0.0, -1.0]\nmaterial = \"m\"\n",
+                v(c.to_array())
+            ));
+            let series: f64 = (0..max_depth).map(|k| rho.powi(k as i32)).sum();
+            let expect = series * c;
+            for (i, p) in render_film(&scene).pixels.iter().enumerate() {
+                assert!(
+                    close(*p, expect, 1e-12),
+                    "ρ {rho}, max_depth {max_depth}, pixel {i}: {p}, expected {expect}"
+                );
+            }
+        }
+    }
+}
+
 // ---- 2. invisible object -----------------------------------------------------
 
-fn invisible_scene(with_sphere: bool, shadows: bool, ior: f64) -> Scene {
-    let sphere = if with_sphere {
-        "[[objects]]\ntype = \"sphere\"\ncenter = [0.2, 1.0, 0.3]\nradius = 0.9\nmaterial = \"ghost\"\n"
-    } else {
-        ""
-    };
+/// Ghost objects: every kind of surface, closed or open, placed over the floor.
+const GHOSTS: &[(&str, &str)] = &[
+    ("sphere", "type = \"sphere\"\ncenter = [0.2, 1.0, 0.3]\nradius = 0.9"),
+    ("box", "type = \"box\"\nmin = [-0.7, 0.3, -0.5]\nmax = [0.9, 1.6, 0.8]"),
+    (
+        "rotated box",
+        "type = \"box\"\nmin = [-0.6, -0.5, -0.6]\nmax = [0.6, 0.5, 0.6]\n\
+         transform = [{ rotate = { axis = [1.0, 1.0, 0.3], degrees = 40.0 } }, { translate = [0.1, 1.1, 0.2] }]",
+    ),
+    (
+        "cylinder",
+        "type = \"cylinder\"\nbase = [-0.8, 0.4, 0.1]\napex = [0.9, 1.3, 0.4]\nradius = 0.5\ncapped = true",
+    ),
+    ("open tube", "type = \"cylinder\"\nbase = [0.0, 0.2, 0.0]\napex = [0.0, 1.5, 0.0]\nradius = 0.7\ncapped = false"),
+    (
+        "cone",
+        "type = \"cone\"\nbase = [0.0, 0.2, 0.2]\nbase_radius = 0.9\napex = [0.3, 1.8, 0.0]\napex_radius = 0.2\ncapped = true",
+    ),
+    ("ellipsoid", "type = \"ellipsoid\"\ncenter = [0.1, 1.0, 0.2]\nradii = [1.2, 0.6, 0.8]"),
+    ("triangle", "type = \"triangle\"\nvertices = [[-1.0, 0.3, 0.5], [1.2, 0.4, 0.9], [0.1, 1.9, -0.4]]"),
+    (
+        "polygon",
+        "type = \"polygon\"\nvertices = [[-1.0, 0.5, 0.0], [1.0, 0.5, 0.0], [1.0, 1.5, 0.0], [0.2, 0.9, 0.0], [-1.0, 1.5, 0.0]]",
+    ),
+];
+
+fn invisible_scene(ghost: Option<&str>, shadows: bool, ior: f64) -> Scene {
+    let ghost = ghost.map_or(String::new(), |g| format!("[[objects]]\n{g}\nmaterial = \"ghost\"\n"));
     build(&format!(
         "[camera]\neye = [0.31, 2.7, 5.2]\nlook_at = [0.05, 0.4, 0.0]\nfov = 45.0\n\
          [image]\nwidth = 40\nheight = 32\nbackground = [0.3, 0.4, 0.6]\n\
@@ -327,56 +382,225 @@ fn invisible_scene(with_sphere: bool, shadows: bool, ior: f64) -> Scene {
          [[lights]]\ntype = \"point\"\nposition = [2.0, 5.0, 3.0]\n\
          [[lights]]\ntype = \"directional\"\ndirection = [-0.3, -1.0, 0.2]\nintensity = 0.3\n\
          [[objects]]\ntype = \"plane\"\npoint = [0.123, 0.0, 0.377]\nnormal = [0.0, 1.0, 0.0]\nmaterial = \"floor\"\n\
-         {sphere}"
+         {ghost}"
     ))
 }
 
 #[test]
-fn index_matched_transparent_sphere_is_invisible() {
+fn index_matched_transparent_objects_are_invisible() {
     for shadows in [false, true] {
-        let (with, aov) = render_with_aov(&invisible_scene(true, shadows, 1.0));
-        let without = render_film(&invisible_scene(false, shadows, 1.0));
-        let on_sphere = aov.samples.iter().filter(|s| s.object == 1).count();
-        assert!(on_sphere > 100, "the sphere covers only {on_sphere} pixels");
-        for (i, (a, b)) in with.pixels.iter().zip(&without.pixels).enumerate() {
-            assert!(
-                (*a - *b).abs().max_element() <= 1e-12,
-                "shadows {shadows}, pixel {i}: {a} with the sphere, {b} without"
-            );
+        let without = render_film(&invisible_scene(None, shadows, 1.0));
+        for &(what, ghost) in GHOSTS {
+            let (with, aov) = render_with_aov(&invisible_scene(Some(ghost), shadows, 1.0));
+            let covered = aov.samples.iter().filter(|s| s.object == 1).count();
+            assert!(covered > 50, "{what}: the ghost covers only {covered} pixels");
+            for (i, (a, b)) in with.pixels.iter().zip(&without.pixels).enumerate() {
+                assert!(
+                    (*a - *b).abs().max_element() <= 1e-12,
+                    "{what}, shadows {shadows}, pixel {i}: {a} with the ghost, {b} without"
+                );
+            }
+            // The same object with a real index of refraction is visible:
+            // the comparison above can fail.
+            let glass = render_film(&invisible_scene(Some(ghost), shadows, 1.5));
+            let differ = glass
+                .pixels
+                .iter()
+                .zip(&without.pixels)
+                .filter(|(a, b)| (**a - **b).abs().max_element() > 1e-3)
+                .count();
+            assert!(differ > 20, "{what}: a glass version changes only {differ} pixels");
         }
-        // The same sphere with a real index of refraction is visible: the
-        // comparison above can fail.
-        let glass = render_film(&invisible_scene(true, shadows, 1.5));
-        let differ = glass
-            .pixels
-            .iter()
-            .zip(&without.pixels)
-            .filter(|(a, b)| (**a - **b).abs().max_element() > 1e-3)
-            .count();
-        assert!(differ > 50, "a glass sphere changes only {differ} pixels");
     }
+}
+
+/// Shadow rays are not refracted; each surface between a point and the
+/// light multiplies the light by its `transmit`, once per surface, and an
+/// opaque surface blocks it. Camera rays, in contrast, are weighted by
+/// `transmit` at every interface they cross (twice through a sphere).
+/// Two index-matched spheres (transmit 0.5 and 0.4) and an opaque box over
+/// a floor under a directional light: every floor pixel, seen directly or
+/// through the spheres, gets its exact colour.
+#[test]
+fn shadows_and_views_through_transparent_objects_are_weighted_by_transmit() {
+    let spheres = [
+        (Vec3::new(-0.6, 1.2, 0.0), 0.6, 0.5),
+        (Vec3::new(0.5, 1.6, 0.4), 0.5, 0.4),
+    ];
+    let (box_min, box_max) = (Vec3::new(1.2, 0.0, -1.2), Vec3::new(1.8, 0.5, -0.6));
+    let direction = Vec3::new(0.25, -1.0, 0.15);
+    let to_light = -direction.normalize();
+    let base = Color::new(0.6, 0.7, 0.8);
+    let mut toml = format!(
+        "[camera]\neye = [0.3, 4.0, 4.5]\nlook_at = [0.2, 0.3, 0.0]\nfov = 50.0\n\
+         [image]\nwidth = 48\nheight = 48\n\
+         [render]\nambient = [0.15, 0.15, 0.15]\nshadows = true\nmax_depth = 8\n\
+         [materials.floor]\ncolor = {}\nambient = 1.0\ndiffuse = 0.9\n\
+         [materials.g0]\nambient = 0.0\ndiffuse = 0.0\ntransmit = 0.5\n\
+         [materials.g1]\nambient = 0.0\ndiffuse = 0.0\ntransmit = 0.4\n\
+         [[lights]]\ntype = \"directional\"\ndirection = {}\n\
+         [[objects]]\ntype = \"plane\"\npoint = [0.0, 0.0, 0.0]\nnormal = [0.0, 1.0, 0.0]\nmaterial = \"floor\"\n\
+         [[objects]]\ntype = \"box\"\nmin = {}\nmax = {}\n",
+        v(base.to_array()),
+        v(direction.to_array()),
+        v(box_min.to_array()),
+        v(box_max.to_array()),
+    );
+    for (i, (c, r, _)) in spheres.iter().enumerate() {
+        toml += &format!(
+            "[[objects]]\ntype = \"sphere\"\ncenter = {}\nradius = {r:?}\nmaterial = \"g{i}\"\n",
+            v(c.to_array())
+        );
+    }
+    let scene = build(&toml);
+    let (film, _) = render_with_aov(&scene);
+
+    // Our own slab test: entry and exit parameters of the line o + t·d.
+    let slab = |o: Vec3, d: Vec3, lo: Vec3, hi: Vec3| -> Option<(f64, f64)> {
+        let (a, b) = ((lo - o) / d, (hi - o) / d);
+        let (t0, t1) = (a.min(b).max_element(), a.max(b).min_element());
+        (t0 <= t1 && t1 > 0.0).then_some((t0, t1))
+    };
+    // Whether the ray o + t·d (t > 0) meets sphere k; None when too close to call.
+    let crosses = |o: Vec3, d: Vec3, k: usize| -> Option<bool> {
+        let (c, r, _) = spheres[k];
+        let b = (o - c).dot(d);
+        let dist = ((o - c) - b * d).length() / r;
+        if (dist - 1.0).abs() < 1e-4 {
+            return None;
+        }
+        Some(dist < 1.0 && b < 0.0)
+    };
+    let (mut checked, mut through, mut shadowed) = (0, 0, 0);
+    'pixels: for y in 0..film.height {
+        for x in 0..film.width {
+            let ray = scene.camera.ray(x as f64 + 0.5, y as f64 + 0.5);
+            let (o, d) = (ray.origin, ray.dir);
+            let p = o + (-o.y / d.y) * d;
+            // Skip pixels that see the box, or nearly its edges.
+            let grow = Vec3::splat(1e-6);
+            if slab(o, d, box_min - grow, box_max + grow).is_some() {
+                continue;
+            }
+            // Camera ray: both interfaces of every sphere it passes through.
+            let mut weight = 1.0;
+            for (k, &(_, _, transmit)) in spheres.iter().enumerate() {
+                match crosses(o, d, k) {
+                    None => continue 'pixels,
+                    Some(true) => {
+                        weight *= transmit * transmit;
+                        through += 1;
+                    }
+                    Some(false) => {}
+                }
+            }
+            // Shadow ray from the floor: each surface once; the box blocks.
+            let mut visibility = 1.0;
+            for (k, &(_, _, transmit)) in spheres.iter().enumerate() {
+                match crosses(p, to_light, k) {
+                    None => continue 'pixels,
+                    Some(true) => visibility *= transmit,
+                    Some(false) => {}
+                }
+            }
+            let blocked = slab(p, to_light, box_min + grow, box_max - grow).is_some();
+            if blocked != slab(p, to_light, box_min - grow, box_max + grow).is_some() {
+                continue;
+            }
+            if blocked {
+                visibility = 0.0;
+            }
+            if visibility < 1.0 {
+                shadowed += 1;
+            }
+            let expect = weight * (0.15 * base + 0.9 * to_light.y * visibility * base);
+            let got = pixel(&film, x, y);
+            assert!(
+                close(got, expect, 1e-9),
+                "pixel ({x}, {y}): {got}, expected {expect} (view weight {weight}, light {visibility})"
+            );
+            checked += 1;
+        }
+    }
+    assert!(
+        checked > 1800 && through > 150 && shadowed > 80,
+        "checked {checked}, {through} through spheres, {shadowed} in shadow"
+    );
 }
 
 // ---- 3. glass slab: Snell's law and total internal reflection ---------------
 
+/// A rotation matrix (Rodrigues' formula), to place a test scene in a
+/// general orientation; written into scene files as a `matrix` step.
+#[derive(Clone, Copy)]
+struct Rotation([[f64; 3]; 3]);
+
+impl Rotation {
+    const IDENTITY: Rotation = Rotation([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]);
+
+    fn about(axis: Vec3, degrees: f64) -> Rotation {
+        let k = axis.normalize();
+        let (s, c) = degrees.to_radians().sin_cos();
+        let mut m = [[0.0; 3]; 3];
+        for (i, row) in m.iter_mut().enumerate() {
+            for (j, e) in row.iter_mut().enumerate() {
+                let delta = if i == j { 1.0 } else { 0.0 };
+                // ε_ijk k_k: the cross-product matrix [k]×.
+                let cross = match (i, j) {
+                    (0, 1) => -k.z,
+                    (0, 2) => k.y,
+                    (1, 0) => k.z,
+                    (1, 2) => -k.x,
+                    (2, 0) => -k.y,
+                    (2, 1) => k.x,
+                    _ => 0.0,
+                };
+                *e = c * delta + s * cross + (1.0 - c) * k[i] * k[j];
+            }
+        }
+        Rotation(m)
+    }
+
+    fn apply(&self, p: Vec3) -> Vec3 {
+        let m = &self.0;
+        Vec3::new(
+            m[0][0] * p.x + m[0][1] * p.y + m[0][2] * p.z,
+            m[1][0] * p.x + m[1][1] * p.y + m[1][2] * p.z,
+            m[2][0] * p.x + m[2][1] * p.y + m[2][2] * p.z,
+        )
+    }
+
+    /// The `transform = [...]` line placing an object by this rotation.
+    fn toml(&self) -> String {
+        let m = &self.0;
+        format!(
+            "transform = [{{ matrix = [{:?}, {:?}, {:?}, 0.0, {:?}, {:?}, {:?}, 0.0, {:?}, {:?}, {:?}, 0.0, 0.0, 0.0, 0.0, 1.0] }}]\n",
+            m[0][0], m[0][1], m[0][2], m[1][0], m[1][1], m[1][2], m[2][0], m[2][1], m[2][2]
+        )
+    }
+}
+
 /// The slab `-d ≤ z ≤ 0` (wide in x and y) of index `n`, a white diffuse
-/// plane at `z = -depth` and a point light between them at `(xl, 0, -depth + h)`.
-/// The plane's brightness, `cos` of the angle to the light, tells exactly
-/// where a ray lands on it.
+/// plane at `z = -depth` and a point light between them at `(xl, 0, -depth + h)`,
+/// all turned by `rot`. The plane's brightness, `cos` of the angle to the
+/// light, tells exactly where a ray lands on it.
 struct Slab {
     d: f64,
     n: f64,
     depth: f64,
     xl: f64,
     h: f64,
+    rot: Rotation,
 }
 
 impl Slab {
     fn scene(&self, with_slab: bool) -> Scene {
+        let r = |p: [f64; 3]| v(self.rot.apply(Vec3::from_array(p)).to_array());
         let slab = if with_slab {
             format!(
-                "[[objects]]\ntype = \"box\"\nmin = [-50.0, -50.0, {:?}]\nmax = [50.0, 50.0, 0.0]\nmaterial = \"glass\"\n",
-                -self.d
+                "[[objects]]\ntype = \"box\"\nmin = [-50.0, -50.0, {:?}]\nmax = [50.0, 50.0, 0.0]\nmaterial = \"glass\"\n{}",
+                -self.d,
+                self.rot.toml()
             )
         } else {
             String::new()
@@ -388,15 +612,16 @@ impl Slab {
              [materials.glass]\nambient = 0.0\ndiffuse = 0.0\nspecular = 0.0\ntransmit = 1.0\nior = {:?}\n\
              [materials.white]\ncolor = [1.0, 1.0, 1.0]\nambient = 0.0\ndiffuse = 1.0\n\
              [[lights]]\ntype = \"point\"\nposition = {}\n\
-             [[objects]]\ntype = \"plane\"\npoint = [0.0, 0.0, {:?}]\nnormal = [0.0, 0.0, 1.0]\nmaterial = \"white\"\n\
+             [[objects]]\ntype = \"plane\"\npoint = {}\nnormal = {}\nmaterial = \"white\"\n\
              {slab}",
             self.n,
-            v([self.xl, 0.0, -self.depth + self.h]),
-            -self.depth
+            r([self.xl, 0.0, -self.depth + self.h]),
+            r([0.0, 0.0, -self.depth]),
+            r([0.0, 0.0, 1.0]),
         ))
     }
 
-    /// Brightness of the plane at `(x, 0, -depth)`.
+    /// Brightness of the plane at `(x, 0, -depth)` (before the rotation).
     fn brightness(&self, x: f64) -> f64 {
         self.h / ((self.xl - x).powi(2) + self.h * self.h).sqrt()
     }
@@ -404,13 +629,23 @@ impl Slab {
 
 #[test]
 fn glass_slab_displaces_rays_by_snells_law() {
-    for (d, n) in [(0.7, 1.5), (0.35, 1.33), (1.2, 2.4)] {
+    let turned = Rotation::about(Vec3::new(0.3, 1.0, 0.5), 37.0);
+    for (d, n, rot) in [
+        (0.7, 1.5, Rotation::IDENTITY),
+        (0.35, 1.33, Rotation::IDENTITY),
+        (1.2, 2.4, Rotation::IDENTITY),
+        // The same through a slab placed by a transform: normals must come
+        // back through the inverse transpose.
+        (0.7, 1.5, turned),
+        (1.2, 2.4, turned),
+    ] {
         let slab = Slab {
             d,
             n,
             depth: 3.0,
             xl: 12.0,
             h: 1.5,
+            rot,
         };
         let (glass, air) = (slab.scene(true), slab.scene(false));
         for theta_deg in [0.0f64, 10.0, 35.0, 60.0, 75.0] {
@@ -418,8 +653,8 @@ fn glass_slab_displaces_rays_by_snells_law() {
             let theta_t = (theta.sin() / n).asin();
             // A ray from (x0, 0, 1) at incidence θ, in the xz-plane.
             let (x0, z0) = (-3.0, 1.0);
-            let origin = Vec3::new(x0, 0.0, z0);
-            let dir = Vec3::new(theta.sin(), 0.0, -theta.cos());
+            let origin = rot.apply(Vec3::new(x0, 0.0, z0));
+            let dir = rot.apply(Vec3::new(theta.sin(), 0.0, -theta.cos()));
             let straight = x0 + (z0 + slab.depth) * theta.tan();
             // Lateral shift, perpendicular to the ray; along the plane it is
             // shift / cos θ, towards the normal.
@@ -538,5 +773,50 @@ fn total_internal_reflection_beyond_the_critical_angle() {
             Color::new(0.0, 1.0, 0.0)
         };
         assert_eq!(seen, expect, "θ = {theta_deg}° (critical {critical:.3}°)");
+    }
+}
+
+/// A ray at impact parameter b on a glass sphere of radius 1 enters at
+/// incidence θi = asin b, refracts to θt = asin(b / n), and leaves at the
+/// polar angle 2θt − θi deviated by 2(θi − θt). A tiny target on that path
+/// is hit at exactly max_depth 3 (entry, exit, target); the same target a
+/// few radii aside is missed, and at max_depth 2 the ray stops inside.
+#[test]
+fn glass_sphere_deviates_rays_by_twice_the_refraction_angle() {
+    let r = 1e-6;
+    for (n, b) in [(1.5f64, 0.3f64), (1.5, 0.8), (1.33, 0.55), (2.0, 0.95)] {
+        let (ti, tt) = (b.asin(), (b / n).asin());
+        let exit = Vec3::new((2.0 * tt - ti).cos(), (2.0 * tt - ti).sin(), 0.0);
+        let deviation = 2.0 * (ti - tt);
+        let out = Vec3::new(deviation.cos(), -deviation.sin(), 0.0);
+        let target = exit + 2.0 * out;
+        let scene = |c: Vec3, max_depth: u32| {
+            build(&format!(
+                "[camera]\neye = [-5.0, 0.0, 0.0]\nlook_at = [0.0, 0.0, 0.0]\n\
+                 [image]\nwidth = 4\nheight = 4\nbackground = [0.0, 0.0, 0.0]\n\
+                 [render]\nambient = [1.0, 1.0, 1.0]\nmax_depth = {max_depth}\n\
+                 [materials.glass]\nambient = 0.0\ndiffuse = 0.0\ntransmit = 1.0\nior = {n:?}\n\
+                 [materials.target]\ncolor = [0.0, 0.0, 1.0]\nambient = 1.0\ndiffuse = 0.0\n\
+                 [[objects]]\ntype = \"sphere\"\ncenter = [0.0, 0.0, 0.0]\nradius = 1.0\nmaterial = \"glass\"\n\
+                 [[objects]]\ntype = \"sphere\"\ncenter = {}\nradius = {r:?}\nmaterial = \"target\"\n",
+                v(c.to_array())
+            ))
+        };
+        let origin = Vec3::new(-5.0, b, 0.0);
+        let blue = Color::new(0.0, 0.0, 1.0);
+        assert_eq!(see(&scene(target, 3), origin, Vec3::X), blue, "n {n}, b {b}");
+        assert_eq!(
+            see(&scene(target, 2), origin, Vec3::X),
+            Color::ZERO,
+            "n {n}, b {b}, depth 2"
+        );
+        let side = Vec3::new(out.y, -out.x, 0.0);
+        for off in [3.0 * r * side, -3.0 * r * side, 3.0 * r * Vec3::Z] {
+            assert_eq!(
+                see(&scene(target + off, 3), origin, Vec3::X),
+                Color::ZERO,
+                "n {n}, b {b}, off {off}"
+            );
+        }
     }
 }

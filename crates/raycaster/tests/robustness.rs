@@ -1,6 +1,7 @@
 //! Robustness of whole renders: no self-intersection acne at any scene
 //! scale, clean shadows from grazing lights, rays from inside closed
-//! surfaces always hit, and images independent of the thread count.
+//! surfaces always hit, images independent of the thread count, and no NaN
+//! from a light placed on a surface.
 //!
 //! Expected colours are computed here from the documented Phong model and
 //! our own ray–plane / ray–sphere intersections, never read back from a
@@ -64,6 +65,13 @@ fn hit_sphere(o: Vec3, d: Vec3, c: Vec3, r: f64) -> Option<(Vec3, f64)> {
     (t > 0.0).then(|| (o + t * d, graze))
 }
 
+/// Our own slab test: whether the ray `o + t·d`, t > 0, meets the box `[lo, hi]`.
+fn slab(o: Vec3, d: Vec3, lo: Vec3, hi: Vec3) -> bool {
+    let (a, b) = ((lo - o) / d, (hi - o) / d);
+    let (t0, t1) = (a.min(b).max_element(), a.max(b).min_element());
+    t0 <= t1 && t1 > 0.0
+}
+
 /// A light of the test scenes: unit direction towards it from `p`, and its
 /// colour × intensity.
 #[derive(Clone, Copy)]
@@ -88,7 +96,7 @@ impl TestLight {
         }
     }
 
-    fn to_light(&self, p: Vec3) -> (Vec3, f64) {
+    fn direction_from(&self, p: Vec3) -> (Vec3, f64) {
         match *self {
             TestLight::Point(q, i) => ((q - p).normalize(), i),
             TestLight::Directional(d, i) => (-d.normalize(), i),
@@ -109,7 +117,7 @@ fn phong(
 ) -> Option<Color> {
     let mut c = ambient * ka * base;
     for l in lights {
-        let (l, radiance) = l.to_light(p);
+        let (l, radiance) = l.direction_from(p);
         let n_dot_l = n.dot(l);
         if n_dot_l.abs() < 1e-6 {
             return None; // too close to the terminator to call
@@ -297,10 +305,10 @@ fn scale_invariance(point_light: bool) {
             .pixels
             .iter()
             .zip(&film.pixels)
-            .filter(|(a, b)| (**a - **b).abs().max_element() >= 1e-3)
+            .filter(|(a, b)| (**a - **b).abs().max_element() >= 1e-6)
             .count();
         // Silhouette, shadow and contact edges may fall on either side of a
-        // pixel centre; nothing else may change.
+        // pixel centre; nothing else may change by more than rounding.
         let allowed = reference.pixels.len() / 200;
         assert!(
             differ <= allowed,
@@ -325,66 +333,85 @@ fn same_image_at_every_scale_with_directional_light_and_flat_floor() {
 
 // ---- 6. grazing light -------------------------------------------------------------
 
-/// A light at elevation `e` above the floor y = 0, travelling along −x, and a
-/// box 1 high and 2 wide (|z| ≤ 1) far along +x: its shadow is the strip
-/// |z| < 1 over the whole picture (the shadow is 1 / tan e ≫ 50 long).
-/// Every floor pixel is either fully lit or exactly ambient.
+/// A light at elevation `e` above the floor y = 0, towards +x (a
+/// directional light, or a point light 10⁴ away), and a box 1 high and 2
+/// wide (|z| ≤ 1) at 50 ≤ x ≤ 51: its shadow is a strip over the whole
+/// picture (it is about 1 / tan e ≫ 50 long). Every floor pixel is either
+/// exactly lit or exactly ambient, as our own shadow test says.
 #[test]
 fn grazing_light_gives_clean_light_and_shadow_at_every_offset() {
     for elevation_deg in [0.01f64, 0.001] {
-        for offset in [Vec3::ZERO, Vec3::new(1e6, -1e6, 1e6), Vec3::new(-3e4, 2e3, 7e5)] {
-            let e = elevation_deg.to_radians();
-            let direction = Vec3::new(-e.cos(), -e.sin(), 0.0);
-            let scene = build(&format!(
-                "[camera]\neye = {}\nlook_at = {}\nfov = 60.0\n\
-                 [image]\nwidth = 48\nheight = 48\n\
-                 [render]\nambient = [0.2, 0.2, 0.2]\nshadows = true\n\
-                 [materials.floor]\ncolor = [0.5, 0.6, 0.7]\nambient = 1.0\ndiffuse = 1.0\n\
-                 [[lights]]\ntype = \"directional\"\ndirection = {}\n\
-                 [[objects]]\ntype = \"plane\"\npoint = {}\nnormal = [0.0, 1.0, 0.0]\nmaterial = \"floor\"\n\
-                 [[objects]]\ntype = \"box\"\nmin = {}\nmax = {}\n",
-                vv(offset + Vec3::new(0.0, 6.0, 3.0)),
-                vv(offset),
-                vv(direction),
-                vv(offset),
-                vv(offset + Vec3::new(50.0, 0.0, -1.0)),
-                vv(offset + Vec3::new(51.0, 1.0, 1.0)),
-            ));
-            let (film, aov) = render_with_aov(&scene, 1);
-            let base = Color::new(0.5, 0.6, 0.7);
-            let shadow = 0.2 * base;
-            let lit = (0.2 + e.sin()) * base;
-            let (mut n_lit, mut n_shadow) = (0, 0);
-            for y in 0..film.height {
-                for x in 0..film.width {
-                    let (o, d) = camera_ray(&scene, x, y);
-                    assert_eq!(
-                        aov.samples[(y * film.width + x) as usize].object,
-                        0,
-                        "every pixel sees the floor"
-                    );
-                    let p = o + (offset.y - o.y) / d.y * d;
-                    let z = (p.z - offset.z).abs();
-                    let got = pixel(&film, x, y);
-                    let what = format!("elevation {elevation_deg}°, offset {offset}, pixel ({x}, {y}), z {z}");
-                    if z < 1.0 - 1e-6 {
-                        assert!(
-                            close(got, shadow, 1e-9),
-                            "{what}: {got} in the shadow, expected {shadow}"
-                        );
-                        n_shadow += 1;
-                    } else if z > 1.0 + 1e-6 {
-                        assert!(close(got, lit, 1e-9), "{what}: {got} in the light, expected {lit}");
-                        n_lit += 1;
-                    }
-                }
+        for point_light in [false, true] {
+            for offset in [Vec3::ZERO, Vec3::new(1e6, -1e6, 1e6), Vec3::new(-3e4, 2e3, 7e5)] {
+                grazing_floor(elevation_deg, point_light, offset);
             }
-            assert!(
-                n_lit > 300 && n_shadow > 300,
-                "{n_lit} lit and {n_shadow} shadowed pixels"
-            );
         }
     }
+}
+
+fn grazing_floor(elevation_deg: f64, point_light: bool, offset: Vec3) {
+    let e = elevation_deg.to_radians();
+    let towards = Vec3::new(e.cos(), e.sin(), 0.0);
+    let light = if point_light {
+        TestLight::Point(offset + 1e4 * towards, 1.0)
+    } else {
+        TestLight::Directional(-towards, 1.0)
+    };
+    let scene = build(&format!(
+        "[camera]\neye = {}\nlook_at = {}\nfov = 60.0\n\
+         [image]\nwidth = 48\nheight = 48\n\
+         [render]\nambient = [0.2, 0.2, 0.2]\nshadows = true\n\
+         [materials.floor]\ncolor = [0.5, 0.6, 0.7]\nambient = 1.0\ndiffuse = 1.0\n\
+         {}\
+         [[objects]]\ntype = \"plane\"\npoint = {}\nnormal = [0.0, 1.0, 0.0]\nmaterial = \"floor\"\n\
+         [[objects]]\ntype = \"box\"\nmin = {}\nmax = {}\n",
+        vv(offset + Vec3::new(0.0, 6.0, 3.0)),
+        vv(offset),
+        light.toml(),
+        vv(offset),
+        vv(offset + Vec3::new(50.0, 0.0, -1.0)),
+        vv(offset + Vec3::new(51.0, 1.0, 1.0)),
+    ));
+    let (film, aov) = render_with_aov(&scene, 1);
+    let base = Color::new(0.5, 0.6, 0.7);
+    let shadow = 0.2 * base;
+    let (mut n_lit, mut n_shadow) = (0, 0);
+    for y in 0..film.height {
+        for x in 0..film.width {
+            let (o, d) = camera_ray(&scene, x, y);
+            assert_eq!(
+                aov.samples[(y * film.width + x) as usize].object,
+                0,
+                "every pixel sees the floor"
+            );
+            let p = o + (offset.y - o.y) / d.y * d;
+            let (l, _) = light.direction_from(p);
+            let (lo, hi) = (offset + Vec3::new(50.0, 0.0, -1.0), offset + Vec3::new(51.0, 1.0, 1.0));
+            let margin = Vec3::splat(1e-6);
+            let surely_blocked = slab(p, l, lo + margin, hi - margin);
+            let maybe_blocked = slab(p, l, lo - margin, hi + margin);
+            let z = (p.z - offset.z).abs();
+            let got = pixel(&film, x, y);
+            let what = format!(
+                "elevation {elevation_deg}°, point light {point_light}, offset {offset}, pixel ({x}, {y}), z {z}"
+            );
+            if surely_blocked {
+                assert!(
+                    close(got, shadow, 1e-9),
+                    "{what}: {got} in the shadow, expected {shadow}"
+                );
+                n_shadow += 1;
+            } else if !maybe_blocked {
+                let lit = (0.2 + l.y) * base;
+                assert!(close(got, lit, 1e-9), "{what}: {got} in the light, expected {lit}");
+                n_lit += 1;
+            }
+        }
+    }
+    assert!(
+        n_lit > 300 && n_shadow > 300,
+        "{n_lit} lit and {n_shadow} shadowed pixels"
+    );
 }
 
 /// A tilted plane far from the origin under a light at ±0.01° from it:
@@ -660,4 +687,32 @@ fn showcase_is_bit_identical_for_any_thread_count_and_run() {
     assert!(reference == bits(&all.film), "1 thread and all cores differ");
     assert_eq!(one.aov, two.aov);
     assert_eq!(one.rays, two.rays);
+}
+
+// ---- degenerate light placement ------------------------------------------------
+
+/// A point light lying exactly on a surface, at the very point a camera
+/// ray hits: the light is in the surface's plane, so it adds nothing there
+/// (as at every other point of the plane, where N·L = 0), and above all
+/// the pixel must not become NaN.
+#[test]
+
+fn point_light_on_the_hit_point_gives_no_nan() {
+    let scene = build(
+        "[camera]\neye = [0.0, 5.0, 0.0]\nlook_at = [0.0, 0.0, 0.0]\nup = [0.0, 0.0, -1.0]\n\
+         [image]\nwidth = 3\nheight = 3\n\
+         [render]\nambient = [0.5, 0.5, 0.5]\nshadows = true\n\
+         [materials.m]\ncolor = [0.4, 0.6, 0.8]\nambient = 1.0\ndiffuse = 1.0\nspecular = 0.5\n\
+         [[lights]]\ntype = \"point\"\nposition = [0.0, 0.0, 0.0]\n\
+         [[objects]]\ntype = \"plane\"\npoint = [0.0, 0.0, 0.0]\nnormal = [0.0, 1.0, 0.0]\nmaterial = \"m\"\n",
+    );
+    // The centre pixel's ray is exactly (0, −1, 0): it hits the light's position.
+    let (o, d) = camera_ray(&scene, 1, 1);
+    assert_eq!((o + 5.0 * d), Vec3::ZERO);
+    let (film, _) = render_with_aov(&scene, 1);
+    let ambient = 0.5 * Color::new(0.4, 0.6, 0.8);
+    for (i, c) in film.pixels.iter().enumerate() {
+        assert!(c.is_finite(), "pixel {i} is {c}");
+        assert!(close(*c, ambient, 1e-12), "pixel {i} is {c}, expected {ambient}");
+    }
 }

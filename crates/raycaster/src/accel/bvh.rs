@@ -16,6 +16,7 @@
 
 use crate::geometry::{Aabb, Ray};
 use crate::math::Vec3;
+use std::mem::MaybeUninit;
 
 const BINS: usize = 16;
 /// Deepest tree the build makes; the traversal stack holds this many nodes.
@@ -205,8 +206,7 @@ impl Bvh {
         }
         // Pending children (index, primitive count, entry distance): a popped
         // child is skipped when the closest hit found meanwhile lies before it.
-        let mut stack = [(0u32, 0u32, 0.0f64); MAX_DEPTH];
-        let mut sp = 0usize;
+        let mut stack = Stack::new();
         // The child to visit next: (index, count); count 0 means a PairNode.
         let mut next: Option<(u32, u32)> = Some((0, 0));
         loop {
@@ -217,8 +217,7 @@ impl Bvh {
                     next = match (hit0, hit1) {
                         (true, true) => {
                             let (a, b, far) = if near0 <= near1 { (0, 1, near1) } else { (1, 0, near0) };
-                            stack[sp] = (node.child[b], node.count[b], far);
-                            sp += 1;
+                            stack.push((node.child[b], node.count[b], far));
                             Some((node.child[a], node.count[a]))
                         }
                         (true, false) => Some((node.child[0], node.count[0])),
@@ -238,11 +237,9 @@ impl Bvh {
                     next = None;
                 }
                 None => loop {
-                    if sp == 0 {
+                    let Some((index, count, entry)) = stack.pop() else {
                         return hit;
-                    }
-                    sp -= 1;
-                    let (index, count, entry) = stack[sp];
+                    };
                     if entry < ray.t_max {
                         next = Some((index, count));
                         break;
@@ -250,6 +247,45 @@ impl Bvh {
                 },
             }
         }
+    }
+}
+
+/// The traversal stack: pending (child, primitive count, entry distance).
+///
+/// It lives on the machine stack and is deliberately left uninitialised: a
+/// zeroed 1 KiB array cost a `memset` per ray, about 8 % of a render.
+struct Stack {
+    items: [MaybeUninit<(u32, u32, f64)>; MAX_DEPTH],
+    len: usize,
+}
+
+impl Stack {
+    #[inline(always)]
+    fn new() -> Self {
+        Self {
+            items: [const { MaybeUninit::uninit() }; MAX_DEPTH],
+            len: 0,
+        }
+    }
+
+    /// Pushes an item. The tree is at most `MAX_DEPTH` deep and each level
+    /// pushes at most one item, so the stack cannot overflow; the index
+    /// check is kept anyway (it panics rather than writing out of bounds).
+    #[inline(always)]
+    fn push(&mut self, item: (u32, u32, f64)) {
+        self.items[self.len] = MaybeUninit::new(item);
+        self.len += 1;
+    }
+
+    #[inline(always)]
+    fn pop(&mut self) -> Option<(u32, u32, f64)> {
+        if self.len == 0 {
+            return None;
+        }
+        self.len -= 1;
+        // SAFETY: every slot below `len` was written by `push`, and `len`
+        // only decreases past slots that were written.
+        Some(unsafe { self.items[self.len].assume_init() })
     }
 }
 

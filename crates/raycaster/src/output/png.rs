@@ -28,14 +28,16 @@ pub fn to_srgb8(film: &Film) -> Vec<u8> {
 pub fn write_png(film: &Film, path: &Path) -> io::Result<()> {
     let bytes = to_srgb8(film);
     write_atomically(path, |tmp| {
-        image::save_buffer_with_format(
-            tmp,
-            &bytes,
-            film.width,
-            film.height,
-            image::ExtendedColorType::Rgb8,
-            image::ImageFormat::Png,
+        use image::ImageEncoder;
+        let file = io::BufWriter::new(std::fs::File::create(tmp)?);
+        // Fast deflate: a 512 × 512 render encodes in a few milliseconds
+        // instead of tens, for a slightly larger file.
+        image::codecs::png::PngEncoder::new_with_quality(
+            file,
+            image::codecs::png::CompressionType::Fast,
+            image::codecs::png::FilterType::Adaptive,
         )
+        .write_image(&bytes, film.width, film.height, image::ExtendedColorType::Rgb8)
         .map_err(io::Error::other)
     })
 }

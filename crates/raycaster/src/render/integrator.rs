@@ -132,7 +132,9 @@ fn shade(scene: &Scene, ray: &Ray, hit: &Hit, material: u32, depth: u32, ctx: &m
         for (li, light) in scene.lights.iter().enumerate() {
             let (l, dist) = light.direction_from(hit.point);
             // A light behind the surface (geometrically) casts no shadow ray.
-            if ng.dot(l) <= 0.0 || ns.dot(l) <= 0.0 {
+            // Written so that a NaN direction (a point light exactly at the
+            // hit point) also skips the light.
+            if !(ng.dot(l) > 0.0 && ns.dot(l) > 0.0) {
                 continue;
             }
             let visibility = if s.shadows {
@@ -181,7 +183,7 @@ fn light_visibility(scene: &Scene, hit: &Hit, l: Vec3, dist: f64, last_blocker: 
     let t_max = dist - (origin - hit.point).length();
     let ray = Ray::segment(origin, l, t_max);
     if scene.has_transmissive() {
-        scene.transmittance(&ray)
+        scene.transmittance(&ray, last_blocker)
     } else if scene.occluded_cached(&ray, last_blocker) {
         0.0
     } else {

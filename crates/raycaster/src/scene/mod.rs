@@ -148,10 +148,18 @@ impl Scene {
     /// Fraction of light that passes along the segment `ray`: 0 when an
     /// opaque surface blocks it, else the product of `transmit` over the
     /// transparent surfaces it crosses (each surface counted once). The walk
-    /// stops at the first opaque surface.
+    /// stops at the first opaque surface. `last` is the opaque surface that
+    /// blocked the previous such ray (tried first, and updated here), as in
+    /// [`Scene::occluded_cached`].
     #[inline]
-    pub fn transmittance(&self, ray: &Ray) -> f64 {
+    pub fn transmittance(&self, ray: &Ray, last: &mut u32) -> f64 {
         let materials = &self.materials;
+        let (surfaces, tags) = (&self.surfaces, &self.tags);
+        if let Some(s) = surfaces.get(*last as usize) {
+            if s.occluded(ray) {
+                return 0.0;
+            }
+        }
         let mut through = 1.0;
         for (s, tag) in &self.unbounded {
             if s.occluded(ray) {
@@ -161,14 +169,20 @@ impl Scene {
         if through == 0.0 {
             return 0.0;
         }
-        let (surfaces, tags) = (&self.surfaces, &self.tags);
         let mut r = *ray;
         let blocked = self.bvh.traverse(&mut r, true, |i, r| {
             if !surfaces[i].occluded(r) {
                 return false;
             }
-            through *= materials[tags[i].material as usize].transmit.min(1.0);
-            through == 0.0
+            let t = materials[tags[i].material as usize].transmit.min(1.0);
+            if t == 0.0 {
+                // Only opaque surfaces are remembered: a cached transparent
+                // one would wrongly block the next ray completely.
+                *last = i as u32;
+                return true;
+            }
+            through *= t;
+            false
         });
         if blocked {
             0.0
