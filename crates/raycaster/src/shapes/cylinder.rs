@@ -208,6 +208,15 @@ impl Cylinder {
         // solve_quadratic then reports no root: only the caps can be hit.
         let a = l.d.length_squared();
         let b = 2.0 * l.o.dot(l.d);
+        // A line that passes clearly farther than r from the axis meets
+        // neither the side nor the caps (which lie within r of the axis):
+        // reject it before any square root.
+        if a > 0.0 {
+            let closest2 = l.o.length_squared() - 0.25 * b * b / a;
+            if closest2 > r * r * (1.0 + 1e-6) {
+                return None;
+            }
+        }
         let rho = l.o.length();
         // (ρ − r)(ρ + r) rather than ρ² − r²: no cancellation near the wall.
         let c = (rho - r) * (rho + r);

@@ -48,20 +48,25 @@ impl Sphere {
             return None;
         }
         let inv_a = 1.0 / a;
-        // Parameter of the closest approach to the centre: when the whole
-        // sphere lies outside (t_min, t_max) there is nothing to solve.
-        // (Cheap culling for scenes of many overlapping spheres.)
+        // Parameter of the closest approach to the centre, and the squared
+        // distance of the line from the centre: a clear miss is rejected
+        // before any square root (near tangency the factored form below
+        // decides).
         let t_center = -b_half * inv_a;
-        let t_radius = self.radius * inv_a.sqrt() * (1.0 + 1e-9);
-        if t_center - t_radius >= ray.t_max || t_center + t_radius <= ray.t_min {
-            return None;
-        }
         let f = oc + t_center * ray.dir;
         let r2 = self.radius * self.radius;
         let lf2 = f.length_squared();
-        // Clear misses are rejected before any square root; near tangency
-        // the factored form below decides.
         if lf2 > r2 * (1.0 + 1e-6) {
+            return None;
+        }
+        // The whole sphere outside (t_min, t_max): nothing to solve. In
+        // squares, |t_center − t| ≥ r/√a becomes (t_center − t)² a ≥ r²
+        // (with a little slack); this culls most of the overlapping
+        // spheres behind a hit already found.
+        let slack = r2 * (1.0 + 1e-9);
+        let beyond = t_center - ray.t_max;
+        let before = ray.t_min - t_center;
+        if (beyond >= 0.0 && beyond * beyond * a >= slack) || (before >= 0.0 && before * before * a >= slack) {
             return None;
         }
         let lf = lf2.sqrt();
