@@ -53,14 +53,14 @@ pub fn run(args: BenchArgs) -> Result<(), Failure> {
     }
     let scene = scene.expect("built at least once");
     let (w, h) = (scene.settings.width, scene.settings.height);
-    println!(
+    crate::outln!(
         "# raycaster bench: scene={} surfaces={} bvh_nodes={} lights={} parse_ms={parse_ms:.1} build_ms={build_ms:.1}",
         args.scene.display(),
         scene.surface_count(),
         scene.bvh_node_count(),
         scene.lights.len()
     );
-    println!("# image {w}x{h} reps={}", args.reps);
+    crate::outln!("# image {w}x{h} reps={}", args.reps);
 
     let primary: Vec<Ray> = (0..h)
         .flat_map(|y| (0..w).map(move |x| (x, y)))
@@ -123,7 +123,7 @@ fn report(mode: &str, threads: usize, rays: &[Ray], reps: usize, cast: impl Fn(&
             .sum::<usize>();
         best = best.min(t.elapsed().as_secs_f64());
     }
-    println!(
+    crate::outln!(
         "mode={mode} threads={threads} rays={} trace_ms={:.2} mrays_per_s={:.2} hits={hits}",
         rays.len(),
         best * 1e3,

@@ -18,23 +18,23 @@ pub fn run(args: InfoArgs) -> Result<(), Failure> {
     for t in &scene.object_types {
         *by_type.entry(t).or_default() += 1;
     }
-    println!("scene: {}", args.scene.display());
-    println!("objects: {}", scene.object_types.len());
+    crate::outln!("scene: {}", args.scene.display());
+    crate::outln!("objects: {}", scene.object_types.len());
     for (t, n) in &by_type {
-        println!("  {t}: {n}");
+        crate::outln!("  {t}: {n}");
     }
-    println!(
+    crate::outln!(
         "surfaces: {} ({} unbounded)",
         scene.surface_count(),
         scene.unbounded_count()
     );
-    println!("lights: {}", scene.lights.len());
-    println!("materials: {} (including the default)", scene.materials.len());
+    crate::outln!("lights: {}", scene.lights.len());
+    crate::outln!("materials: {} (including the default)", scene.materials.len());
     let b = scene.bounds();
     if b.is_empty() {
-        println!("bounds: none (only unbounded surfaces)");
+        crate::outln!("bounds: none (only unbounded surfaces)");
     } else {
-        println!(
+        crate::outln!(
             "bounds: min [{:.6}, {:.6}, {:.6}] max [{:.6}, {:.6}, {:.6}]{}",
             b.min.x,
             b.min.y,
@@ -49,8 +49,8 @@ pub fn run(args: InfoArgs) -> Result<(), Failure> {
             }
         );
     }
-    println!("image: {}×{}, {} sample(s)/pixel", s.width, s.height, s.samples);
-    println!(
+    crate::outln!("image: {}×{}, {} sample(s)/pixel", s.width, s.height, s.samples);
+    crate::outln!(
         "render: max_depth {}, shadows {}, ambient [{}, {}, {}]",
         s.max_depth,
         if s.shadows { "on" } else { "off" },
@@ -58,6 +58,6 @@ pub fn run(args: InfoArgs) -> Result<(), Failure> {
         s.ambient.y,
         s.ambient.z
     );
-    println!("bvh: {} nodes", scene.bvh_node_count());
+    crate::outln!("bvh: {} nodes", scene.bvh_node_count());
     Ok(())
 }

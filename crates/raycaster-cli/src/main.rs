@@ -7,6 +7,18 @@ mod bench;
 mod info;
 mod render;
 
+/// `println!` that never panics: when stdout is closed (`raycaster info x |
+/// head -1`) the program stops quietly, as Unix tools do.
+#[macro_export]
+macro_rules! outln {
+    ($($arg:tt)*) => {{
+        use std::io::Write;
+        if writeln!(std::io::stdout().lock(), $($arg)*).is_err() {
+            std::process::exit(0);
+        }
+    }};
+}
+
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
 

@@ -379,36 +379,62 @@ impl RayBoxTest {
     }
 }
 
+/// Maps centroids to bins along each axis: `(c − min) · BINS / extent`.
+struct Binning {
+    min: Vec3,
+    scale: Vec3,
+}
+
+impl Binning {
+    fn new(centroids: &Aabb) -> Self {
+        let e = centroids.extent();
+        let s = |x: f64| if x > 0.0 { BINS as f64 / x } else { 0.0 };
+        Self {
+            min: centroids.min,
+            scale: Vec3::new(s(e.x), s(e.y), s(e.z)),
+        }
+    }
+
+    #[inline(always)]
+    fn bin(&self, c: Vec3, axis: usize) -> usize {
+        (((c[axis] - self.min[axis]) * self.scale[axis]) as usize).min(BINS - 1)
+    }
+}
+
 /// The cheapest binned SAH split: (axis, last bin of the left side, cost
-/// in units of primitive tests).
+/// in units of primitive tests). One pass over the items fills the bins of
+/// all three axes.
 fn best_split(items: &[BuildItem], centroids: &Aabb, parent_area: f64) -> Option<(usize, usize, f64)> {
+    let binning = Binning::new(centroids);
+    let mut bin_bounds = [[Aabb::EMPTY; BINS]; 3];
+    let mut bin_count = [[0usize; BINS]; 3];
+    for it in items {
+        for axis in 0..3 {
+            let b = binning.bin(it.centroid, axis);
+            bin_bounds[axis][b] = bin_bounds[axis][b].union(it.bounds);
+            bin_count[axis][b] += 1;
+        }
+    }
     let mut best: Option<(usize, usize, f64)> = None;
-    let extent = centroids.extent();
     for axis in 0..3 {
-        if extent[axis] <= 0.0 {
+        if binning.scale[axis] == 0.0 {
             continue;
         }
-        let mut bin_bounds = [Aabb::EMPTY; BINS];
-        let mut bin_count = [0usize; BINS];
-        for it in items {
-            let b = bin_of(it.centroid[axis], centroids.min[axis], extent[axis]);
-            bin_bounds[b] = bin_bounds[b].union(it.bounds);
-            bin_count[b] += 1;
-        }
+        let (bins, counts) = (&bin_bounds[axis], &bin_count[axis]);
         // Sweep from the right to get the right-side areas and counts.
         let mut right_area = [0.0; BINS];
         let mut right_count = [0usize; BINS];
         let (mut acc, mut cnt) = (Aabb::EMPTY, 0);
         for b in (1..BINS).rev() {
-            acc = acc.union(bin_bounds[b]);
-            cnt += bin_count[b];
+            acc = acc.union(bins[b]);
+            cnt += counts[b];
             right_area[b] = acc.surface_area();
             right_count[b] = cnt;
         }
         let (mut acc, mut cnt) = (Aabb::EMPTY, 0);
         for b in 0..BINS - 1 {
-            acc = acc.union(bin_bounds[b]);
-            cnt += bin_count[b];
+            acc = acc.union(bins[b]);
+            cnt += counts[b];
             if cnt == 0 || right_count[b + 1] == 0 {
                 continue;
             }
@@ -423,17 +449,12 @@ fn best_split(items: &[BuildItem], centroids: &Aabb, parent_area: f64) -> Option
     best
 }
 
-#[inline]
-fn bin_of(c: f64, min: f64, extent: f64) -> usize {
-    (((c - min) / extent * BINS as f64) as usize).min(BINS - 1)
-}
-
 /// Moves items whose centroid bin is ≤ `bin` to the front; returns their count.
 fn partition(items: &mut [BuildItem], axis: usize, bin: usize, centroids: &Aabb) -> usize {
-    let (min, extent) = (centroids.min[axis], centroids.extent()[axis]);
+    let binning = Binning::new(centroids);
     let mut i = 0;
     for j in 0..items.len() {
-        if bin_of(items[j].centroid[axis], min, extent) <= bin {
+        if binning.bin(items[j].centroid, axis) <= bin {
             items.swap(i, j);
             i += 1;
         }

@@ -54,8 +54,8 @@ impl Aabb {
     #[inline]
     pub fn include(self, p: Vec3) -> Self {
         Self {
-            min: self.min.min(p),
-            max: self.max.max(p),
+            min: lesser(self.min, p),
+            max: greater(self.max, p),
         }
     }
 
@@ -63,8 +63,8 @@ impl Aabb {
     #[inline]
     pub fn union(self, o: Self) -> Self {
         Self {
-            min: self.min.min(o.min),
-            max: self.max.max(o.max),
+            min: lesser(self.min, o.min),
+            max: greater(self.max, o.max),
         }
     }
 
@@ -98,6 +98,28 @@ impl Aabb {
             max: self.max + Vec3::splat(margin),
         }
     }
+}
+
+/// Component-wise minimum with plain comparisons: the boxes built here hold
+/// no NaN, and glam's NaN-aware `min` costs three instructions per lane
+/// in the BVH build's hottest loop.
+#[inline(always)]
+fn lesser(a: Vec3, b: Vec3) -> Vec3 {
+    Vec3::new(
+        if b.x < a.x { b.x } else { a.x },
+        if b.y < a.y { b.y } else { a.y },
+        if b.z < a.z { b.z } else { a.z },
+    )
+}
+
+/// Component-wise maximum, as [`lesser`].
+#[inline(always)]
+fn greater(a: Vec3, b: Vec3) -> Vec3 {
+    Vec3::new(
+        if b.x > a.x { b.x } else { a.x },
+        if b.y > a.y { b.y } else { a.y },
+        if b.z > a.z { b.z } else { a.z },
+    )
 }
 
 #[cfg(test)]

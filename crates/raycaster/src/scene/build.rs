@@ -15,6 +15,7 @@ use crate::shapes::{
     AaBox, Cone, Cylinder, Plane, Polygon, Shape, Sphere, Surface, Transformed, Triangle, VertexAttributes,
 };
 use glam::DMat4;
+use std::borrow::Cow;
 use std::collections::HashMap;
 
 /// The largest image, in pixels, the renderer agrees to allocate
@@ -134,7 +135,9 @@ impl Scene {
         for (i, obj) in desc.objects.iter().enumerate() {
             object_types.push(obj.shape.type_name());
             // An included scene is one object whose members are its primitives.
-            let members: Vec<(ObjectDesc, String)> = match &obj.shape {
+            // Members are borrowed; only an included scene's members are
+            // copied, to append the including object's transform.
+            let members: Vec<Cow<ObjectDesc>> = match &obj.shape {
                 ShapeDesc::Group {
                     objects,
                     lights: group_lights,
@@ -147,11 +150,10 @@ impl Scene {
                     }
                     objects
                         .iter()
-                        .enumerate()
-                        .map(|(j, o)| {
+                        .map(|o| {
                             let mut o = o.clone();
                             o.transform.extend(obj.transform.iter().cloned());
-                            (o, format!("objects[{i}] (scene member {j})"))
+                            Cow::Owned(o)
                         })
                         .collect()
                 }
@@ -161,15 +163,24 @@ impl Scene {
                         format!("the scene `{file}` was not read in"),
                     ));
                 }
-                _ => vec![(obj.clone(), format!("objects[{i}]"))],
+                _ => vec![Cow::Borrowed(obj)],
             };
-            for (primitive, (member, path)) in members.iter().enumerate() {
+            let is_group = members.len() != 1 || matches!(obj.shape, ShapeDesc::Group { .. });
+            // The error path, built only when there is an error.
+            let path = |j: usize| {
+                if is_group {
+                    format!("objects[{i}] (scene member {j})")
+                } else {
+                    format!("objects[{i}]")
+                }
+            };
+            for (primitive, member) in members.iter().enumerate() {
                 let material = match member.material.as_deref() {
                     None | Some("default") => 0,
                     Some(name) => *by_name.get(name).ok_or_else(|| {
                         let known: Vec<&str> = desc.materials.keys().map(String::as_str).collect();
                         err(
-                            format!("{path}.material"),
+                            format!("{}.material", path(primitive)),
                             format!(
                                 "unknown material `{name}` (defined: {})",
                                 if known.is_empty() {
@@ -182,7 +193,7 @@ impl Scene {
                     })?,
                 };
                 let surface =
-                    surface(member).map_err(|m| err(path.clone(), format!("{} {m}", member.shape.type_name())))?;
+                    surface(member).map_err(|m| err(path(primitive), format!("{} {m}", member.shape.type_name())))?;
                 let tag = SurfaceTag {
                     object: i as u32,
                     primitive: primitive as u32,
