@@ -726,3 +726,40 @@ fn unknown_flags_and_commands_exit_2() {
         assert_eq!(listing(dir.path()), BTreeSet::from(["x.toml".to_string()]), "{args:?}");
     }
 }
+
+// ---------------------------------------------------------------------------
+// Geometry refused when the scene is built still names its NFF line
+// ---------------------------------------------------------------------------
+
+#[test]
+fn collinear_nff_polygon_is_refused_at_its_line() {
+    let dir = tempdir();
+    write(
+        &dir,
+        "x.nff",
+        format!("{NFF_VIEW}s 0 0 0 1\np 4\n0 0 0\n1 0 0\n2 0 0\n3 0 0\n"),
+    );
+    let stderr = render_refused(&dir, "x.nff");
+    assert_line(&stderr, "x.nff", 9);
+    assert_mentions(&stderr, &["collinear"]);
+}
+
+#[test]
+fn non_planar_polygon_is_refused_at_its_line() {
+    let dir = tempdir();
+    write(
+        &dir,
+        "x.nff",
+        format!("{NFF_VIEW}s 0 0 0 1\np 4\n0 0 0\n1 0 0\n1 1 0.5\n0 1 0\n"),
+    );
+    let stderr = render_refused(&dir, "x.nff");
+    assert_line(&stderr, "x.nff", 9);
+    assert_mentions(&stderr, &["not planar"]);
+    let scene = format!(
+        "{HEADER}\n[[objects]]\ntype = \"polygon\"\nvertices = [[0, 0, 0], [1, 0, 0], [1, 1, 0.5], [0, 1, 0]]\n"
+    );
+    write(&dir, "y.toml", &scene);
+    let stderr = render_refused(&dir, "y.toml");
+    assert_line(&stderr, "y.toml", line_of(&scene, "[[objects]]"));
+    assert_mentions(&stderr, &["not planar"]);
+}

@@ -24,6 +24,8 @@ pub struct LoadedScene {
     pub description: SceneDescription,
     source: String,
     syntax: Option<Syntax>,
+    /// For formats without a path locator (NFF): the line of each object.
+    object_lines: Vec<usize>,
     file: std::path::PathBuf,
 }
 
@@ -32,7 +34,12 @@ impl LoadedScene {
     /// when the format allows.
     pub fn build(&self) -> Result<Scene, SceneError> {
         Scene::build(&self.description).map_err(|e| {
-            let pos = self.syntax.and_then(|s| locate::locate(&self.source, s, &e.path));
+            let pos = match self.syntax {
+                Some(s) => locate::locate(&self.source, s, &e.path),
+                None => object_index(&e.path)
+                    .and_then(|i| self.object_lines.get(i))
+                    .map(|&l| (l, 1)),
+            };
             let message = format!("{}: {}", e.path, e.message);
             match pos {
                 Some((line, col)) => SceneError::at(&self.file, line, Some(col), message),
@@ -52,10 +59,15 @@ pub fn parse(source: String, file: &Path) -> Result<LoadedScene, SceneError> {
 
 fn parse_without_includes(source: String, file: &Path) -> Result<LoadedScene, SceneError> {
     let ext = file.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
+    let mut object_lines = Vec::new();
     let (description, syntax) = match ext.as_deref() {
         Some("toml") => (native::parse_toml(&source, file)?, Some(Syntax::Toml)),
         Some("json") => (native::parse_json(&source, file)?, Some(Syntax::Json)),
-        Some("nff") => (nff::parse_nff(&source, file)?, None),
+        Some("nff") => {
+            let (d, lines) = nff::parse_nff_with_lines(&source, file)?;
+            object_lines = lines;
+            (d, None)
+        }
         other => {
             return Err(SceneError::new(
                 file,
@@ -70,6 +82,7 @@ fn parse_without_includes(source: String, file: &Path) -> Result<LoadedScene, Sc
         description,
         source,
         syntax,
+        object_lines,
         file: file.to_path_buf(),
     })
 }
@@ -134,6 +147,11 @@ impl LoadedScene {
         }
         Ok(())
     }
+}
+
+/// `N` of a build-error path that starts `objects[N]`.
+fn object_index(path: &str) -> Option<usize> {
+    path.strip_prefix("objects[")?.split(']').next()?.parse().ok()
 }
 
 /// Prefixes the material names of `o` (and of a group's members).

@@ -97,6 +97,13 @@ const CHANNELS: [&str; 3] = ["red", "green", "blue"];
 /// not a positive whole number, …), or the file has no `v` view or two.
 /// Never panics, whatever the input.
 pub fn parse_nff(source: &str, file: &Path) -> Result<SceneDescription, SceneError> {
+    parse_nff_with_lines(source, file).map(|(d, _)| d)
+}
+
+/// [`parse_nff`], also returning the line on which each object (primitive)
+/// starts, so that errors found later, when the scene is built (collinear
+/// or non-planar polygons), can still name their line.
+pub fn parse_nff_with_lines(source: &str, file: &Path) -> Result<(SceneDescription, Vec<usize>), SceneError> {
     let source = source.strip_prefix('\u{feff}').unwrap_or(source);
     let mut p = Parser {
         tokens: Tokens::new(source),
@@ -109,6 +116,7 @@ pub fn parse_nff(source: &str, file: &Path) -> Result<SceneDescription, SceneErr
     let mut materials = BTreeMap::new();
     let mut material: Option<String> = None;
     let mut objects = Vec::new();
+    let mut object_lines = Vec::new();
     let mut previous: Option<Ctx> = None;
 
     while let Some(tok) = p.tokens.next() {
@@ -168,6 +176,7 @@ pub fn parse_nff(source: &str, file: &Path) -> Result<SceneDescription, SceneErr
                 material: material.clone(),
                 transform: Vec::new(),
             });
+            object_lines.push(ctx.line);
         }
         previous = Some(ctx);
     }
@@ -181,7 +190,7 @@ pub fn parse_nff(source: &str, file: &Path) -> Result<SceneDescription, SceneErr
     };
 
     let intensity = spd_light_intensity(lights.len());
-    Ok(SceneDescription {
+    let description = SceneDescription {
         version: 1,
         camera: CameraDesc {
             eye: view.from,
@@ -211,7 +220,8 @@ pub fn parse_nff(source: &str, file: &Path) -> Result<SceneDescription, SceneErr
             .collect(),
         objects,
         defines: BTreeMap::new(),
-    })
+    };
+    Ok((description, object_lines))
 }
 
 /// The relative intensity of each of `light_count` NFF lights, also used for

@@ -143,7 +143,7 @@ impl Scene {
                     lights: group_lights,
                 } => {
                     let t =
-                        transform(&obj.transform).map_err(|m| err(format!("objects[{i}]"), format!("scene {m}")))?;
+                        transform(&obj.transform).map_err(|m| err(format!("objects[{i}]"), format!("scene: {m}")))?;
                     for (k, l) in group_lights.iter().enumerate() {
                         let placed = light(l).map_err(|m| err(format!("objects[{i}].lights[{k}]"), m))?;
                         lights.push(placed_light(placed, &t));
@@ -193,7 +193,7 @@ impl Scene {
                     })?,
                 };
                 let surface =
-                    surface(member).map_err(|m| err(path(primitive), format!("{} {m}", member.shape.type_name())))?;
+                    surface(member).map_err(|m| err(path(primitive), format!("{}: {m}", member.shape.type_name())))?;
                 let tag = SurfaceTag {
                     object: i as u32,
                     primitive: primitive as u32,

@@ -27,6 +27,10 @@ use super::Shape;
 use crate::geometry::{Aabb, Hit, Ray};
 use crate::math::{max_abs, Color, Vec2, Vec3, ERROR_SCALE};
 
+/// Largest distance of a vertex from the polygon's plane, relative to the
+/// polygon's size.
+pub const PLANARITY_TOLERANCE: f64 = 1e-4;
+
 /// Per-vertex data of a polygon (each list as long as the vertex list).
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct PolygonAttributes {
@@ -64,6 +68,16 @@ pub enum PolygonError {
     /// All vertices on a line (or a point).
     #[error("the polygon's vertices are collinear: it has no area")]
     Degenerate,
+    /// A vertex off the polygon's plane by more than the tolerance.
+    #[error("the polygon is not planar: vertex {vertex} (from 0) lies {distance:.3e} from the plane of the others (more than {tolerance:.1e} of its size)")]
+    NotPlanar {
+        /// Index of the farthest vertex.
+        vertex: usize,
+        /// Its distance from the plane.
+        distance: f64,
+        /// The tolerance, relative to the polygon's size.
+        tolerance: f64,
+    },
     /// A per-vertex list whose length differs from the vertex count.
     #[error("{what} has {got} entries but the polygon has {expected} vertices")]
     AttributeCount {
@@ -110,6 +124,22 @@ impl Polygon {
             return Err(PolygonError::Degenerate);
         }
         let normal = newell / area2;
+        // Planarity, relative to the polygon's size: loose enough for the
+        // 6 significant digits of SPD files, tight enough to catch a vertex
+        // that is simply wrong.
+        let size = Aabb::from_points(vertices.iter().copied()).extent().max_element();
+        let (vertex, distance) = vertices
+            .iter()
+            .map(|&p| normal.dot(p - v0).abs())
+            .enumerate()
+            .fold((0, 0.0), |best, (i, d)| if d > best.1 { (i, d) } else { best });
+        if distance > PLANARITY_TOLERANCE * size {
+            return Err(PolygonError::NotPlanar {
+                vertex,
+                distance,
+                tolerance: PLANARITY_TOLERANCE,
+            });
+        }
         let drop_axis = normal.abs().max_position();
         let (a, b) = ((drop_axis + 1) % 3, (drop_axis + 2) % 3);
         let projected = vertices.iter().map(|p| Vec2::new(p[a], p[b])).collect();
@@ -393,6 +423,15 @@ mod tests {
     fn parallel_ray_misses() {
         let p = Polygon::new(vec![Vec3::ZERO, Vec3::X, Vec3::Y]).unwrap();
         assert!(p.intersect(&Ray::new(Vec3::new(-1.0, 0.1, 0.0), Vec3::X)).is_none());
+    }
+
+    #[test]
+    fn non_planar_polygons_are_refused() {
+        let bent = vec![Vec3::ZERO, Vec3::X, Vec3::new(1.0, 1.0, 0.1), Vec3::Y];
+        assert!(matches!(Polygon::new(bent), Err(PolygonError::NotPlanar { .. })));
+        // Rounded to 6 significant digits, as SPD files are: accepted.
+        let rounded = vec![Vec3::ZERO, Vec3::X, Vec3::new(1.0, 1.0, 1e-6), Vec3::Y];
+        assert!(Polygon::new(rounded).is_ok());
     }
 
     #[test]
