@@ -763,3 +763,18 @@ fn non_planar_polygon_is_refused_at_its_line() {
     assert_line(&stderr, "y.toml", line_of(&scene, "[[objects]]"));
     assert_mentions(&stderr, &["not planar"]);
 }
+
+#[test]
+fn light_field_errors_point_at_the_value() {
+    let dir = tempdir();
+    let scene = format!("{HEADER}\n[[lights]]\ntype = \"point\"\nposition = [1, 2]\n");
+    write(&dir, "x.toml", &scene);
+    let stderr = render_refused(&dir, "x.toml");
+    assert_line(&stderr, "x.toml", line_of(&scene, "position"));
+    assert_mentions(&stderr, &["position", "3 numbers"]);
+    let scene = format!("{HEADER}\n[[lights]]\ntype = \"spot\"\nposition = [1, 2, 3]\n");
+    write(&dir, "y.toml", &scene);
+    let stderr = render_refused(&dir, "y.toml");
+    assert_line(&stderr, "y.toml", line_of(&scene, "spot"));
+    assert_mentions(&stderr, &["spot", "point or directional"]);
+}

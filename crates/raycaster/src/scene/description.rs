@@ -247,38 +247,117 @@ fn default_checker_scale() -> f64 {
     1.0
 }
 
-/// A light source.
-#[derive(Clone, Debug, Deserialize, PartialEq)]
-#[serde(tag = "type", rename_all = "snake_case", deny_unknown_fields)]
+/// A light source. Read key by key like objects (see [`ObjectDesc`]'s
+/// reader), so that errors point at the bad value.
+#[derive(Clone, Debug, PartialEq)]
 pub enum LightDesc {
     /// Light from a point, with no fall-off (as in classic ray tracers).
     Point {
         /// Position.
-        #[serde(deserialize_with = "vec3")]
         position: V3,
         /// Colour.
-        #[serde(default = "white", deserialize_with = "colour")]
         color: V3,
         /// Multiplier of `color`.
-        #[serde(default = "unit_intensity", deserialize_with = "non_negative")]
         intensity: f64,
     },
     /// Parallel light travelling along `direction`.
     Directional {
         /// Direction the light travels.
-        #[serde(deserialize_with = "vec3")]
         direction: V3,
         /// Colour.
-        #[serde(default = "white", deserialize_with = "colour")]
         color: V3,
         /// Multiplier of `color`.
-        #[serde(default = "unit_intensity", deserialize_with = "non_negative")]
         intensity: f64,
     },
 }
 
-fn unit_intensity() -> f64 {
-    1.0
+impl<'de> Deserialize<'de> for LightDesc {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        d.deserialize_map(LightVisitor)
+    }
+}
+
+/// Light keys and how each is read.
+const LIGHT_KEYS: &[(&str, Kind)] = &[
+    ("position", Kind::Vec3),
+    ("direction", Kind::NonZeroVec3),
+    ("color", Kind::Colour),
+    ("intensity", Kind::NonNegative),
+];
+
+struct LightVisitor;
+
+impl<'de> Visitor<'de> for LightVisitor {
+    type Value = LightDesc;
+
+    fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+        f.write_str("a light table with a `type`")
+    }
+
+    fn visit_map<A: de::MapAccess<'de>>(self, mut map: A) -> Result<LightDesc, A::Error> {
+        let (mut ty, mut position, mut direction, mut color, mut intensity) = (None, None, None, None, None);
+        while let Some(key) = map.next_key::<String>()? {
+            if key == "type" {
+                ty = Some(map.next_value_seed(LightTypeSeed)?);
+                continue;
+            }
+            let Some(&(name, kind)) = LIGHT_KEYS.iter().find(|(k, _)| *k == key) else {
+                return Err(reject(
+                    &mut map,
+                    format!("unknown key `{key}`: expected one of type, position, direction, color, intensity"),
+                ));
+            };
+            let v = map.next_value_seed(ValueSeed { key: name, kind })?;
+            match (name, v) {
+                ("position", Value::V3(v)) => position = Some(v),
+                ("direction", Value::V3(v)) => direction = Some(v),
+                ("color", Value::V3(v)) => color = Some(v),
+                (_, Value::Number(x)) => intensity = Some(x),
+                _ => unreachable!("LIGHT_KEYS kinds match these arms"),
+            }
+        }
+        let color = color.unwrap_or([1.0; 3]);
+        let intensity = intensity.unwrap_or(1.0);
+        match ty.as_deref() {
+            None => Err(de::Error::missing_field("type")),
+            Some("point") => match (position, direction) {
+                (Some(position), None) => Ok(LightDesc::Point {
+                    position,
+                    color,
+                    intensity,
+                }),
+                (None, _) => Err(de::Error::custom("a point light needs `position`")),
+                (Some(_), Some(_)) => Err(de::Error::custom("a point light has no `direction`")),
+            },
+            _ => match (direction, position) {
+                (Some(direction), None) => Ok(LightDesc::Directional {
+                    direction,
+                    color,
+                    intensity,
+                }),
+                (None, _) => Err(de::Error::custom("a directional light needs `direction`")),
+                (Some(_), Some(_)) => Err(de::Error::custom("a directional light has no `position`")),
+            },
+        }
+    }
+}
+
+/// Checks a light's `type` string as it is read.
+struct LightTypeSeed;
+
+impl<'de> de::DeserializeSeed<'de> for LightTypeSeed {
+    type Value = String;
+
+    fn deserialize<D: Deserializer<'de>>(self, d: D) -> Result<String, D::Error> {
+        let t = String::deserialize(d)?;
+        if t == "point" || t == "directional" {
+            Ok(t)
+        } else {
+            Err(de::Error::custom(format!(
+                "unknown light type `{t}`: expected point or directional"
+            )))
+        }
+    }
 }
 
 /// One step of an object's transform.
@@ -466,6 +545,7 @@ pub const NOT_YET_SUPPORTED: &[&str] = &[
 /// How the value of one object key is read and checked.
 #[derive(Clone, Copy)]
 enum Kind {
+    Colour,
     Vec3,
     NonZeroVec3,
     PositiveVec3,
@@ -540,6 +620,7 @@ impl<'de> de::DeserializeSeed<'de> for ValueSeed {
 
     fn deserialize<D: Deserializer<'de>>(self, d: D) -> Result<Value, D::Error> {
         let r = match self.kind {
+            Kind::Colour => colour(d).map(Value::V3),
             Kind::Vec3 => vec3(d).map(Value::V3),
             Kind::NonZeroVec3 => nonzero_vec3(d).map(Value::V3),
             Kind::PositiveVec3 => positive_vec3(d).map(Value::V3),
