@@ -3,7 +3,8 @@
 //! coordinates.
 //!
 //! Intersection: ray–plane, then the crossings (even–odd) test of Haines
-//! (Graphics Gems IV, "Point in Polygon Strategies") on the vertices projected
+//! (Graphics Gems IV, "Point in Polygon Strategies", in its division-free
+//! multiply form) on the vertices projected
 //! onto the coordinate plane that drops the normal's largest component, where
 //! the projection is best conditioned. Even–odd makes concave outlines (U,
 //! star, arrow head) and both windings work with no triangulation.
@@ -189,8 +190,13 @@ impl Polygon {
             let (vi, vj) = (pts[i], pts[j]);
             // Half-open rule on y: a vertex exactly at p.y counts once.
             if (vi.y > p.y) != (vj.y > p.y) {
-                let x = vj.x + (p.y - vj.y) * (vi.x - vj.x) / (vi.y - vj.y);
-                if p.x < x {
+                // Is p left of the edge's crossing of the line y = p.y?
+                // Haines' multiply form: the division of the textbook test,
+                // cross-multiplied with the sign of dy (no divide per edge).
+                let dy = vi.y - vj.y;
+                let lhs = (p.x - vj.x) * dy;
+                let rhs = (p.y - vj.y) * (vi.x - vj.x);
+                if (dy > 0.0) == (lhs < rhs) {
                     inside = !inside;
                 }
             }

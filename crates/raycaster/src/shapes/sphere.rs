@@ -47,28 +47,29 @@ impl Sphere {
         if a == 0.0 {
             return None;
         }
-        let inv_a = 1.0 / a;
-        // Parameter of the closest approach to the centre, and the squared
-        // distance of the line from the centre: a clear miss is rejected
-        // before any square root (near tangency the factored form below
-        // decides).
-        let t_center = -b_half * inv_a;
-        let f = oc + t_center * ray.dir;
+        // Rejections first, without a division (dividers are shared by
+        // the two hyperthreads of a core): g = a·f, where f is the
+        // perpendicular from the centre to the ray's line, so |f| > r is
+        // |g|² > a²r². A clear miss costs no square root or division; near
+        // tangency the factored form below decides.
+        let g = a * oc - b_half * ray.dir;
         let r2 = self.radius * self.radius;
-        let lf2 = f.length_squared();
-        if lf2 > r2 * (1.0 + 1e-6) {
+        let g2 = g.length_squared();
+        if g2 > a * a * r2 * (1.0 + 1e-6) {
             return None;
         }
-        // The whole sphere outside (t_min, t_max): nothing to solve. In
-        // squares, |t_center − t| ≥ r/√a becomes (t_center − t)² a ≥ r²
-        // (with a little slack); this culls most of the overlapping
-        // spheres behind a hit already found.
-        let slack = r2 * (1.0 + 1e-9);
-        let beyond = t_center - ray.t_max;
-        let before = ray.t_min - t_center;
-        if (beyond >= 0.0 && beyond * beyond * a >= slack) || (before >= 0.0 && before * before * a >= slack) {
+        // The whole sphere outside (t_min, t_max): nothing to solve. With
+        // t_center = −b/a, |t_center − t| ≥ r/√a becomes (b + a·t)² ≥ a·r²
+        // on the right side; this culls most of the overlapping spheres
+        // behind a hit already found.
+        let slack = a * r2 * (1.0 + 1e-9);
+        let beyond = -b_half - a * ray.t_max;
+        let before = a * ray.t_min + b_half;
+        if (beyond >= 0.0 && beyond * beyond >= slack) || (before >= 0.0 && before * before >= slack) {
             return None;
         }
+        let inv_a = 1.0 / a;
+        let lf2 = g2 * inv_a * inv_a;
         let lf = lf2.sqrt();
         let disc = a * (self.radius - lf) * (self.radius + lf);
         if disc < 0.0 {
