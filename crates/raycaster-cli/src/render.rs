@@ -55,6 +55,20 @@ pub fn run(args: RenderArgs) -> Result<(), Failure> {
             )));
         }
     }
+    // Refuse outputs that cannot be written before spending the render on them.
+    for path in std::iter::once(&output).chain(args.aov.as_ref()) {
+        let dir = path
+            .parent()
+            .filter(|p| !p.as_os_str().is_empty())
+            .unwrap_or(Path::new("."));
+        if !dir.is_dir() {
+            return Err(Failure::Other(format!(
+                "cannot write {}: the folder {} does not exist",
+                path.display(),
+                dir.display()
+            )));
+        }
+    }
     let scene = load_scene(args.scene.as_deref(), |d| {
         if let Some(w) = args.width {
             d.image.width = w;

@@ -401,7 +401,7 @@ fn huge_image_is_refused_quickly_with_the_limit() {
     let stderr = render_refused(&dir, "x.toml");
     let took = start.elapsed();
     assert!(took < Duration::from_secs(10), "refusing took {took:?}");
-    assert_mentions(&stderr, &["limit", "268435456", "16384 × 16384", "100000 × 100000"]);
+    assert_mentions(&stderr, &["limit", "67108864", "8192 × 8192", "100000 × 100000"]);
     assert_line(&stderr, "x.toml", 4);
 
     // The same size from the command line.
@@ -427,7 +427,7 @@ fn huge_image_is_refused_quickly_with_the_limit() {
         "refusing took {:?}",
         start.elapsed()
     );
-    assert_mentions(&stderr, &["limit", "16384 × 16384"]);
+    assert_mentions(&stderr, &["limit", "8192 × 8192"]);
 }
 
 // ---------------------------------------------------------------------------

@@ -139,3 +139,73 @@ file = "two.nff"
     assert_eq!((c["id"][right], c["prim"][right]), (1.0, 1.0));
     std::fs::remove_dir_all(dir).unwrap();
 }
+
+#[test]
+fn exr_files_are_the_same_bytes_on_every_run() {
+    let dir = tempdir("bytes");
+    let mut loaded = formats::showcase();
+    loaded.description.image.width = 96;
+    loaded.description.image.height = 60;
+    let scene = loaded.build().unwrap();
+    let mut files = Vec::new();
+    for run in 0..2 {
+        let out = render(&scene, RenderOptions { threads: 2, aov: true }, &|_, _| {}).unwrap();
+        let (image, aov) = (dir.join(format!("i{run}.exr")), dir.join(format!("a{run}.exr")));
+        raycaster::output::exr::write_exr(&out.film, &image).unwrap();
+        write_aov_exr(out.aov.as_ref().unwrap(), &aov).unwrap();
+        files.push((std::fs::read(image).unwrap(), std::fs::read(aov).unwrap()));
+    }
+    assert!(files[0].0 == files[1].0, "image EXR bytes differ between runs");
+    assert!(files[0].1 == files[1].1, "AOV EXR bytes differ between runs");
+    std::fs::remove_dir_all(dir).unwrap();
+}
+
+#[test]
+fn a_scene_objects_material_applies_to_included_objects_without_one() {
+    let dir = tempdir("material");
+    std::fs::write(
+        dir.join("inner.toml"),
+        "[camera]\neye = [0, 0, 5]\nlook_at = [0, 0, 0]\n[[objects]]\ntype = \"sphere\"\ncenter = [0, 0, 0]\nradius = 1\n",
+    )
+    .unwrap();
+    let outer = dir.join("outer.toml");
+    std::fs::write(
+        &outer,
+        "[camera]\neye = [0, 0, 5]\nlook_at = [0, 0, 0]\n[materials.red]\ncolor = [1, 0, 0]\n\
+         [[objects]]\ntype = \"scene\"\nfile = \"inner.toml\"\nmaterial = \"red\"\n",
+    )
+    .unwrap();
+    let scene = formats::read(&outer).unwrap().build().unwrap();
+    let (_, material) = scene
+        .intersect(&raycaster::geometry::Ray::new(
+            glam::DVec3::new(0.0, 0.0, 5.0),
+            -glam::DVec3::Z,
+        ))
+        .unwrap();
+    assert_eq!(
+        scene.materials[material as usize].color,
+        glam::DVec3::new(1.0, 0.0, 0.0)
+    );
+    std::fs::remove_dir_all(dir).unwrap();
+}
+
+#[test]
+fn an_error_inside_an_included_file_names_that_file_and_line() {
+    let dir = tempdir("inner-error");
+    std::fs::write(
+        dir.join("inner.toml"),
+        "[camera]\neye = [0, 0, 5]\nlook_at = [0, 0, 0]\n[[objects]]\ntype = \"sphere\"\ncenter = [0, 0, 0]\nradius = 1\nmaterial = \"gold\"\n",
+    )
+    .unwrap();
+    let outer = dir.join("outer.toml");
+    std::fs::write(
+        &outer,
+        "[camera]\neye = [0, 0, 5]\nlook_at = [0, 0, 0]\n[[objects]]\ntype = \"scene\"\nfile = \"inner.toml\"\n",
+    )
+    .unwrap();
+    let e = formats::read(&outer).unwrap_err();
+    assert!(e.file.ends_with("inner.toml"), "{e}");
+    assert_eq!(e.line, Some(8), "{e}");
+    assert!(e.message.contains("unknown material `gold`"), "{e}");
+    std::fs::remove_dir_all(dir).unwrap();
+}

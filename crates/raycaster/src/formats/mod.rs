@@ -34,16 +34,19 @@ impl LoadedScene {
     /// when the format allows.
     pub fn build(&self) -> Result<Scene, SceneError> {
         Scene::build(&self.description).map_err(|e| {
-            let pos = match self.syntax {
-                Some(s) => locate::locate(&self.source, s, &e.path),
-                None => object_index(&e.path)
-                    .and_then(|i| self.object_lines.get(i))
-                    .map(|&l| (l, 1)),
-            };
-            let message = format!("{}: {}", e.path, e.message);
-            match pos {
-                Some((line, col)) => SceneError::at(&self.file, line, Some(col), message),
-                None => SceneError::new(&self.file, message),
+            match self.syntax {
+                Some(s) => {
+                    let message = format!("{}: {}", e.path, e.message);
+                    match locate::locate(&self.source, s, &e.path) {
+                        Some((line, col)) => SceneError::at(&self.file, line, Some(col), message),
+                        None => SceneError::new(&self.file, message),
+                    }
+                }
+                // NFF: the primitive's line, in NFF's own terms.
+                None => match object_index(&e.path).and_then(|i| self.object_lines.get(i)) {
+                    Some(&line) => SceneError::at(&self.file, line, None, e.message),
+                    None => SceneError::new(&self.file, e.message),
+                },
             }
         })
     }
@@ -131,6 +134,11 @@ impl LoadedScene {
             })?;
             let mut inner = parse_without_includes(text, &path)?;
             inner.expand_includes(depth + 1)?;
+            // Build it on its own once, so that what is wrong inside it is
+            // reported against its own file, line and column.
+            inner.build()?;
+            // The scene object's material applies to members without one.
+            let outer_material = self.description.objects[i].material.clone();
             let prefix = format!("{file}:");
             let inner = inner.description;
             for (name, m) in inner.materials {
@@ -139,6 +147,9 @@ impl LoadedScene {
             let mut objects = inner.objects;
             for o in &mut objects {
                 rename_materials(o, &prefix);
+                if o.material.is_none() {
+                    o.material.clone_from(&outer_material);
+                }
             }
             self.description.objects[i].shape = ShapeDesc::Group {
                 objects,

@@ -10,16 +10,30 @@ fn exr_err(e: exr::error::Error) -> io::Error {
     io::Error::other(e.to_string())
 }
 
+/// Scan lines in increasing order, so that the same image gives the same
+/// file bytes on every run (the default lets parallel compression write
+/// blocks in whatever order they finish).
+const ENCODING: Encoding = Encoding {
+    compression: Compression::RLE,
+    blocks: Blocks::Tiles(Vec2(64, 64)),
+    line_order: LineOrder::Increasing,
+};
+
 /// Writes `film` as 32-bit float channels R, G, B, linear, atomically.
 pub fn write_exr(film: &Film, path: &Path) -> io::Result<()> {
     let w = film.width as usize;
-    write_atomically(path, |tmp| {
-        write_rgb_file(tmp, w, film.height as usize, |x, y| {
-            let c = film.pixels[y * w + x].as_vec3();
-            (c.x, c.y, c.z)
-        })
-        .map_err(exr_err)
-    })
+    let channels = SpecificChannels::rgb(|Vec2(x, y): Vec2<usize>| {
+        let c = film.pixels[y * w + x].as_vec3();
+        (c.x, c.y, c.z)
+    });
+    let layer = Layer::new(
+        (w, film.height as usize),
+        LayerAttributes::default(),
+        ENCODING,
+        channels,
+    );
+    let image = Image::from_layer(layer);
+    write_atomically(path, |tmp| image.write().to_file(tmp).map_err(exr_err))
 }
 
 /// Writes the AOVs as float channels `Z`, `N.X`, `N.Y`, `N.Z`, `id`,
@@ -42,7 +56,7 @@ pub fn write_aov_exr(aov: &AovBuffer, path: &Path) -> io::Result<()> {
     let layer = Layer::new(
         (aov.width as usize, aov.height as usize),
         LayerAttributes::named("aov"),
-        Encoding::FAST_LOSSLESS,
+        ENCODING,
         channels,
     );
     let image = Image::from_layer(layer);

@@ -19,8 +19,10 @@ use std::borrow::Cow;
 use std::collections::HashMap;
 
 /// The largest image, in pixels, the renderer agrees to allocate
-/// (16384 × 16384 ≈ 268 megapixels, about 6.4 GB of f64 colour).
-pub const MAX_PIXELS: u64 = 16384 * 16384;
+/// (8192 × 8192 ≈ 67 megapixels). A render holds the film twice (tiles and
+/// image, 24 bytes a pixel each), the AOVs (32 bytes a pixel) and the
+/// encoder's buffers, about 8 GB at this size with `--aov`.
+pub const MAX_PIXELS: u64 = 8192 * 8192;
 
 /// Why a description cannot be built; `path` says where, in the terms of
 /// the native format (e.g. `objects[3].material`), so that readers can turn
@@ -78,7 +80,7 @@ impl Scene {
             return Err(err(
                 "image",
                 format!(
-                    "{} × {} = {pixels} pixels is more than the limit of {MAX_PIXELS} pixels (16384 × 16384)",
+                    "{} × {} = {pixels} pixels is more than the limit of {MAX_PIXELS} pixels (8192 × 8192)",
                     image.width, image.height
                 ),
             ));
