@@ -17,21 +17,12 @@ use raycaster::math::{Color, Vec3};
 use raycaster::render::integrator::trace_primary;
 use raycaster::render::{render, AovBuffer, Film, RenderOptions, TraceContext};
 use raycaster::scene::Scene;
-use std::path::Path;
+
+mod common;
+
+use common::{build, pixel, v};
 
 // ---- helpers ----------------------------------------------------------------
-
-/// Builds a scene from TOML text, panicking with the text on any error.
-fn build(toml: &str) -> Scene {
-    raycaster::formats::parse(toml.to_string(), Path::new("t.toml"))
-        .and_then(|s| s.build())
-        .unwrap_or_else(|e| panic!("{e:?}\n--- scene ---\n{toml}"))
-}
-
-/// A TOML array `[x, y, z]` that round-trips every f64 exactly.
-fn v(p: [f64; 3]) -> String {
-    format!("[{:?}, {:?}, {:?}]", p[0], p[1], p[2])
-}
 
 fn render_with_aov(scene: &Scene) -> (Film, AovBuffer) {
     let out = render(scene, RenderOptions { threads: 1, aov: true }, &|_, _| {}).expect("thread pool");
@@ -40,10 +31,6 @@ fn render_with_aov(scene: &Scene) -> (Film, AovBuffer) {
 
 fn render_film(scene: &Scene) -> Film {
     render_with_aov(scene).0
-}
-
-fn pixel(f: &Film, x: u32, y: u32) -> Color {
-    f.pixels[(y * f.width + x) as usize]
 }
 
 /// Whether two colours agree to `rel` relative (with a tiny absolute floor).

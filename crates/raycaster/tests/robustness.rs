@@ -10,20 +10,12 @@
 use raycaster::math::{Color, Vec3};
 use raycaster::render::{render, AovBuffer, Film, RenderOptions};
 use raycaster::scene::Scene;
-use std::path::Path;
+
+mod common;
+
+use common::{build, pixel, v};
 
 // ---- helpers ----------------------------------------------------------------
-
-fn build(toml: &str) -> Scene {
-    raycaster::formats::parse(toml.to_string(), Path::new("t.toml"))
-        .and_then(|s| s.build())
-        .unwrap_or_else(|e| panic!("{e:?}\n--- scene ---\n{toml}"))
-}
-
-/// A TOML array `[x, y, z]` that round-trips every f64 exactly.
-fn v(p: [f64; 3]) -> String {
-    format!("[{:?}, {:?}, {:?}]", p[0], p[1], p[2])
-}
 
 fn vv(p: Vec3) -> String {
     v(p.to_array())
@@ -32,10 +24,6 @@ fn vv(p: Vec3) -> String {
 fn render_with_aov(scene: &Scene, threads: usize) -> (Film, AovBuffer) {
     let out = render(scene, RenderOptions { threads, aov: true }, &|_, _| {}).expect("thread pool");
     (out.film, out.aov.expect("AOVs were asked for"))
-}
-
-fn pixel(f: &Film, x: u32, y: u32) -> Color {
-    f.pixels[(y * f.width + x) as usize]
 }
 
 /// Whether two colours agree to `rel` relative (with a tiny absolute floor).
