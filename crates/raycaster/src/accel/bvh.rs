@@ -4,7 +4,8 @@
 //! Build (Wald, "On fast construction of SAH-based BVHs", 2007): at each
 //! node the primitive centroids are binned into 16 buckets along each axis,
 //! and the split with the least surface-area-heuristic cost is taken when it
-//! beats making a leaf. Nodes live in one `Vec`; an inner node's two
+//! beats making a leaf. The two halves of large subtrees are built on two
+//! threads (the tree is the same whatever the thread count). Nodes live in one `Vec`; an inner node's two
 //! children sit side by side at `first` and `first + 1`, a leaf's primitives
 //! are the range `first .. first + count` of the caller's primitive array,
 //! which the build reorders (no indirection when traversing).
@@ -80,55 +81,14 @@ impl Bvh {
             })
             .collect();
         let mut bvh = Bvh {
-            nodes: Vec::with_capacity(2 * bounds.len().max(1)),
+            nodes: Vec::new(),
             pairs: Vec::new(),
         };
         if !items.is_empty() {
-            bvh.nodes.push(Node {
-                bounds: Aabb::EMPTY,
-                first: 0,
-                count: 0,
-            });
-            bvh.build_node(0, &mut items, 0, 0);
+            bvh.nodes = build_subtree(&mut items, 0, 0);
             bvh.pack();
         }
         (bvh, items.iter().map(|it| it.index).collect())
-    }
-
-    fn build_node(&mut self, node: usize, items: &mut [BuildItem], offset: usize, depth: usize) {
-        let bounds = items.iter().fold(Aabb::EMPTY, |b, it| b.union(it.bounds));
-        self.nodes[node].bounds = bounds;
-        let n = items.len();
-        let make_leaf = |nodes: &mut Vec<Node>| {
-            nodes[node].first = offset as u32;
-            nodes[node].count = n as u32;
-        };
-        if n <= 1 || depth + 1 >= MAX_DEPTH {
-            return make_leaf(&mut self.nodes);
-        }
-        let centroid_bounds = Aabb::from_points(items.iter().map(|it| it.centroid));
-        let mid = match best_split(items, &centroid_bounds, bounds.surface_area()) {
-            Some((axis, bin, cost)) if cost < n as f64 || n > MAX_LEAF => partition(items, axis, bin, &centroid_bounds),
-            None if n > MAX_LEAF => {
-                // All centroids coincide: split the list in half.
-                n / 2
-            }
-            _ => return make_leaf(&mut self.nodes),
-        };
-        let mid = if mid == 0 || mid == n { n / 2 } else { mid };
-        let left = self.nodes.len();
-        self.nodes[node].first = left as u32;
-        self.nodes[node].count = 0;
-        let blank = Node {
-            bounds: Aabb::EMPTY,
-            first: 0,
-            count: 0,
-        };
-        self.nodes.push(blank);
-        self.nodes.push(blank);
-        let (l, r) = items.split_at_mut(mid);
-        self.build_node(left, l, offset, depth + 1);
-        self.build_node(left + 1, r, offset + mid, depth + 1);
     }
 
     /// Fills `pairs` from `nodes`, depth first so that a node's first child
@@ -379,6 +339,104 @@ impl RayBoxTest {
     }
 }
 
+/// Subtrees with at least this many primitives build their two halves on
+/// two threads.
+const PARALLEL_BUILD: usize = 4096;
+
+/// Where to split `items` (sorted in place so that the first part comes
+/// first), or `None` for a leaf. Binned SAH; a leaf is kept when it is
+/// cheaper than any split and holds at most `MAX_LEAF` primitives.
+fn split(items: &mut [BuildItem], bounds: &Aabb, depth: usize) -> Option<usize> {
+    let n = items.len();
+    if n <= 1 || depth + 1 >= MAX_DEPTH {
+        return None;
+    }
+    let centroid_bounds = Aabb::from_points(items.iter().map(|it| it.centroid));
+    let mid = match best_split(items, &centroid_bounds, bounds.surface_area()) {
+        Some((axis, bin, cost)) if cost < n as f64 || n > MAX_LEAF => partition(items, axis, bin, &centroid_bounds),
+        // All centroids coincide: split the list in half.
+        None if n > MAX_LEAF => n / 2,
+        _ => return None,
+    };
+    Some(if mid == 0 || mid == n { n / 2 } else { mid })
+}
+
+/// The subtree over `items` (whose first primitive will sit at `offset`),
+/// as a node array of its own: the root at 0 and every inner node's two
+/// children side by side, indices relative to this array.
+fn build_subtree(items: &mut [BuildItem], offset: usize, depth: usize) -> Vec<Node> {
+    let bounds = items.iter().fold(Aabb::EMPTY, |b, it| b.union(it.bounds));
+    if items.len() < PARALLEL_BUILD {
+        let mut nodes = Vec::with_capacity(2 * items.len());
+        nodes.push(Node {
+            bounds,
+            first: 0,
+            count: 0,
+        });
+        build_serial(&mut nodes, 0, items, offset, depth);
+        return nodes;
+    }
+    let Some(mid) = split(items, &bounds, depth) else {
+        return vec![Node {
+            bounds,
+            first: offset as u32,
+            count: items.len() as u32,
+        }];
+    };
+    let (l, r) = items.split_at_mut(mid);
+    let (left, right) = rayon::join(
+        || build_subtree(l, offset, depth + 1),
+        || build_subtree(r, offset + mid, depth + 1),
+    );
+    // Root, the two child roots, then the rest of each subtree.
+    let mut nodes = Vec::with_capacity(1 + left.len() + right.len());
+    let left_base = 3 - 1; // left[k] for k ≥ 1 goes to left_base + k
+    let right_base = 3 + (left.len() - 1) - 1;
+    // Inner nodes' child indices k (never 0: the root is no one's child)
+    // move to base + k.
+    let relocate = |node: &Node, base: usize| -> Node {
+        let mut n = *node;
+        if n.count == 0 {
+            n.first = (base + n.first as usize) as u32;
+        }
+        n
+    };
+    nodes.push(Node {
+        bounds,
+        first: 1,
+        count: 0,
+    });
+    nodes.push(relocate(&left[0], left_base));
+    nodes.push(relocate(&right[0], right_base));
+    nodes.extend(left[1..].iter().map(|n| relocate(n, left_base)));
+    nodes.extend(right[1..].iter().map(|n| relocate(n, right_base)));
+    nodes
+}
+
+/// Builds, in place in `nodes`, the subtree of node `node` over `items`.
+fn build_serial(nodes: &mut Vec<Node>, node: usize, items: &mut [BuildItem], offset: usize, depth: usize) {
+    let bounds = items.iter().fold(Aabb::EMPTY, |b, it| b.union(it.bounds));
+    nodes[node].bounds = bounds;
+    let Some(mid) = split(items, &bounds, depth) else {
+        nodes[node].first = offset as u32;
+        nodes[node].count = items.len() as u32;
+        return;
+    };
+    let left = nodes.len();
+    nodes[node].first = left as u32;
+    nodes[node].count = 0;
+    let blank = Node {
+        bounds: Aabb::EMPTY,
+        first: 0,
+        count: 0,
+    };
+    nodes.push(blank);
+    nodes.push(blank);
+    let (l, r) = items.split_at_mut(mid);
+    build_serial(nodes, left, l, offset, depth + 1);
+    build_serial(nodes, left + 1, r, offset + mid, depth + 1);
+}
+
 /// Maps centroids to bins along each axis: `(c − min) · BINS / extent`.
 struct Binning {
     min: Vec3,
@@ -477,7 +535,8 @@ mod tests {
             s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
             (s >> 11) as f64 / (1u64 << 53) as f64
         };
-        for _ in 0..2000 {
+        // More than PARALLEL_BUILD, so that the two-thread build is checked too.
+        for _ in 0..3 * PARALLEL_BUILD {
             let c = Vec3::new(rnd() * 20.0 - 10.0, rnd() * 20.0 - 10.0, rnd() * 20.0 - 10.0);
             spheres.push(Sphere::new(c, 0.05 + rnd() * 0.5));
         }
