@@ -89,15 +89,6 @@ impl Aabb {
         let e = self.extent();
         2.0 * (e.x * e.y + e.y * e.z + e.z * e.x)
     }
-
-    /// This box grown by `margin` on every side.
-    #[inline]
-    pub fn padded(self, margin: f64) -> Self {
-        Self {
-            min: self.min - Vec3::splat(margin),
-            max: self.max + Vec3::splat(margin),
-        }
-    }
 }
 
 /// Component-wise minimum with plain comparisons: the boxes built here hold

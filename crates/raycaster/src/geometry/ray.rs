@@ -1,6 +1,6 @@
 //! A ray with its valid parameter interval.
 
-use crate::math::{max_abs, Vec3, ERROR_SCALE};
+use crate::math::Vec3;
 
 /// A half-line `origin + t · dir` restricted to `t_min < t < t_max`.
 ///
@@ -50,12 +50,5 @@ impl Ray {
     #[inline]
     pub fn accepts(&self, t: f64) -> bool {
         t > self.t_min && t < self.t_max
-    }
-
-    /// A conservative bound on the absolute error of `self.at(t)`, per
-    /// component: for shapes that do not re-project their hit point.
-    #[inline]
-    pub fn point_error(&self, t: f64) -> f64 {
-        ERROR_SCALE * (max_abs(self.origin) + max_abs(t * self.dir))
     }
 }

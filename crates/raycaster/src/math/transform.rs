@@ -43,19 +43,6 @@ impl Transform {
         })
     }
 
-    /// `then` applied after `self`.
-    pub fn then(&self, then: &Transform) -> Transform {
-        Transform {
-            world_from_object: then.world_from_object * self.world_from_object,
-            object_from_world: self.object_from_world * then.object_from_world,
-        }
-    }
-
-    /// True when this is exactly the identity.
-    pub fn is_identity(&self) -> bool {
-        self.world_from_object == DMat4::IDENTITY
-    }
-
     /// Maps a point from object to world space.
     #[inline]
     pub fn point_to_world(&self, p: Vec3) -> Vec3 {

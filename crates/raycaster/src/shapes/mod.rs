@@ -3,7 +3,7 @@
 //! arrays, dispatched by `match` rather than a virtual call per hit.
 //!
 //! Adding a surface is adding a file here, a variant to [`Surface`] and a
-//! line in each of its three `match`es.
+//! line in each of its `match`es.
 
 pub mod aabox;
 pub mod cone;
@@ -67,22 +67,6 @@ pub enum Surface {
     Cone(Box<Cone>),
     /// See [`Transformed`] (boxed: it carries two matrices).
     Transformed(Box<Transformed>),
-}
-
-impl Surface {
-    /// Short lower-case name of the surface type, as in scene files.
-    pub fn type_name(&self) -> &'static str {
-        match self {
-            Surface::Sphere(_) => "sphere",
-            Surface::Plane(_) => "plane",
-            Surface::Triangle(_) => "triangle",
-            Surface::Polygon(_) => "polygon",
-            Surface::Box(_) => "box",
-            Surface::Cylinder(_) => "cylinder",
-            Surface::Cone(_) => "cone",
-            Surface::Transformed(t) => t.inner.type_name(),
-        }
-    }
 }
 
 impl Shape for Surface {
