@@ -167,7 +167,7 @@ impl Scene {
                 }
                 _ => vec![Cow::Borrowed(obj)],
             };
-            let is_group = members.len() != 1 || matches!(obj.shape, ShapeDesc::Group { .. });
+            let is_group = matches!(obj.shape, ShapeDesc::Group { .. });
             // The error path, built only when there is an error.
             let path = |j: usize| {
                 if is_group {

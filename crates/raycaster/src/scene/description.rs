@@ -628,8 +628,8 @@ impl<'de> de::DeserializeSeed<'de> for ValueSeed {
             Kind::NonNegative => non_negative(d).map(Value::Number),
             Kind::Bool => bool::deserialize(d).map(Value::Bool),
             Kind::Points => vec3_list(d).map(Value::Points),
-            Kind::Colours => opt_colour_list(d).map(|c| Value::Points(c.unwrap_or_default())),
-            Kind::Uvs => opt_uv_list(d).map(|c| Value::Uvs(c.unwrap_or_default())),
+            Kind::Colours => colour_list(d).map(Value::Points),
+            Kind::Uvs => uv_list(d).map(Value::Uvs),
             Kind::Text => String::deserialize(d).map(Value::Text),
             Kind::Transform => Vec::<TransformStep>::deserialize(d).map(Value::Transform),
         };
@@ -1010,16 +1010,16 @@ fn vec3_list<'de, D: Deserializer<'de>>(d: D) -> Result<Vec<V3>, D::Error> {
     list_of::<D, 3>(d, "points [x, y, z]")
 }
 
-fn opt_colour_list<'de, D: Deserializer<'de>>(d: D) -> Result<Option<Vec<V3>>, D::Error> {
+fn colour_list<'de, D: Deserializer<'de>>(d: D) -> Result<Vec<V3>, D::Error> {
     let list = list_of::<D, 3>(d, "colours [r, g, b]")?;
     if list.iter().flatten().any(|&x| x < 0.0) {
         return Err(de::Error::custom("colour components must be ≥ 0"));
     }
-    Ok(Some(list))
+    Ok(list)
 }
 
-fn opt_uv_list<'de, D: Deserializer<'de>>(d: D) -> Result<Option<Vec<[f64; 2]>>, D::Error> {
-    list_of::<D, 2>(d, "texture coordinates [u, v]").map(Some)
+fn uv_list<'de, D: Deserializer<'de>>(d: D) -> Result<Vec<[f64; 2]>, D::Error> {
+    list_of::<D, 2>(d, "texture coordinates [u, v]")
 }
 
 /// `scale = 2.0` or `scale = [sx, sy, sz]`.
