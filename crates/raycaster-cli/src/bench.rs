@@ -2,7 +2,9 @@
 //! secondary rays, with 1 thread and with all threads.
 //!
 //! Each mode casts the same ray set `--reps` times and reports the best
-//! pass. Primary rays are the pixel-centre camera rays (closest hit).
+//! pass. The BVH is built (three times, the fastest reported) in the pool
+//! of the multi-threaded runs, whose size the header's `build_threads`
+//! gives. Primary rays are the pixel-centre camera rays (closest hit).
 //! Shadow rays go from every primary hit to every light (any hit, stop at
 //! the first). Secondary rays are the mirror reflections at every primary
 //! hit (closest hit). The shadow and secondary ray sets are made before
@@ -43,22 +45,32 @@ pub fn run(args: BenchArgs) -> Result<(), Failure> {
     if let Some(h) = args.height {
         loaded.description.image.height = h;
     }
+    // A pool per thread count, the largest last; the scene is built in it.
+    let all = args.threads.unwrap_or_else(rayon::current_num_threads).max(1);
+    let mut pools = vec![(1, crate::thread_pool(Some(1))?)];
+    if all > 1 {
+        pools.push((all, crate::thread_pool(Some(all))?));
+    }
+    let (_, build_pool) = pools.last().expect("at least one pool");
     let mut build_ms = f64::INFINITY;
     let mut scene = None;
     for _ in 0..3 {
         let t = Instant::now();
-        let s = loaded.build().map_err(|e| Failure::Usage(e.to_string()))?;
+        let s = build_pool
+            .install(|| loaded.build())
+            .map_err(|e| Failure::Usage(e.to_string()))?;
         build_ms = build_ms.min(t.elapsed().as_secs_f64() * 1e3);
         scene = Some(s);
     }
     let scene = scene.expect("built at least once");
     let (w, h) = (scene.settings.width, scene.settings.height);
     crate::outln!(
-        "# raycaster bench: scene={} surfaces={} bvh_nodes={} lights={} parse_ms={parse_ms:.1} build_ms={build_ms:.1}",
+        "# raycaster bench: scene={} surfaces={} bvh_nodes={} lights={} parse_ms={parse_ms:.1} build_ms={build_ms:.1} build_threads={}",
         args.scene.display(),
         scene.surface_count(),
         scene.bvh_node_count(),
-        scene.lights.len()
+        scene.lights.len(),
+        scene.build_threads()
     );
     crate::outln!("# image {w}x{h} reps={}", args.reps);
 
@@ -89,16 +101,8 @@ pub fn run(args: BenchArgs) -> Result<(), Failure> {
         })
         .collect();
 
-    let all = args.threads.unwrap_or_else(rayon::current_num_threads).max(1);
-    let mut thread_counts = vec![1];
-    if all > 1 {
-        thread_counts.push(all);
-    }
-    for &threads in &thread_counts {
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .map_err(|e| Failure::Other(e.to_string()))?;
+    for (threads, pool) in &pools {
+        let threads = *threads;
         pool.install(|| {
             report("primary", threads, &primary, args.reps, |r| {
                 scene.intersect(r).is_some()

@@ -9,10 +9,13 @@ use std::path::PathBuf;
 pub struct InfoArgs {
     /// Scene file (.toml, .json, .nff).
     pub scene: PathBuf,
+    /// Threads for building the BVH (default: all cores).
+    #[arg(long, value_name = "N", value_parser = crate::render::at_least_one::<usize>)]
+    pub threads: Option<usize>,
 }
 
 pub fn run(args: InfoArgs) -> Result<(), Failure> {
-    let scene = load_scene(Some(&args.scene), |_| {})?;
+    let scene = crate::thread_pool(args.threads)?.install(|| load_scene(Some(&args.scene), |_| {}))?;
     let s = &scene.settings;
     let mut by_type: BTreeMap<&str, usize> = BTreeMap::new();
     for t in &scene.object_types {
@@ -58,6 +61,11 @@ pub fn run(args: InfoArgs) -> Result<(), Failure> {
         s.ambient.y,
         s.ambient.z
     );
-    crate::outln!("bvh: {} nodes", scene.bvh_node_count());
+    let threads = scene.build_threads();
+    crate::outln!(
+        "bvh: {} nodes, built on {threads} thread{}",
+        scene.bvh_node_count(),
+        if threads == 1 { "" } else { "s" }
+    );
     Ok(())
 }

@@ -77,8 +77,19 @@ fn main() -> ExitCode {
     }
 }
 
+/// The worker pool for `--threads N` (all cores when `None`). Commands
+/// build the scene and render inside it (`pool.install`), so that the BVH
+/// build obeys the option as much as the render does.
+pub fn thread_pool(threads: Option<usize>) -> Result<rayon::ThreadPool, Failure> {
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads.unwrap_or(0))
+        .build()
+        .map_err(|e| Failure::Other(format!("cannot start the worker threads: {e}")))
+}
+
 /// Reads the scene at `path` (or the showcase when `None`) and applies
-/// command-line overrides before building it.
+/// command-line overrides before building it. The BVH is built in the
+/// current rayon pool: call this inside the pool of [`thread_pool`].
 pub fn load_scene(
     path: Option<&std::path::Path>,
     edit: impl FnOnce(&mut raycaster::scene::SceneDescription),

@@ -22,7 +22,7 @@ pub struct RenderArgs {
     /// Image height in pixels (overrides the scene).
     #[arg(long, value_name = "H", value_parser = at_least_one::<u32>)]
     pub height: Option<u32>,
-    /// Rays per pixel, stratified and jittered (overrides the scene).
+    /// Rays per pixel, on a scrambled Sobol' pattern (overrides the scene).
     #[arg(long, value_name = "N", value_parser = at_least_one::<u32>)]
     pub samples: Option<u32>,
     /// Worker threads (default: all cores).
@@ -69,6 +69,14 @@ pub fn run(args: RenderArgs) -> Result<(), Failure> {
             )));
         }
     }
+    // One pool for the scene's build and its render.
+    let pool = crate::thread_pool(args.threads)?;
+    pool.install(|| render_in_current_pool(&args, &output, format))
+}
+
+/// Builds, renders and writes the scene with the threads of the current
+/// rayon pool.
+fn render_in_current_pool(args: &RenderArgs, output: &Path, format: ImageFormat) -> Result<(), Failure> {
     let scene = load_scene(args.scene.as_deref(), |d| {
         if let Some(w) = args.width {
             d.image.width = w;
@@ -80,12 +88,7 @@ pub fn run(args: RenderArgs) -> Result<(), Failure> {
             d.image.samples = s;
         }
     })?;
-    let threads = args.threads.unwrap_or(0);
-    let threads_used = if threads == 0 {
-        rayon::current_num_threads()
-    } else {
-        threads
-    };
+    let threads_used = rayon::current_num_threads();
 
     let bar = (!args.quiet && std::io::stderr().is_terminal()).then(|| {
         let bar = ProgressBar::new(0);
@@ -106,7 +109,8 @@ pub fn run(args: RenderArgs) -> Result<(), Failure> {
     let out = render(
         &scene,
         RenderOptions {
-            threads,
+            // The pool this runs in.
+            threads: 0,
             aov: args.aov.is_some(),
         },
         &progress,
@@ -118,8 +122,8 @@ pub fn run(args: RenderArgs) -> Result<(), Failure> {
     }
 
     let write = match format {
-        ImageFormat::Png => output::png::write_png(&out.film, &output),
-        ImageFormat::Exr => output::exr::write_exr(&out.film, &output),
+        ImageFormat::Png => output::png::write_png(&out.film, output),
+        ImageFormat::Exr => output::exr::write_exr(&out.film, output),
     };
     write.map_err(|e| Failure::Other(format!("cannot write {}: {e}", output.display())))?;
     if let (Some(path), Some(aov)) = (&args.aov, &out.aov) {

@@ -4,8 +4,9 @@
 //!
 //! 1. A perfect mirror shows exactly what a camera mirrored in its plane sees.
 //! 2. An index-matched, fully transmitting object of any shape is invisible
-//!    (and casts no shadow); partly transmitting ones weight shadow rays by
-//!    `transmit` once per surface and camera rays once per interface.
+//!    (and casts no shadow); partly transmitting ones weight shadow rays and
+//!    camera rays alike, by `transmit` once per interface. Nested media take
+//!    their relative index from the media around them.
 //! 3. A glass slab displaces a ray by `d · sin(θ − θt) / cos θt` (Snell), a
 //!    glass sphere deviates it by 2(θi − θt), and a ray inside glass beyond
 //!    the critical angle is totally reflected.
@@ -401,10 +402,10 @@ fn index_matched_transparent_objects_are_invisible() {
     }
 }
 
-/// Shadow rays are not refracted; each surface between a point and the
-/// light multiplies the light by its `transmit`, once per surface, and an
-/// opaque surface blocks it. Camera rays, in contrast, are weighted by
-/// `transmit` at every interface they cross (twice through a sphere).
+/// Shadow rays are not refracted; like camera rays, they are weighted by
+/// `transmit` at every interface they cross (twice through a sphere), so a
+/// clear sphere darkens its shadow exactly as much as what is seen through
+/// it, and an opaque surface blocks the light.
 /// Two index-matched spheres (transmit 0.5 and 0.4) and an opaque box over
 /// a floor under a directional light: every floor pixel, seen directly or
 /// through the spheres, gets its exact colour.
@@ -481,12 +482,13 @@ fn shadows_and_views_through_transparent_objects_are_weighted_by_transmit() {
                     Some(false) => {}
                 }
             }
-            // Shadow ray from the floor: each surface once; the box blocks.
+            // Shadow ray from the floor: both interfaces of every sphere it
+            // passes through, as for the camera ray; the box blocks.
             let mut visibility = 1.0;
             for (k, &(_, _, transmit)) in spheres.iter().enumerate() {
                 match crosses(p, to_light, k) {
                     None => continue 'pixels,
-                    Some(true) => visibility *= transmit,
+                    Some(true) => visibility *= transmit * transmit,
                     Some(false) => {}
                 }
             }

@@ -677,6 +677,94 @@ fn showcase_is_bit_identical_for_any_thread_count_and_run() {
     assert_eq!(one.rays, two.rays);
 }
 
+/// A grid of small spheres over a floor, more than the BVH builds in
+/// parallel, so that the parallel build path runs.
+fn many_spheres_scene() -> String {
+    let mut toml = String::from(
+        "[camera]\neye = [0.0, 30.0, 60.0]\nlook_at = [0.0, 0.0, 0.0]\nfov = 50.0\n\
+         [image]\nwidth = 80\nheight = 48\n\
+         [render]\nambient = [0.1, 0.1, 0.1]\nshadows = true\n\
+         [materials.m]\ncolor = [0.8, 0.5, 0.3]\ndiffuse = 0.8\nspecular = 0.3\nreflect = 0.3\n\
+         [[lights]]\ntype = \"point\"\nposition = [10.0, 40.0, 20.0]\n\
+         [[objects]]\ntype = \"plane\"\npoint = [0.0, -1.0, 0.0]\nnormal = [0.0, 1.0, 0.0]\n",
+    );
+    let n = 72;
+    for i in 0..n {
+        for j in 0..n {
+            let (x, z) = (i as f64 - n as f64 / 2.0, j as f64 - n as f64 / 2.0);
+            // Uneven heights and radii, so that the SAH has real choices.
+            let y = ((i * 7 + j * 13) % 11) as f64 * 0.1;
+            let r = 0.2 + ((i * 3 + j * 5) % 7) as f64 * 0.04;
+            toml.push_str(&format!(
+                "[[objects]]\ntype = \"sphere\"\ncenter = {}\nradius = {r:?}\nmaterial = \"m\"\n",
+                v([x, y, z])
+            ));
+        }
+    }
+    assert!(n * n > raycaster::accel::bvh::PARALLEL_BUILD);
+    toml
+}
+
+/// Builds and renders `toml` inside a pool of `threads` threads, as the
+/// command line does for `--threads`: the render asks for the current pool.
+fn build_and_render_in_pool(toml: &str, threads: usize) -> (Scene, raycaster::render::RenderOutput) {
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+    pool.install(|| {
+        let scene = build(toml);
+        let out = render(&scene, RenderOptions { threads: 0, aov: true }, &|_, _| {}).unwrap();
+        (scene, out)
+    })
+}
+
+#[test]
+fn big_scene_builds_the_same_tree_and_image_in_pools_of_one_and_two_threads() {
+    let toml = many_spheres_scene();
+    let (one, one_out) = build_and_render_in_pool(&toml, 1);
+    let (two, two_out) = build_and_render_in_pool(&toml, 2);
+    // Each build ran in its own pool, not in the global one.
+    assert_eq!(one.build_threads(), 1);
+    assert_eq!(two.build_threads(), 2);
+    assert_eq!(one.surface_count(), 72 * 72 + 1);
+    assert_eq!(one.bvh_node_count(), two.bvh_node_count());
+    assert_eq!(one.bounds(), two.bounds());
+    let reference = bits(&one_out.film);
+    let distinct: std::collections::HashSet<_> = reference.iter().collect();
+    assert!(distinct.len() > 500, "only {} distinct colours", distinct.len());
+    assert!(reference == bits(&two_out.film), "1 and 2 threads differ");
+    assert_eq!(one_out.aov, two_out.aov);
+    assert_eq!(one_out.rays, two_out.rays);
+    // And a render with its own pool, from the tree built on 2 threads.
+    let own = render(&two, RenderOptions { threads: 1, aov: false }, &|_, _| {}).unwrap();
+    assert!(
+        reference == bits(&own.film),
+        "a 1-thread render of the 2-thread tree differs"
+    );
+}
+
+/// `threads: 0` renders in the installed pool (no second pool of all
+/// cores); any other count in a pool of that many threads. Asked for 1 and
+/// 3 threads, so that a render that ignored the pool (and used every core)
+/// fails on any machine.
+#[test]
+fn render_with_zero_threads_uses_the_installed_pool() {
+    let scene = showcase_small();
+    let widest = |options: RenderOptions| {
+        let seen = std::sync::atomic::AtomicUsize::new(0);
+        render(&scene, options, &|_, _| {
+            seen.fetch_max(rayon::current_num_threads(), std::sync::atomic::Ordering::Relaxed);
+        })
+        .unwrap();
+        seen.into_inner()
+    };
+    for n in [1, 3] {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(n).build().unwrap();
+        let current = RenderOptions { threads: 0, aov: false };
+        assert_eq!(pool.install(|| widest(current)), n, "installed pool of {n}");
+        let own = RenderOptions { threads: n, aov: false };
+        assert_eq!(widest(own), n, "own pool of {n}");
+    }
+}
+
 // ---- degenerate light placement ------------------------------------------------
 
 /// A point light lying exactly on a surface, at the very point a camera

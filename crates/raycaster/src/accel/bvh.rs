@@ -4,8 +4,9 @@
 //! Build (Wald, "On fast construction of SAH-based BVHs", 2007): at each
 //! node the primitive centroids are binned into 16 buckets along each axis,
 //! and the split with the least surface-area-heuristic cost is taken when it
-//! beats making a leaf. The two halves of large subtrees are built on two
-//! threads (the tree is the same whatever the thread count). Nodes live in one `Vec`; an inner node's two
+//! beats making a leaf. The two halves of large subtrees are built in
+//! parallel, in the current rayon pool (the tree is the same whatever the
+//! thread count). Nodes live in one `Vec`; an inner node's two
 //! children sit side by side at `first` and `first + 1`, a leaf's primitives
 //! are the range `first .. first + count` of the caller's primitive array,
 //! which the build reorders (no indirection when traversing).
@@ -58,6 +59,8 @@ pub struct Bvh {
     nodes: Vec<Node>,
     /// The inner nodes in traversal layout, depth first; the root is 0.
     pairs: Vec<PairNode>,
+    /// Threads of the rayon pool the build ran in.
+    build_threads: usize,
 }
 
 struct BuildItem {
@@ -70,6 +73,10 @@ impl Bvh {
     /// Builds a BVH over `bounds` (all finite). Returns the tree and the
     /// order in which the caller must store its primitives: position `i`
     /// of the reordered array holds primitive `order[i]`.
+    ///
+    /// Large subtrees are built in parallel in the current rayon pool: the
+    /// one installed with `ThreadPool::install` around the call, else the
+    /// global pool. The tree is the same for any number of threads.
     pub fn build(bounds: &[Aabb]) -> (Bvh, Vec<u32>) {
         let mut items: Vec<BuildItem> = bounds
             .iter()
@@ -83,6 +90,7 @@ impl Bvh {
         let mut bvh = Bvh {
             nodes: Vec::new(),
             pairs: Vec::new(),
+            build_threads: rayon::current_num_threads(),
         };
         if !items.is_empty() {
             bvh.nodes = build_subtree(&mut items, 0, 0);
@@ -126,6 +134,12 @@ impl Bvh {
         if self.nodes[0].count == 0 {
             visit(&self.nodes, &mut self.pairs, 0);
         }
+    }
+
+    /// Number of threads in the rayon pool the build ran in (0 for a
+    /// default, unbuilt tree).
+    pub fn build_threads(&self) -> usize {
+        self.build_threads
     }
 
     /// Number of nodes.
@@ -339,9 +353,10 @@ impl RayBoxTest {
     }
 }
 
-/// Subtrees with at least this many primitives build their two halves on
-/// two threads.
-const PARALLEL_BUILD: usize = 4096;
+/// Subtrees with at least this many primitives build their two halves in
+/// parallel (`rayon::join`); smaller ones are built serially. Tests of the
+/// parallel build need more primitives than this.
+pub const PARALLEL_BUILD: usize = 4096;
 
 /// Where to split `items` (sorted in place so that the first part comes
 /// first), or `None` for a leaf. Binned SAH; a leaf is kept when it is
@@ -524,7 +539,7 @@ fn partition(items: &mut [BuildItem], axis: usize, bin: usize, centroids: &Aabb)
 mod tests {
     use super::*;
     use crate::geometry::Ray;
-    use crate::shapes::{Shape, Sphere};
+    use crate::shapes::{AaBox, Shape, Sphere};
 
     /// Spheres on a jittered grid; the BVH must agree with a plain loop.
     #[test]
@@ -572,6 +587,72 @@ mod tests {
                 brute.is_finite()
             );
         }
+    }
+
+    /// Boxes on a lattice of quarter units, two in three of them flat (zero
+    /// thickness on one axis), and rays that lie in the lattice's planes,
+    /// which are the slab planes of primitive and node boxes alike. More than
+    /// PARALLEL_BUILD boxes, so that the parallel build path runs too.
+    #[test]
+    fn agrees_with_brute_force_on_flat_boxes_and_rays_in_slab_planes() {
+        let mut s = 987654321u64;
+        let mut rnd = || {
+            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (s >> 11) as f64 / (1u64 << 53) as f64
+        };
+        // Quarter units are exact, so lattice coordinates compare exactly.
+        let quarter = |x: f64| (x * 4.0).round() / 4.0;
+        let mut boxes = Vec::new();
+        for k in 0..3 * PARALLEL_BUILD {
+            let lo = Vec3::new(rnd(), rnd(), rnd()).map(|x| quarter(x * 40.0 - 20.0));
+            let mut size = Vec3::new(rnd(), rnd(), rnd()).map(|x| quarter(0.25 + x));
+            if k % 3 != 0 {
+                size[k % 3] = 0.0;
+            }
+            boxes.push(AaBox::new(lo, lo + size));
+        }
+        assert!(boxes.len() > PARALLEL_BUILD);
+        let bounds: Vec<_> = boxes.iter().map(|b| b.bounds()).collect();
+        let (bvh, order) = Bvh::build(&bounds);
+        let ordered: Vec<_> = order.iter().map(|&i| boxes[i as usize]).collect();
+        let mut hits = 0;
+        for k in 0..600 {
+            let o = Vec3::new(rnd(), rnd(), rnd()).map(|x| quarter(x * 50.0 - 25.0));
+            // Along an axis (in two lattice planes) or across a plane of one axis
+            // (in one lattice plane), with either sign of zero.
+            let mut d = Vec3::new(rnd() - 0.5, rnd() - 0.5, rnd() - 0.5);
+            let zero = if k % 4 < 2 { 0.0 } else { -0.0 };
+            d[k % 3] = zero;
+            if k % 2 == 0 {
+                d[(k + 1) % 3] = zero;
+            }
+            let ray = Ray::new(o, d.normalize());
+            let brute = boxes
+                .iter()
+                .filter_map(|b| b.intersect_t(&ray))
+                .fold(f64::INFINITY, f64::min);
+            let mut r = ray;
+            let mut best = f64::INFINITY;
+            let hit = bvh.traverse(&mut r, false, |i, r| match ordered[i].intersect_t(r) {
+                Some(t) => {
+                    r.t_max = t;
+                    best = t;
+                    true
+                }
+                None => false,
+            });
+            assert_eq!(hit, brute.is_finite(), "ray {k}: {ray:?}");
+            assert_eq!(best, brute, "ray {k}: {ray:?}");
+            let mut r = ray;
+            assert_eq!(
+                bvh.traverse(&mut r, true, |i, r| ordered[i].occluded(r)),
+                brute.is_finite(),
+                "ray {k}: {ray:?}"
+            );
+            hits += usize::from(hit);
+        }
+        // Most rays cross the cloud of boxes: the comparison is not vacuous.
+        assert!(hits > 200, "only {hits} of 600 rays hit");
     }
 
     #[test]

@@ -91,9 +91,10 @@ impl Aabb {
     }
 }
 
-/// Component-wise minimum with plain comparisons: the boxes built here hold
-/// no NaN, and glam's NaN-aware `min` costs three instructions per lane
-/// in the BVH build's hottest loop.
+/// Component-wise minimum with plain comparisons, spelled out so that the
+/// BVH build's hottest loop compiles to one `minpd` per pair of lanes. The
+/// boxes built here hold no NaN, so which operand a NaN would pick (glam's
+/// `min` takes whichever the comparison order gives) never matters.
 #[inline(always)]
 fn lesser(a: Vec3, b: Vec3) -> Vec3 {
     Vec3::new(

@@ -1,5 +1,6 @@
 //! Arbitrary output values: what the pixel-centre ray of each pixel hit.
 
+use super::integrator::oriented_normals;
 use crate::geometry::Hit;
 use crate::math::Vec3;
 
@@ -8,7 +9,8 @@ use crate::math::Vec3;
 pub struct AovSample {
     /// Distance along the unit ray direction; +∞ on a miss.
     pub depth: f32,
-    /// World-space shading normal facing the ray; 0 on a miss.
+    /// World-space shading normal, on the side of the geometric normal that
+    /// faces the ray (the normal the point is shaded with); 0 on a miss.
     pub normal: [f32; 3],
     /// Object index; −1 on a miss.
     pub object: i32,
@@ -30,11 +32,8 @@ impl AovSample {
 
     /// The record of a hit by a ray travelling along `dir`.
     pub fn from_hit(hit: &Hit, dir: Vec3) -> Self {
-        let n = if hit.shading_normal.dot(dir) > 0.0 {
-            -hit.shading_normal
-        } else {
-            hit.shading_normal
-        };
+        // The normal the integrator shades with (see its conventions).
+        let (_, n) = oriented_normals(hit, dir);
         Self {
             depth: hit.t as f32,
             normal: n.as_vec3().to_array(),

@@ -5,17 +5,30 @@
 //! Conventions:
 //! - The eye ray has depth 1; secondary rays are spawned while
 //!   `depth < max_depth`, so `max_depth = 1` is pure ray casting.
-//! - Every surface is two-sided: normals are turned to face the incoming
-//!   ray. The geometric normal decides the side (and whether a refracted
-//!   ray enters or leaves a solid: it enters when it meets the outward
-//!   normal head-on); the shading normal is turned to the same side.
-//! - No shadow ray is cast towards a light behind the surface.
-//! - Shadow rays pass through transparent surfaces: each surface between
+//! - The ray tree is bounded twice over: a branch whose weight (the product
+//!   of the `reflect`/`transmit` factors along its path) falls below
+//!   [`MIN_PATH_WEIGHT`] is not traced, and no camera ray spawns more than
+//!   [`MAX_SECONDARY_RAYS`] secondary rays (the heavier branch is traced
+//!   first, so a spent budget drops the lightest ones).
+//! - Every surface is two-sided (pbrt-v4's convention): the geometric normal
+//!   is turned to face the incoming ray, and the shading normal is then put
+//!   in the same hemisphere as the geometric one. The shading normal lights
+//!   the point; the geometric one decides the side, the shadow test and the
+//!   ray offsets. Whether a refracted ray enters or leaves a solid is decided
+//!   by the shape's outward geometric normal (it enters when it meets it
+//!   head-on).
+//! - Media nest: each ray path carries a small stack of the transparent
+//!   materials it is inside ([`MediumStack`]), and the relative index at an
+//!   interface is taken from it, so glass in glass of the same `ior` does not
+//!   refract and water in a glass bends by 1.5/1.33. Outside everything the
+//!   index is 1.
+//! - Shadow rays pass through transparent surfaces: every interface between
 //!   the point and the light multiplies the light by its material's
-//!   `transmit`, once per surface (no refraction of the shadow ray, no
-//!   colour filtering), so glass casts a lighter shadow than stone.
-//! - Refraction assumes the medium outside every solid has index 1. Total
-//!   internal reflection sends the transmitted weight along the mirror ray.
+//!   `transmit` — the same rule as for camera rays, so with `ior = 1` a
+//!   clear sphere darkens its shadow exactly as much as what is seen through
+//!   it. Shadow rays are not refracted.
+//! - Total internal reflection sends the transmitted weight along the mirror
+//!   ray.
 //! - Secondary rays start at [`Hit::spawn_origin`], the hit point moved by
 //!   its error bound along the geometric normal: no self-intersection at
 //!   any scene scale and no fixed epsilon.
@@ -24,6 +37,19 @@ use crate::geometry::{Hit, Ray};
 use crate::math::{Color, Vec3};
 use crate::scene::Scene;
 use crate::shading::phong;
+
+/// Branches whose weight falls below this are not traced: 1/512 of one
+/// step of an 8-bit display value (1/255), for a unit radiance. Cut branches
+/// together change a pixel by far less than one 8-bit level unless hundreds
+/// of them are cut under one pixel, and then the ray budget caps the work.
+pub const MIN_PATH_WEIGHT: f64 = 1.0 / (255.0 * 512.0);
+
+/// Most secondary (reflection and refraction) rays one camera ray may
+/// spawn, however deep and wide its ray tree: no scene can hang the renderer.
+pub const MAX_SECONDARY_RAYS: u32 = 1024;
+
+/// How many nested transparent media a ray path keeps track of.
+pub const MAX_NESTED_MEDIA: usize = 8;
 
 /// Rays cast, by kind (counted per tile, summed at the end).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -50,13 +76,15 @@ impl RayCounts {
     }
 }
 
-/// Per-thread state of the integrator: ray counts and, per light, the
-/// surface that blocked the last shadow ray (see [`Scene::occluded_cached`]).
+/// Per-thread state of the integrator: ray counts, the secondary-ray budget
+/// of the current camera ray and, per light, the surface that blocked the
+/// last shadow ray (see [`Scene::occluded_cached`]).
 #[derive(Clone, Debug)]
 pub struct TraceContext {
     /// Rays cast so far.
     pub counts: RayCounts,
     shadow_cache: Vec<u32>,
+    rays_left: u32,
 }
 
 impl TraceContext {
@@ -65,26 +93,126 @@ impl TraceContext {
         Self {
             counts: RayCounts::default(),
             shadow_cache: vec![u32::MAX; scene.lights.len()],
+            rays_left: MAX_SECONDARY_RAYS,
         }
     }
+}
+
+/// The transparent materials a ray path is inside, innermost last: a
+/// fixed-size array (no allocation), copied into each refracted branch.
+///
+/// A medium is named by its material, so the faces of one closed solid made
+/// of separate surfaces (an NFF polyhedron, a mesh) are one medium, and so
+/// are two touching solids of the same glass. Entering pushes the material;
+/// leaving removes its innermost entry. Beyond [`MAX_NESTED_MEDIA`] levels
+/// further media are not recorded (leaving one then counts as leaving into
+/// the medium around it).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct MediumStack {
+    len: u8,
+    materials: [u32; MAX_NESTED_MEDIA],
+}
+
+impl Default for MediumStack {
+    fn default() -> Self {
+        Self::EMPTY
+    }
+}
+
+impl MediumStack {
+    /// Outside every solid.
+    pub const EMPTY: Self = Self {
+        len: 0,
+        materials: [0; MAX_NESTED_MEDIA],
+    };
+
+    fn entries(&self) -> &[u32] {
+        &self.materials[..self.len as usize]
+    }
+
+    /// The material of the innermost medium, if any.
+    pub fn innermost(&self) -> Option<u32> {
+        self.entries().last().copied()
+    }
+
+    /// The stack after entering `material`.
+    pub fn entered(mut self, material: u32) -> Self {
+        if (self.len as usize) < MAX_NESTED_MEDIA {
+            self.materials[self.len as usize] = material;
+            self.len += 1;
+        }
+        self
+    }
+
+    /// The stack after leaving `material` (its innermost entry removed), and
+    /// whether it was the innermost medium.
+    pub fn left(mut self, material: u32) -> (Self, bool) {
+        match self.entries().iter().rposition(|&m| m == material) {
+            Some(i) => {
+                let innermost = i + 1 == self.len as usize;
+                self.materials.copy_within(i + 1..self.len as usize, i);
+                self.len -= 1;
+                // Unused slots stay zero, so equal stacks compare equal.
+                self.materials[self.len as usize] = 0;
+                (self, innermost)
+            }
+            None => (self, false),
+        }
+    }
+
+    /// The relative index n_from / n_to at an interface of `material`
+    /// (index `ior`) that the ray `entering`s or leaves, and the media of
+    /// the refracted ray. `ior_of` gives a material's index.
+    pub fn interface(&self, material: u32, ior: f64, entering: bool, ior_of: impl Fn(u32) -> f64) -> (f64, Self) {
+        let around = |s: &Self| s.innermost().map_or(1.0, &ior_of);
+        if entering {
+            (around(self) / ior, self.entered(material))
+        } else {
+            let (inside, was_innermost) = self.left(material);
+            if was_innermost || self.entries().len() == inside.entries().len() {
+                // Leaving the medium the ray is in (or one it was never
+                // recorded in): into the medium around it.
+                (ior / around(&inside), inside)
+            } else {
+                // Leaving an outer medium while inside an inner one: the ray
+                // stays in the inner medium, so this is no optical interface.
+                (1.0, inside)
+            }
+        }
+    }
+}
+
+/// Where a ray path stands: its depth, its weight (the product of the
+/// `reflect`/`transmit` factors so far) and the media it is inside.
+#[derive(Clone, Copy, Debug)]
+struct PathState {
+    depth: u32,
+    weight: f64,
+    media: MediumStack,
 }
 
 /// The colour seen along a camera ray. Returns the first hit as well, for
 /// the AOVs.
 pub fn trace_primary(scene: &Scene, ray: &Ray, ctx: &mut TraceContext) -> (Color, Option<Hit>) {
     ctx.counts.primary += 1;
+    ctx.rays_left = MAX_SECONDARY_RAYS;
+    let path = PathState {
+        depth: 1,
+        weight: 1.0,
+        media: MediumStack::EMPTY,
+    };
     match scene.intersect(ray) {
         None => (scene.settings.background, None),
-        Some((hit, material)) => (shade(scene, ray, &hit, material, 1, ctx), Some(hit)),
+        Some((hit, material)) => (shade(scene, ray, &hit, material, path, ctx), Some(hit)),
     }
 }
 
-/// The colour seen along a secondary ray of depth `depth`.
-fn trace(scene: &Scene, ray: &Ray, depth: u32, ctx: &mut TraceContext) -> Color {
+/// The colour seen along a secondary ray.
+fn trace(scene: &Scene, ray: &Ray, path: PathState, ctx: &mut TraceContext) -> Color {
     ctx.counts.secondary += 1;
     match scene.intersect(ray) {
         None => scene.settings.background,
-        Some((hit, material)) => shade(scene, ray, &hit, material, depth, ctx),
+        Some((hit, material)) => shade(scene, ray, &hit, material, path, ctx),
     }
 }
 
@@ -108,22 +236,32 @@ fn refract(d: Vec3, n: Vec3, eta: f64) -> Option<Vec3> {
     (k >= 0.0).then(|| (eta * d + (eta * cos_i - k.sqrt()) * n).normalize())
 }
 
-fn shade(scene: &Scene, ray: &Ray, hit: &Hit, material: u32, depth: u32, ctx: &mut TraceContext) -> Color {
-    let m = &scene.materials[material as usize];
-    let s = &scene.settings;
-    let d = ray.dir;
-    // Turn the normals to the side the ray comes from.
-    let entering = hit.geometric_normal.dot(d) < 0.0;
-    let ng = if entering {
+/// The normals of `hit` as the integrator uses them, for a ray along `d`:
+/// the geometric normal turned to the ray's side, and the shading normal in
+/// the same hemisphere as it (pbrt-v4's convention). Turning the shading
+/// normal by the ray instead would put it below the surface wherever an
+/// interpolated normal leans away from a viewer the surface faces.
+#[inline]
+pub fn oriented_normals(hit: &Hit, d: Vec3) -> (Vec3, Vec3) {
+    let ng = if hit.geometric_normal.dot(d) < 0.0 {
         hit.geometric_normal
     } else {
         -hit.geometric_normal
     };
-    let ns = if hit.shading_normal.dot(d) > 0.0 {
+    let ns = if hit.shading_normal.dot(ng) < 0.0 {
         -hit.shading_normal
     } else {
         hit.shading_normal
     };
+    (ng, ns)
+}
+
+fn shade(scene: &Scene, ray: &Ray, hit: &Hit, material: u32, path: PathState, ctx: &mut TraceContext) -> Color {
+    let m = &scene.materials[material as usize];
+    let s = &scene.settings;
+    let d = ray.dir;
+    let entering = hit.geometric_normal.dot(d) < 0.0;
+    let (ng, ns) = oriented_normals(hit, d);
     let base = hit.vertex_color.unwrap_or_else(|| m.texture.color(hit.uv, m.color));
     let view = -d;
 
@@ -149,34 +287,65 @@ fn shade(scene: &Scene, ray: &Ray, hit: &Hit, material: u32, depth: u32, ctx: &m
         }
     }
 
-    if depth < s.max_depth {
-        let mut mirror_weight = m.reflect;
-        if m.transmit > 0.0 {
-            let eta = if entering { 1.0 / m.ior } else { m.ior };
-            match refract(d, ng, eta) {
-                Some(t) => {
-                    let r = Ray::new(hit.spawn_origin(t), t);
-                    color += m.transmit * trace(scene, &r, depth + 1, ctx);
-                }
-                None => mirror_weight += m.transmit,
-            }
+    if path.depth >= s.max_depth {
+        return color;
+    }
+    // The two branches: (weight, direction, media of the new ray).
+    let mut mirror_weight = m.reflect;
+    let mut refracted = None;
+    if m.transmit > 0.0 {
+        let materials = &scene.materials;
+        let (eta, media) = path
+            .media
+            .interface(material, m.ior, entering, |k| materials[k as usize].ior);
+        // Refract about the shading normal unless that would send the ray
+        // out on the viewer's side; then about the true normal.
+        let dir = (ns.dot(d) < 0.0)
+            .then(|| refract(d, ns, eta))
+            .flatten()
+            .filter(|t| t.dot(ng) < 0.0)
+            .or_else(|| refract(d, ng, eta));
+        match dir {
+            Some(t) => refracted = Some((m.transmit, t, media)),
+            None => mirror_weight += m.transmit,
         }
-        if mirror_weight > 0.0 {
-            // Mirror about the shading normal unless that would send the
-            // ray into the surface; then about the true normal.
-            let mut r = reflect(d, ns);
-            if r.dot(ng) <= 0.0 {
-                r = reflect(d, ng);
-            }
-            let ray = Ray::new(hit.spawn_origin(r), r);
-            color += mirror_weight * trace(scene, &ray, depth + 1, ctx);
+    }
+    let mirrored = (mirror_weight > 0.0).then(|| {
+        // Mirror about the shading normal unless that would send the ray
+        // into the surface; then about the true normal.
+        let mut r = reflect(d, ns);
+        if r.dot(ng) <= 0.0 {
+            r = reflect(d, ng);
         }
+        (mirror_weight, r, path.media)
+    });
+    // The heavier branch first, so that a spent budget drops the lighter.
+    let mut branches = [refracted, mirrored];
+    if let [Some(a), Some(b)] = branches {
+        if b.0 > a.0 {
+            branches.swap(0, 1);
+        }
+    }
+    for (factor, dir, media) in branches.into_iter().flatten() {
+        let weight = path.weight * factor;
+        if weight < MIN_PATH_WEIGHT || ctx.rays_left == 0 {
+            continue;
+        }
+        ctx.rays_left -= 1;
+        let next = PathState {
+            depth: path.depth + 1,
+            weight,
+            media,
+        };
+        let r = Ray::new(hit.spawn_origin(dir), dir);
+        color += factor * trace(scene, &r, next, ctx);
     }
     color
 }
 
 /// Fraction of the light arriving along `l` from distance `dist`: 0 behind
-/// an opaque surface, the product of `transmit` over transparent ones.
+/// an opaque surface, the product of `transmit` over the transparent
+/// interfaces crossed.
 fn light_visibility(scene: &Scene, hit: &Hit, l: Vec3, dist: f64, last_blocker: &mut u32) -> f64 {
     let origin = hit.spawn_origin(l);
     // Shorten the segment by the offset so it never reaches past the light.
@@ -194,6 +363,7 @@ fn light_visibility(scene: &Scene, hit: &Hit, l: Vec3, dist: f64, last_blocker: 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::math::Vec2;
 
     #[test]
     fn refraction_obeys_snell_and_total_internal_reflection() {
@@ -212,5 +382,64 @@ mod tests {
     #[test]
     fn mirror_reflection() {
         assert_eq!(reflect(Vec3::new(1.0, -1.0, 0.0), Vec3::Y), Vec3::new(1.0, 1.0, 0.0));
+    }
+
+    /// Materials 1 (glass, 1.5), 2 (water, 1.33), 3 (another glass, 1.5).
+    fn ior_of(k: u32) -> f64 {
+        [1.0, 1.5, 1.33, 1.5][k as usize]
+    }
+
+    #[test]
+    fn nested_media_take_eta_from_the_stack() {
+        let air = MediumStack::EMPTY;
+        // Air → glass → water → glass → air.
+        let (eta, in_glass) = air.interface(1, 1.5, true, ior_of);
+        assert_eq!(eta, 1.0 / 1.5);
+        let (eta, in_water) = in_glass.interface(2, 1.33, true, ior_of);
+        assert_eq!(eta, 1.5 / 1.33);
+        let (eta, back) = in_water.interface(2, 1.33, false, ior_of);
+        assert_eq!((eta, back), (1.33 / 1.5, in_glass));
+        let (eta, out) = back.interface(1, 1.5, false, ior_of);
+        assert_eq!((eta, out), (1.5, air));
+        // Glass in the same glass: no interface either way.
+        let (eta, twice) = in_glass.interface(1, 1.5, true, ior_of);
+        assert_eq!(eta, 1.0);
+        assert_eq!(twice.interface(1, 1.5, false, ior_of), (1.0, in_glass));
+        // Leaving a medium never entered (an open surface, a camera inside
+        // glass): into the medium around, as before.
+        assert_eq!(air.interface(3, 1.5, false, ior_of), (1.5, air));
+        // Leaving the outer of two overlapping media while inside the inner
+        // one: the ray stays in the inner one.
+        let both = in_glass.entered(2);
+        let (eta, only_water) = both.interface(1, 1.5, false, ior_of);
+        assert_eq!((eta, only_water), (1.0, air.entered(2)));
+    }
+
+    #[test]
+    fn medium_stack_is_bounded() {
+        let mut s = MediumStack::EMPTY;
+        for k in 0..20 {
+            s = s.entered(k);
+        }
+        assert_eq!(s.entries().len(), MAX_NESTED_MEDIA);
+        assert_eq!(s.innermost(), Some(MAX_NESTED_MEDIA as u32 - 1));
+    }
+
+    #[test]
+    fn shading_normal_joins_the_geometric_normals_side() {
+        let mut hit = Hit::new(1.0, Vec3::ZERO, 0.0, Vec3::Z, Vec2::ZERO);
+        // Seen from the front at a grazing angle; the shading normal leans
+        // away from the viewer but stays above the surface.
+        let d = Vec3::new(1.0, 0.0, -0.05).normalize();
+        hit.shading_normal = Vec3::new(0.3, 0.0, 1.0).normalize();
+        assert!(hit.shading_normal.dot(d) > 0.0);
+        let (ng, ns) = oriented_normals(&hit, d);
+        assert_eq!((ng, ns), (Vec3::Z, hit.shading_normal));
+        // Seen from the back: both flip.
+        let (ng, ns) = oriented_normals(&hit, -d);
+        assert_eq!((ng, ns), (-Vec3::Z, -hit.shading_normal));
+        // A shading normal that disagrees with the winding is turned over.
+        hit.shading_normal = -hit.shading_normal;
+        assert_eq!(oriented_normals(&hit, d).1, -hit.shading_normal);
     }
 }

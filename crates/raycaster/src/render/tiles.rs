@@ -1,4 +1,5 @@
-//! The image loop: 16 × 16 pixel tiles handed to all cores by rayon.
+//! The image loop: 16 × 16 pixel tiles handed to the threads of a rayon
+//! pool (see [`RenderOptions::threads`]).
 //!
 //! Each pixel's samples and jitter depend only on the pixel, so an image is
 //! the same bit for bit for any number of threads. Tiles write into their
@@ -7,7 +8,7 @@
 use super::aov::{AovBuffer, AovSample};
 use super::film::Film;
 use super::integrator::{trace_primary, RayCounts, TraceContext};
-use super::sampling::{stratified_offset, PixelRng};
+use super::sampling::{PixelRng, PixelSamples};
 use crate::math::Color;
 use crate::scene::Scene;
 use rayon::prelude::*;
@@ -20,7 +21,11 @@ pub const TILE: u32 = 16;
 /// How to render.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct RenderOptions {
-    /// Worker threads; 0 = all cores.
+    /// Worker threads. 0 = the current rayon pool: the one installed with
+    /// `ThreadPool::install` around the call (so that a caller can build
+    /// the scene and render it in one pool), else rayon's global pool (all
+    /// cores unless configured otherwise). Any other count gets a pool of
+    /// its own for this render.
     pub threads: usize,
     /// Whether to record AOVs for the pixel-centre rays.
     pub aov: bool,
@@ -59,9 +64,8 @@ pub fn render(
     let tiles_y = height.div_ceil(TILE);
     let total = (tiles_x * tiles_y) as usize;
     let done = AtomicUsize::new(0);
-    let pool = rayon::ThreadPoolBuilder::new().num_threads(options.threads).build()?;
     let results: Mutex<Vec<TileResult>> = Mutex::new(Vec::with_capacity(total));
-    pool.install(|| {
+    let work = || {
         (0..total).into_par_iter().for_each(|t| {
             let x0 = (t as u32 % tiles_x) * TILE;
             let y0 = (t as u32 / tiles_x) * TILE;
@@ -70,7 +74,15 @@ pub fn render(
             results.lock().expect("no panics while holding the lock").push(r);
             progress(done.fetch_add(1, Ordering::Relaxed) + 1, total);
         })
-    });
+    };
+    if options.threads == 0 {
+        work();
+    } else {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(options.threads)
+            .build()?
+            .install(work);
+    }
     let mut film = Film::new(width, height);
     let mut aov = options.aov.then(|| AovBuffer {
         width,
@@ -99,10 +111,10 @@ fn render_tile(scene: &Scene, x0: u32, y0: u32, w: u32, h: u32, want_aov: bool) 
     let mut ctx = TraceContext::new(scene);
     for y in y0..y0 + h {
         for x in x0..x0 + w {
-            let mut rng = PixelRng::for_pixel(x, y);
+            let samples = PixelSamples::new(&mut PixelRng::for_pixel(x, y));
             let mut sum = Color::ZERO;
             for i in 0..n {
-                let (dx, dy) = stratified_offset(i, n, &mut rng);
+                let (dx, dy) = samples.offset(i, n);
                 let ray = scene.camera.ray(x as f64 + dx, y as f64 + dy);
                 let (c, hit) = trace_primary(scene, &ray, &mut ctx);
                 sum += c;

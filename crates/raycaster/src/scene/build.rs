@@ -49,6 +49,10 @@ fn v3(a: [f64; 3]) -> Vec3 {
 
 impl Scene {
     /// Builds a scene from its description.
+    ///
+    /// The BVH build runs in the current rayon pool: to bound its threads,
+    /// call this inside `ThreadPool::install` (as the command line does for
+    /// `--threads`); [`Scene::build_threads`] says how many it had.
     pub fn build(desc: &SceneDescription) -> Result<Scene, BuildError> {
         if desc.version != 1 {
             return Err(err(
@@ -237,6 +241,13 @@ impl Scene {
             has_transmissive,
             object_types,
         })
+    }
+}
+
+impl Scene {
+    /// Number of threads in the rayon pool the scene's BVH was built in.
+    pub fn build_threads(&self) -> usize {
+        self.bvh.build_threads()
     }
 }
 

@@ -93,7 +93,7 @@ pub struct ImageDesc {
     /// Height in pixels.
     #[serde(default = "default_height")]
     pub height: u32,
-    /// Rays per pixel (stratified and jittered when > 1).
+    /// Rays per pixel (a scrambled Sobol' pattern when > 1).
     #[serde(default = "one")]
     pub samples: u32,
     /// Colour of rays that hit nothing.

@@ -76,8 +76,20 @@ impl Scene {
     /// (u, v), ...) is built once, for the winner.
     #[inline]
     pub fn intersect(&self, ray: &Ray) -> Option<(Hit, u32)> {
+        let best = self.closest(ray)?;
+        let (surface, tag) = self.entry(best);
+        // Same ray, same surface: the same closest root, now with all fields.
+        let mut h = surface.intersect(ray)?;
+        h.object = tag.object;
+        h.primitive = tag.primitive;
+        Some((h, tag.material))
+    }
+
+    /// The surface of the closest hit along `ray`: an index into `surfaces`,
+    /// or `usize::MAX - i` for `unbounded[i]`.
+    #[inline]
+    fn closest(&self, ray: &Ray) -> Option<usize> {
         let mut r = *ray;
-        // Index into `unbounded` (as usize::MAX - i) or into `surfaces`.
         let mut best: Option<usize> = None;
         for (i, (s, _)) in self.unbounded.iter().enumerate() {
             if let Some(t) = s.intersect_t(&r) {
@@ -95,18 +107,18 @@ impl Scene {
                 }
                 None => false,
             });
-        let best = best?;
-        let (surface, tag) = if best < self.surfaces.len() {
+        best
+    }
+
+    /// The surface and tag that [`Scene::closest`] names.
+    #[inline]
+    fn entry(&self, best: usize) -> (&Surface, SurfaceTag) {
+        if best < self.surfaces.len() {
             (&self.surfaces[best], self.tags[best])
         } else {
             let (s, tag) = &self.unbounded[usize::MAX - best];
             (s, *tag)
-        };
-        // Same ray, same surface: the same closest root, now with all fields.
-        let mut h = surface.intersect(ray)?;
-        h.object = tag.object;
-        h.primitive = tag.primitive;
-        Some((h, tag.material))
+        }
     }
 
     /// Whether anything lies along `ray` within its interval.
@@ -146,11 +158,12 @@ impl Scene {
     }
 
     /// Fraction of light that passes along the segment `ray`: 0 when an
-    /// opaque surface blocks it, else the product of `transmit` over the
-    /// transparent surfaces it crosses (each surface counted once). The walk
-    /// stops at the first opaque surface. `last` is the opaque surface that
-    /// blocked the previous such ray (tried first, and updated here), as in
-    /// [`Scene::occluded_cached`].
+    /// opaque surface blocks it, else the product of `transmit` over every
+    /// interface it crosses (twice through a sphere: each surface is asked
+    /// for its [`Shape::crossings`]), the same rule as for camera rays. One
+    /// walk, in any order, stopping at the first opaque surface. `last` is
+    /// the opaque surface that blocked the previous such ray (tried first,
+    /// and updated here), as in [`Scene::occluded_cached`].
     #[inline]
     pub fn transmittance(&self, ray: &Ray, last: &mut u32) -> f64 {
         let materials = &self.materials;
@@ -171,17 +184,17 @@ impl Scene {
         }
         let mut r = *ray;
         let blocked = self.bvh.traverse(&mut r, true, |i, r| {
-            if !surfaces[i].occluded(r) {
-                return false;
-            }
             let t = materials[tags[i].material as usize].transmit.min(1.0);
             if t == 0.0 {
-                // Only opaque surfaces are remembered: a cached transparent
-                // one would wrongly block the next ray completely.
-                *last = i as u32;
-                return true;
+                let blocks = surfaces[i].occluded(r);
+                if blocks {
+                    // Only opaque surfaces are remembered: a cached
+                    // transparent one would wrongly block the next ray.
+                    *last = i as u32;
+                }
+                return blocks;
             }
-            through *= t;
+            through *= t.powi(surfaces[i].crossings(r) as i32);
             false
         });
         if blocked {

@@ -201,6 +201,40 @@ impl Cylinder {
     /// The closest accepted hit as (ray parameter, local parameter, part).
     #[inline]
     fn closest(&self, ray: &Ray, l: &LocalRay) -> Option<(f64, f64, Part)> {
+        if self.line_passes_wide(l) {
+            return None;
+        }
+        self.closest_uncull(ray, l)
+    }
+
+    /// Whether the ray's line passes so far from the axis that it meets
+    /// neither the side nor the caps (which lie within r of the axis): a
+    /// rejection before any square root.
+    ///
+    /// The squared distance `|o|² − b²/4a` cancels when the line passes near
+    /// the axis from far along it, and `closest_uncull` decides on
+    /// `b² − 4ac` (or a cap point's `|p|² ≤ r²`), which cancels alike. Their
+    /// rounding errors are each at most a few u·(|o|² + b²/4a + r²), so the
+    /// line is rejected only when it passes farther than r by 8ε times that
+    /// (a bound derived from the operations, relative to the quantities
+    /// that cancel, not a fixed epsilon): it never rejects what
+    /// `closest_uncull` would hit.
+    #[inline]
+    fn line_passes_wide(&self, l: &LocalRay) -> bool {
+        let a = l.d.length_squared();
+        if a == 0.0 {
+            // Parallel to the axis: the caps decide.
+            return false;
+        }
+        let b = 2.0 * l.o.dot(l.d);
+        let (o2, along2, r2) = (l.o.length_squared(), 0.25 * b * b / a, self.radius * self.radius);
+        let error = 8.0 * f64::EPSILON * (o2 + along2 + r2);
+        o2 - along2 - error > r2
+    }
+
+    /// [`Self::closest`] without the early rejection.
+    #[inline]
+    fn closest_uncull(&self, ray: &Ray, l: &LocalRay) -> Option<(f64, f64, Part)> {
         let r = self.radius;
         let mut best: Option<(f64, f64, Part)> = None;
         // Side: |o + s·d|² = r² in the radial plane. With the axial part
@@ -208,15 +242,6 @@ impl Cylinder {
         // solve_quadratic then reports no root: only the caps can be hit.
         let a = l.d.length_squared();
         let b = 2.0 * l.o.dot(l.d);
-        // A line that passes clearly farther than r from the axis meets
-        // neither the side nor the caps (which lie within r of the axis):
-        // reject it before any square root.
-        if a > 0.0 {
-            let closest2 = l.o.length_squared() - 0.25 * b * b / a;
-            if closest2 > r * r * (1.0 + 1e-6) {
-                return None;
-            }
-        }
         let rho = l.o.length();
         // (ρ − r)(ρ + r) rather than ρ² − r²: no cancellation near the wall.
         let c = (rho - r) * (rho + r);
@@ -480,6 +505,45 @@ mod tests {
             }
         }
         assert!(close(hi, b.max, 1e-6));
+    }
+
+    /// A long thin cylinder (1e3 by 1e-3), lines passing within 1e-4 of r
+    /// from the axis at a slant near its middle, where the early rejection's
+    /// squared distance cancels most: it rejects only what the full test
+    /// misses too.
+    #[test]
+    fn early_rejection_never_drops_a_hit_of_a_long_thin_cylinder() {
+        let mut seed = 4242u64;
+        let mut rnd = || {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let (mut hits, mut misses) = (0, 0);
+        for k in 0..4000 {
+            let base = Vec3::new(0.3, -0.2, 0.1);
+            let axis = Vec3::new(rnd() - 0.5, rnd() - 0.5, rnd() - 0.5).normalize();
+            let (length, r) = (1e3, 1e-3);
+            let c = Cylinder::new(base, base + length * axis, r, k % 2 == 0);
+            let (e1, e2) = orthonormal_basis(axis);
+            let phi = rnd() * TAU;
+            let across = phi.cos() * e1 + phi.sin() * e2;
+            // The line passes `f` from the axis at `closest`, slanted by θ.
+            let f = r * (1.0 + (rnd() - 0.5) * 2e-4);
+            let closest = base + axis * length * (0.3 + 0.4 * rnd()) + across * f;
+            let theta = 0.3 + rnd() * 1.2;
+            let dir = theta.cos() * axis + theta.sin() * axis.cross(across);
+            let ray = Ray::new(closest - dir * (5.0 + 50.0 * rnd()), dir);
+            let l = c.local(&ray);
+            let expected = c.closest_uncull(&ray, &l).map(|b| b.0);
+            assert_eq!(c.intersect_t(&ray), expected, "cylinder {k}: {ray:?}");
+            assert_eq!(c.occluded(&ray), expected.is_some(), "cylinder {k}");
+            if expected.is_some() {
+                hits += 1;
+            } else {
+                misses += 1;
+            }
+        }
+        assert!(hits > 1000 && misses > 1000, "{hits} hits, {misses} misses");
     }
 
     proptest! {

@@ -25,6 +25,9 @@ pub use triangle::{Triangle, VertexAttributes};
 
 use crate::geometry::{Aabb, Hit, Ray};
 
+/// Most crossings [`Shape::crossings`] counts (a torus has four).
+pub const MAX_CROSSINGS: u32 = 8;
+
 /// The three questions the renderer asks of every surface.
 ///
 /// `intersect` returns the closest hit with `ray.t_min < t < ray.t_max`,
@@ -43,6 +46,24 @@ pub trait Shape: Send + Sync {
     /// Whether the ray meets the surface anywhere in its interval.
     fn occluded(&self, ray: &Ray) -> bool {
         self.intersect(ray).is_some()
+    }
+    /// How many times the ray crosses the surface in its interval (at most
+    /// [`MAX_CROSSINGS`]): each root in turn, from just past the previous
+    /// one. The same computation gives the same root bit for bit, so the
+    /// strict `t_min < t` skips exactly the root already counted.
+    fn crossings(&self, ray: &Ray) -> u32 {
+        let mut r = *ray;
+        let mut n = 0;
+        while n < MAX_CROSSINGS {
+            match self.intersect_t(&r) {
+                Some(t) => {
+                    n += 1;
+                    r.t_min = t;
+                }
+                None => break,
+            }
+        }
+        n
     }
     /// A box holding the whole surface; infinite for unbounded surfaces.
     fn bounds(&self) -> Aabb;
@@ -112,6 +133,20 @@ impl Shape for Surface {
         }
     }
 
+    #[inline]
+    fn crossings(&self, ray: &Ray) -> u32 {
+        match self {
+            Surface::Sphere(s) => s.crossings(ray),
+            Surface::Plane(s) => s.crossings(ray),
+            Surface::Triangle(s) => s.crossings(ray),
+            Surface::Polygon(s) => s.crossings(ray),
+            Surface::Box(s) => s.crossings(ray),
+            Surface::Cylinder(s) => s.crossings(ray),
+            Surface::Cone(s) => s.crossings(ray),
+            Surface::Transformed(s) => s.crossings(ray),
+        }
+    }
+
     fn bounds(&self) -> Aabb {
         match self {
             Surface::Sphere(s) => s.bounds(),
@@ -143,5 +178,36 @@ pub(crate) mod test_util {
     /// Approximate vector equality.
     pub fn close(a: Vec3, b: Vec3, tol: f64) -> bool {
         (a - b).length() <= tol
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::math::Vec3;
+
+    /// Shadow rays count interfaces: twice through a solid, once when the
+    /// segment starts inside or ends inside, once through a plane.
+    #[test]
+    fn crossings_count_every_interface_in_the_interval() {
+        let x = Vec3::X;
+        let sphere = Sphere::new(Vec3::ZERO, 1.0);
+        let cube = AaBox::new(Vec3::splat(-1.0), Vec3::splat(1.0));
+        let cylinder = Cylinder::new(Vec3::new(0.0, -1.0, 0.0), Vec3::new(0.0, 1.0, 0.0), 0.5, true);
+        let plane = Plane::new(Vec3::ZERO, x);
+        let far = Vec3::new(-5.0, 0.1, 0.2);
+        // (shape, crossings of the whole line, of the segment ending at x = −0.1)
+        let shapes: [(&dyn Shape, u32, u32); 4] = [(&sphere, 2, 1), (&cube, 2, 1), (&cylinder, 2, 1), (&plane, 1, 0)];
+        for (shape, through, ending_inside) in shapes {
+            assert_eq!(shape.crossings(&Ray::new(far, x)), through);
+            assert_eq!(shape.crossings(&Ray::segment(far, x, 4.9)), ending_inside);
+            assert_eq!(shape.crossings(&Ray::segment(far, x, 3.0)), 0, "stops short");
+            assert_eq!(shape.crossings(&Ray::new(far, -x)), 0, "points away");
+        }
+        assert_eq!(
+            sphere.crossings(&Ray::new(Vec3::new(0.1, 0.2, 0.0), x)),
+            1,
+            "from inside"
+        );
     }
 }

@@ -69,6 +69,11 @@ impl Shape for Plane {
         self.hit_t(ray).is_some()
     }
 
+    /// A flat surface is crossed at most once.
+    fn crossings(&self, ray: &Ray) -> u32 {
+        u32::from(self.occluded(ray))
+    }
+
     fn bounds(&self) -> Aabb {
         Aabb::new(Vec3::splat(f64::NEG_INFINITY), Vec3::splat(f64::INFINITY))
     }

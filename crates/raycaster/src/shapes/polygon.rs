@@ -9,8 +9,11 @@
 //! the projection is best conditioned. Even–odd makes concave outlines (U,
 //! star, arrow head) and both windings work with no triangulation.
 //!
-//! Guarantees: a ray parallel to the plane misses; the hit point is
-//! projected back onto the plane (error a few ulps of `|p|`). The plane's
+//! Guarantees: a ray parallel to the plane misses; `t` is computed from the
+//! vector between the ray origin and a vertex (as for [`Plane`](super::Plane)),
+//! so a polygon far from the world origin seen from close by keeps its
+//! precision; the hit point is projected back onto the plane (error a few
+//! ulps of `|p|`). The plane's
 //! normal is the Newell (area-weighted) normal, oriented by the winding
 //! (counter-clockwise seen from the front), so a concave first corner does
 //! not flip it.
@@ -52,7 +55,8 @@ pub struct Polygon {
     /// Vertices in the plane's own orthonormal basis (uv, interpolation).
     planar: Vec<Vec2>,
     normal: Vec3,
-    offset: f64,
+    /// Vertex 0: the point of the plane that `t` is measured from.
+    anchor: Vec3,
     drop_axis: usize,
     u_axis: Vec3,
     v_axis: Vec3,
@@ -158,7 +162,7 @@ impl Polygon {
         let has_attributes = attributes.normals.is_some() || attributes.colors.is_some() || attributes.uvs.is_some();
         Ok(Self {
             bounds: Aabb::from_points(vertices.iter().copied()),
-            offset: normal.dot(v0),
+            anchor: v0,
             vertices,
             projected,
             planar,
@@ -212,7 +216,10 @@ impl Polygon {
         if denom == 0.0 {
             return None;
         }
-        let t = (self.offset - self.normal.dot(ray.origin)) / denom;
+        // n·(v₀ − o), not n·v₀ − n·o: far from the world origin the two
+        // products are huge and nearly equal, while v₀ − o, the short
+        // vector from a nearby ray origin, is exact or nearly so.
+        let t = self.normal.dot(self.anchor - ray.origin) / denom;
         if !ray.accepts(t) {
             return None;
         }
@@ -238,7 +245,15 @@ impl Polygon {
                 r / area
             }
         };
-        // On a vertex or an edge the weights are exact linear ones.
+        // On a vertex or an edge the weights are exact linear ones. "On an
+        // edge" is |sin α| ≤ 1e-12 for the angle α at q between the edge's
+        // ends with cos α < 0: a fixed relative tolerance, and deliberately
+        // so. It is scale-free (a ratio of areas), it never decides a hit
+        // (only which formula blends the attributes of a point already
+        // hit), and either formula is right there: the mean value weights
+        // tend continuously to the linear ones at the edge, differing by
+        // O(sin α), about 1e-12; the threshold only keeps the general
+        // formula's tan(α/2) = r/area away from 0/0.
         for i in 0..n {
             let (si, sj) = (s(i), s(i + 1));
             let (ri, rj) = (si.length(), sj.length());
@@ -306,6 +321,11 @@ impl Shape for Polygon {
 
     fn occluded(&self, ray: &Ray) -> bool {
         self.hit_t(ray).is_some()
+    }
+
+    /// A flat surface is crossed at most once.
+    fn crossings(&self, ray: &Ray) -> u32 {
+        u32::from(self.occluded(ray))
     }
 
     fn bounds(&self) -> Aabb {
@@ -488,6 +508,60 @@ mod tests {
             let h = l.intersect(&Ray::new(Vec3::new(x, y, 1.0), -Vec3::Z)).unwrap();
             assert!((h.uv - Vec2::new(x, y)).length() < 1e-12, "{:?}", h.uv);
         }
+    }
+
+    /// A unit-sized tilted quad 1e7 from the origin, seen from about 1 away,
+    /// against the same quad and rays moved to the origin (every coordinate
+    /// and difference here is exact in binary): t agrees to a few ulps.
+    /// The plane-offset form `(n·v₀ − n·o) / n·d` subtracts two numbers of
+    /// about 1e7 and loses about 1e-9 of t.
+    #[test]
+    fn t_far_from_origin_matches_the_same_polygon_at_the_origin() {
+        let far = Vec3::splat(1e7);
+        // The plane z = x/4 + y/2.
+        let quad = [
+            Vec3::ZERO,
+            Vec3::new(1.0, 0.0, 0.25),
+            Vec3::new(1.0, 1.0, 0.75),
+            Vec3::new(0.0, 1.0, 0.5),
+        ];
+        let near_poly = Polygon::new(quad.to_vec()).unwrap();
+        let far_poly = Polygon::new(quad.iter().map(|&v| v + far).collect()).unwrap();
+        assert_eq!(near_poly.normal(), far_poly.normal());
+        let ulp = 1e7 * f64::EPSILON;
+        let mut count = 0;
+        for i in 0..5 {
+            for j in 0..5 {
+                for (k, height) in [(0, 1.25), (1, -0.875), (2, 2.5)] {
+                    let origin = Vec3::new(0.125 * i as f64 - 0.25, 0.25 * j as f64, height);
+                    let target = Vec3::new(0.125 + 0.1875 * j as f64, 0.875 - 0.1875 * i as f64, 0.0);
+                    let target = target + Vec3::Z * (target.x / 4.0 + target.y / 2.0);
+                    let dir = (target - origin).normalize();
+                    let reference = near_poly.intersect(&Ray::new(origin, dir)).expect("aimed inside");
+                    let ray = Ray::new(origin + far, dir);
+                    let h = far_poly.intersect(&ray).expect("aimed inside");
+                    let what = format!("origin {origin}, target {target}, case {k}");
+                    assert!(
+                        (h.t - reference.t).abs() <= 4.0 * f64::EPSILON * reference.t,
+                        "{what}: t {} against {}",
+                        h.t,
+                        reference.t
+                    );
+                    // On the plane and on the ray, to a few ulps of the coordinates.
+                    assert!(
+                        far_poly.normal().dot(h.point - quad[0] - far).abs() <= 4.0 * ulp,
+                        "{what}"
+                    );
+                    assert!((ray.at(h.t) - h.point).abs().max_element() <= 4.0 * ulp, "{what}");
+                    assert!(
+                        ((h.point - far) - reference.point).abs().max_element() <= 4.0 * ulp,
+                        "{what}"
+                    );
+                    count += 1;
+                }
+            }
+        }
+        assert_eq!(count, 75);
     }
 
     #[test]

@@ -31,59 +31,15 @@ impl Sphere {
         Self { center, radius }
     }
 
-    /// Both roots of the ray–sphere quadratic, as ray parameters.
-    ///
-    /// The discriminant is computed from the distance between the centre
-    /// and the ray's line (pbrt-v4, after Haines et al., "Precision
-    /// Improvements for Ray/Sphere Intersection", Ray Tracing Gems 2019):
-    /// `b²/4 − ac = a (r² − |f|²)` with `f` the perpendicular from the centre
-    /// to the line, factored as `(r − |f|)(r + |f|)`. The textbook form
-    /// `b² − 4ac` cancels catastrophically for a small sphere seen from afar.
+    /// Both roots of the ray–sphere quadratic, as ray parameters, unless
+    /// a cheap test shows first that none can lie in the ray's interval.
     #[inline]
     fn roots(&self, ray: &Ray) -> Option<(f64, f64)> {
-        let oc = ray.origin - self.center;
-        let a = ray.dir.length_squared();
-        let b_half = oc.dot(ray.dir);
-        if a == 0.0 {
+        let q = Quadratic::new(self, ray)?;
+        if q.culled(ray) {
             return None;
         }
-        // Rejections first, without a division (dividers are shared by
-        // the two hyperthreads of a core): g = a·f, where f is the
-        // perpendicular from the centre to the ray's line, so |f| > r is
-        // |g|² > a²r². A clear miss costs no square root or division; near
-        // tangency the factored form below decides.
-        let g = a * oc - b_half * ray.dir;
-        let r2 = self.radius * self.radius;
-        let g2 = g.length_squared();
-        if g2 > a * a * r2 * (1.0 + 1e-6) {
-            return None;
-        }
-        // The whole sphere outside (t_min, t_max): nothing to solve. With
-        // t_center = −b/a, |t_center − t| ≥ r/√a becomes (b + a·t)² ≥ a·r²
-        // on the right side; this culls most of the overlapping spheres
-        // behind a hit already found.
-        let slack = a * r2 * (1.0 + 1e-9);
-        let beyond = -b_half - a * ray.t_max;
-        let before = a * ray.t_min + b_half;
-        if (beyond >= 0.0 && beyond * beyond >= slack) || (before >= 0.0 && before * before >= slack) {
-            return None;
-        }
-        let inv_a = 1.0 / a;
-        let lf2 = g2 * inv_a * inv_a;
-        let lf = lf2.sqrt();
-        let disc = a * (self.radius - lf) * (self.radius + lf);
-        if disc < 0.0 {
-            return None;
-        }
-        // c = |oc|² − r², as (|oc| − r)(|oc| + r) for the same reason.
-        let l = oc.length();
-        let c = (l - self.radius) * (l + self.radius);
-        let q = -(b_half + disc.sqrt().copysign(b_half));
-        if q == 0.0 {
-            return Some((0.0, 0.0));
-        }
-        let (t0, t1) = (q * inv_a, c / q);
-        Some(if t0 <= t1 { (t0, t1) } else { (t1, t0) })
+        q.solve()
     }
 
     #[inline]
@@ -96,6 +52,111 @@ impl Sphere {
         } else {
             None
         }
+    }
+}
+
+/// Relative widening of `r²` in the culls: a bound on the rounding of the
+/// squares and products on either side of their comparisons (see
+/// [`Quadratic::culled`]).
+const TANGENT_SLACK: f64 = 1.0 + 8.0 * f64::EPSILON;
+
+/// The ray–sphere quadratic `a t² + 2 b t + c = 0`, as far as it is set up
+/// before deciding whether to solve it.
+#[derive(Clone, Copy, Debug)]
+struct Quadratic {
+    /// Ray origin relative to the centre.
+    oc: Vec3,
+    radius: f64,
+    /// `|dir|²`.
+    a: f64,
+    /// `b = oc · dir` (half the textbook `b`).
+    b_half: f64,
+    /// `|g|²`, where `g = a·oc − b·dir = a·f` and `f` is the perpendicular
+    /// from the centre to the ray's line.
+    g2: f64,
+}
+
+impl Quadratic {
+    #[inline]
+    fn new(sphere: &Sphere, ray: &Ray) -> Option<Self> {
+        let oc = ray.origin - sphere.center;
+        let a = ray.dir.length_squared();
+        if a == 0.0 {
+            return None;
+        }
+        let b_half = oc.dot(ray.dir);
+        let g = a * oc - b_half * ray.dir;
+        Some(Self {
+            oc,
+            radius: sphere.radius,
+            a,
+            b_half,
+            g2: g.length_squared(),
+        })
+    }
+
+    /// Rejections before solving, without a division or square root
+    /// (dividers are shared by the two hyperthreads of a core). Each
+    /// rejects only when [`Self::solve`] finds no root in the ray's
+    /// interval either: the slacks are rounding-error bounds (in units of
+    /// `f64::EPSILON`), not a fixed epsilon, so the culls hold at every
+    /// scale (as long as `a²r²` is a normal number: radii above ~1e-150
+    /// for unit directions).
+    #[inline]
+    fn culled(&self, ray: &Ray) -> bool {
+        let (a, b, r2) = (self.a, self.b_half, self.radius * self.radius);
+        // The line passes farther than r from the centre: |f| > r, that is
+        // |g|² > a²r². A clear miss costs no square root; near tangency the
+        // factored form in `solve` decides. Both sides compare the same
+        // computed g2 with r, here with 4 roundings on a²r² and there with 4
+        // on |f| = √(g2/a²) (the sqrt halves 3 of them), about 10 u at most
+        // between the two: the slack, 8ε = 16 u, covers it.
+        let wide = a * a * r2 * TANGENT_SLACK;
+        if self.g2 > wide {
+            return true;
+        }
+        // The whole sphere outside (t_min, t_max). With t_center = −b/a,
+        // |t_center − t| ≥ r/√a becomes (b + a·t)² ≥ a·r² on the right side;
+        // this culls most of the overlapping spheres behind a hit already
+        // found. b + a·t cancels when t is near t_center: its rounding error
+        // is at most 2u(|b| + a·|t|), and the roots `solve` returns are
+        // within a few u of theirs, so 4ε(|b| + a·|t|) is taken off first.
+        // This margin is relative to t, not to r: for a small sphere far
+        // along the ray it is far wider than a slack relative to r².
+        let wide = a * r2 * TANGENT_SLACK;
+        let margin = |t: f64| 4.0 * f64::EPSILON * (b.abs() + a * t.abs());
+        let beyond = -b - a * ray.t_max - margin(ray.t_max);
+        let before = a * ray.t_min + b - margin(ray.t_min);
+        (beyond > 0.0 && beyond * beyond >= wide) || (before > 0.0 && before * before >= wide)
+    }
+
+    /// Both roots, smaller first.
+    ///
+    /// The discriminant is computed from the distance between the centre
+    /// and the ray's line (pbrt-v4, after Haines et al., "Precision
+    /// Improvements for Ray/Sphere Intersection", Ray Tracing Gems 2019):
+    /// `b² − ac = a (r² − |f|²)`, factored as `(r − |f|)(r + |f|)`. The
+    /// textbook form cancels catastrophically for a small sphere seen from
+    /// afar.
+    #[inline]
+    fn solve(&self) -> Option<(f64, f64)> {
+        let (a, b_half, r) = (self.a, self.b_half, self.radius);
+        let inv_a = 1.0 / a;
+        let lf2 = self.g2 * inv_a * inv_a;
+        let lf = lf2.sqrt();
+        let disc = a * (r - lf) * (r + lf);
+        if disc < 0.0 {
+            return None;
+        }
+        // c = |oc|² − r², as (|oc| − r)(|oc| + r) for the same reason.
+        let l = self.oc.length();
+        let c = (l - r) * (l + r);
+        let q = -(b_half + disc.sqrt().copysign(b_half));
+        if q == 0.0 {
+            return Some((0.0, 0.0));
+        }
+        let (t0, t1) = (q * inv_a, c / q);
+        Some(if t0 <= t1 { (t0, t1) } else { (t1, t0) })
     }
 }
 
@@ -201,6 +262,100 @@ mod tests {
         assert!((top.uv.y - 1.0).abs() < 1e-12);
         let bottom = s.intersect(&Ray::new(Vec3::new(0.0, -5.0, 0.0), Vec3::Y)).unwrap();
         assert!(bottom.uv.y.abs() < 1e-12);
+    }
+
+    /// The closest accepted root as `solve` alone finds it: what the culls
+    /// in `roots` must never change.
+    fn closest_root_unculled(s: &Sphere, ray: &Ray) -> Option<f64> {
+        let (t0, t1) = Quadratic::new(s, ray)?.solve()?;
+        [t0, t1].into_iter().find(|&t| ray.accepts(t))
+    }
+
+    /// Rays around tangency and interval ends around the roots, for spheres
+    /// from 1e-6 to 1e3 seen from up to 1e10 radii away: the culls reject
+    /// only what the quadratic rejects too.
+    #[test]
+    fn culls_never_reject_a_root_the_quadratic_accepts() {
+        let mut seed = 77u64;
+        let mut rnd = || {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let (mut checked, mut hits, mut culled) = (0, 0, 0);
+        for k in 0..30000 {
+            let r = 10f64.powi(k % 10 - 6);
+            let center = Vec3::new(rnd() - 0.5, rnd() - 0.5, rnd() - 0.5) * 2e6;
+            let s = Sphere::new(center, r);
+            // From outside (up to 1e7 radii away) or from inside.
+            let away = Vec3::new(rnd() - 0.5, rnd() - 0.5, rnd() - 0.5).normalize();
+            let distance = if k % 7 == 0 {
+                rnd() * 0.99
+            } else {
+                1.0 + 10f64.powf(rnd() * 10.0)
+            };
+            let origin = center + away * distance * r;
+            // Aimed beside the centre at about r: grazing, just in or just out.
+            let (e1, _) = crate::math::orthonormal_basis(away);
+            let offset = r * (1.0 + (rnd() - 0.5) * 10f64.powf(-16.0 + rnd() * 10.0));
+            let offset = if k % 3 == 0 { offset * rnd() } else { offset };
+            // Non-unit directions, as instancing makes.
+            let dir = (center + e1 * offset - origin).normalize() * (0.5 + rnd() * 2.0);
+            let ray = Ray::new(origin, dir);
+            let Some((t0, t1)) = Quadratic::new(&s, &ray).and_then(|q| q.solve()) else {
+                assert_eq!(s.closest_root(&ray), None, "sphere {k}");
+                culled += 1;
+                continue;
+            };
+            // Interval ends a few ulps either side of each root.
+            for root in [t0, t1] {
+                for m in -8..=8 {
+                    let near = root + m as f64 * f64::EPSILON * root.abs();
+                    for ray in [
+                        Ray::segment(origin, dir, near),
+                        Ray {
+                            t_min: near,
+                            ..Ray::new(origin, dir)
+                        },
+                    ] {
+                        let expected = closest_root_unculled(&s, &ray);
+                        assert_eq!(
+                            s.closest_root(&ray),
+                            expected,
+                            "sphere {k}, root {root}, m {m}: {ray:?}"
+                        );
+                        checked += 1;
+                        hits += usize::from(expected.is_some());
+                    }
+                }
+            }
+        }
+        // Both outcomes occur often: the comparison is not vacuous.
+        assert!(hits > checked / 4 && hits < checked * 3 / 4, "{hits} hits of {checked}");
+        assert!(culled > 300, "{culled} misses");
+        // Lines within a few ulps of tangency, seen from close by (where g
+        // is computed to a few ulps): the tangency cull must leave every
+        // decision to `solve`.
+        let (mut touched, mut missed) = (0, 0);
+        for k in 0..4000 {
+            let r = 10f64.powi(k % 7 - 3);
+            let center = Vec3::new(rnd() - 0.5, rnd() - 0.5, rnd() - 0.5) * 10.0 * r;
+            let s = Sphere::new(center, r);
+            let away = Vec3::new(rnd() - 0.5, rnd() - 0.5, rnd() - 0.5).normalize();
+            let (e1, _) = crate::math::orthonormal_basis(away);
+            let offset = r * (1.0 + ((k / 7) % 65 - 32) as f64 * f64::EPSILON);
+            // Back along `away`, offset sideways by `offset`: the line passes
+            // `offset` from the centre.
+            let origin = center + away * (2.0 + rnd() * 2.0) * r + e1 * offset;
+            let ray = Ray::new(origin, -away);
+            let expected = closest_root_unculled(&s, &ray);
+            assert_eq!(s.closest_root(&ray), expected, "tangent {k}: {ray:?}");
+            if expected.is_some() {
+                touched += 1;
+            } else {
+                missed += 1;
+            }
+        }
+        assert!(touched > 1000 && missed > 1000, "{touched} touched, {missed} missed");
     }
 
     proptest! {

@@ -71,6 +71,10 @@ impl Shape for Transformed {
         self.inner.occluded(&self.to_object(ray))
     }
 
+    fn crossings(&self, ray: &Ray) -> u32 {
+        self.inner.crossings(&self.to_object(ray))
+    }
+
     fn bounds(&self) -> Aabb {
         self.bounds
     }

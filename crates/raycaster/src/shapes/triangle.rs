@@ -181,6 +181,11 @@ impl Shape for Triangle {
         self.barycentric(ray).is_some()
     }
 
+    /// A flat surface is crossed at most once.
+    fn crossings(&self, ray: &Ray) -> u32 {
+        u32::from(self.occluded(ray))
+    }
+
     fn bounds(&self) -> Aabb {
         Aabb::from_points(self.vertices)
     }
@@ -293,10 +298,13 @@ mod tests {
             let w2 = (1.0 - w1) * w2f;
             let target = (1.0 - w1 - w2) * v[0] + w1 * v[1] + w2 * v[2];
             let o = Vec3::new(ox, oy, oz);
-            prop_assume!((target - o).length() > 1e-3);
+            // Not (nearly) in the triangle's plane: the ray then crosses it, so a
+            // miss of the interior point it aims at is a bug, not rounding.
+            prop_assume!(t.normal().dot(o - v[0]).abs() > 1e-3);
             let r = Ray::new(o, (target - o).normalize());
             let h = t.intersect(&r);
-            prop_assume!(h.is_some()); // a nearly edge-on view may round away
+            prop_assert!(h.is_some(), "aimed at an interior point, missed");
+            prop_assert!(t.occluded(&r));
             let h = h.unwrap();
             assert_valid_hit(&h);
             let b = h.barycentrics;
@@ -304,6 +312,34 @@ mod tests {
             prop_assert!((p - h.point).length() < 1e-9);
             prop_assert!((h.point - target).length() < 1e-6);
             prop_assert!(t.normal().dot(h.point - v[0]).abs() < 1e-9);
+        }
+
+        /// Two coplanar triangles sharing the edge (a, b), their third
+        /// vertices on opposite sides of it: a ray aimed at a point of the
+        /// shared edge hits one or both, never neither, with either winding
+        /// of the second triangle.
+        #[test]
+        fn shared_edge_of_two_triangles_is_never_missed(
+            px in -5.0..5.0f64, py in -5.0..5.0f64, pz in -5.0..5.0f64,
+            ax in -5.0..5.0f64, ay in -5.0..5.0f64, az in -5.0..5.0f64,
+            bx in -5.0..5.0f64, by in -5.0..5.0f64, bz in -5.0..5.0f64,
+            slide in -0.5..0.5f64, s in 0.001..0.999f64,
+            ox in -9.0..9.0f64, oy in -9.0..9.0f64, oz in -9.0..9.0f64, same_winding in any::<bool>()) {
+            let (p, a, b) = (Vec3::new(px, py, pz), Vec3::new(ax, ay, az), Vec3::new(bx, by, bz));
+            // The third vertex of the second triangle: p mirrored through the
+            // edge's midpoint, slid along the edge (it stays on the far side).
+            let q = a + b - p + slide * (b - a);
+            let first = Triangle::new([p, a, b]);
+            let second = Triangle::new(if same_winding { [b, a, q] } else { [a, b, q] });
+            prop_assume!((a - p).cross(b - p).length() > 1e-2 * (b - a).length_squared());
+            prop_assume!(!second.is_degenerate());
+            let o = Vec3::new(ox, oy, oz);
+            prop_assume!(first.normal().dot(o - p).abs() > 1e-3);
+            let target = a + s * (b - a);
+            let r = Ray::new(o, (target - o).normalize());
+            prop_assert!(first.occluded(&r) || second.occluded(&r), "crack at s = {}", s);
+            prop_assert_eq!(first.intersect(&r).is_some(), first.occluded(&r));
+            prop_assert_eq!(second.intersect(&r).is_some(), second.occluded(&r));
         }
     }
 }
