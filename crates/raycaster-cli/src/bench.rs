@@ -19,7 +19,7 @@ use std::time::Instant;
 
 #[derive(Args, Debug)]
 pub struct BenchArgs {
-    /// Scene file (.toml, .json, .nff).
+    /// Scene file (.toml, .json, .nff, .obj, .ply).
     pub scene: PathBuf,
     /// Image width (overrides the scene).
     #[arg(long, value_parser = crate::render::at_least_one::<u32>)]
@@ -33,6 +33,19 @@ pub struct BenchArgs {
     /// Thread count of the multi-threaded runs (default: all cores).
     #[arg(long, value_parser = crate::render::at_least_one::<usize>)]
     pub threads: Option<usize>,
+    /// Measure what embree-bench measures, on its rays, and print its line
+    /// format: `primary-1ray` (camera rays made and their hits stored inside
+    /// the timed pass) and `incoherent-1ray` (its seeded generator), with
+    /// the BVH built in each thread count's pool.
+    #[arg(long)]
+    pub embree: bool,
+    /// With --embree: seed of the incoherent rays (embree-bench's --seed).
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// With --embree: write the 1-thread primary hits in embree-bench's
+    /// dump format (EMBDUMP1) to this file.
+    #[arg(long, value_name = "FILE")]
+    pub dump: Option<PathBuf>,
 }
 
 pub fn run(args: BenchArgs) -> Result<(), Failure> {
@@ -50,6 +63,9 @@ pub fn run(args: BenchArgs) -> Result<(), Failure> {
     let mut pools = vec![(1, crate::thread_pool(Some(1))?)];
     if all > 1 {
         pools.push((all, crate::thread_pool(Some(all))?));
+    }
+    if args.embree {
+        return crate::bench_embree::run(&args, &loaded, &pools, parse_ms);
     }
     let (_, build_pool) = pools.last().expect("at least one pool");
     let mut build_ms = f64::INFINITY;

@@ -4,6 +4,7 @@
 //! read or built, 1 for other failures (e.g. the output cannot be written).
 
 mod bench;
+mod bench_embree;
 mod info;
 mod render;
 

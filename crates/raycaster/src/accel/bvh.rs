@@ -142,6 +142,11 @@ impl Bvh {
         self.build_threads
     }
 
+    /// Bytes held by the tree (both node arrays).
+    pub fn memory_bytes(&self) -> usize {
+        std::mem::size_of_val(&self.nodes[..]) + std::mem::size_of_val(&self.pairs[..])
+    }
+
     /// Number of nodes.
     pub fn node_count(&self) -> usize {
         self.nodes.len()

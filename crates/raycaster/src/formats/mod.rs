@@ -1,9 +1,14 @@
 //! Scene file readers, chosen by extension. Each produces a
 //! [`SceneDescription`]; nothing after this step knows the file's format.
 
+pub mod bare_mesh;
 pub mod locate;
+pub mod mesh_data;
+pub mod mesh_file;
 pub mod native;
 pub mod nff;
+pub mod obj;
+pub mod ply;
 
 use crate::scene::description::ShapeDesc;
 use crate::scene::{Scene, SceneDescription};
@@ -27,13 +32,29 @@ pub struct LoadedScene {
     /// For formats without a path locator (NFF): the line of each object.
     object_lines: Vec<usize>,
     file: std::path::PathBuf,
+    /// For a bare mesh file: the box its default camera is fitted to, for
+    /// whatever image size the description ends up with.
+    fit_camera_to: Option<([f32; 3], [f32; 3])>,
 }
 
 impl LoadedScene {
     /// Builds the scene; an error points at the offending place in the file
     /// when the format allows.
     pub fn build(&self) -> Result<Scene, SceneError> {
-        Scene::build(&self.description).map_err(|e| {
+        let refitted;
+        let description = match self.fit_camera_to {
+            Some((lo, hi)) => {
+                let mut d = self.description.clone();
+                d.camera = bare_mesh::fitted_camera(lo, hi, d.image.width.max(1), d.image.height.max(1));
+                if let Some(crate::scene::description::LightDesc::Point { position, .. }) = d.lights.first_mut() {
+                    *position = d.camera.eye;
+                }
+                refitted = d;
+                &refitted
+            }
+            None => &self.description,
+        };
+        Scene::build(description).map_err(|e| {
             match self.syntax {
                 Some(s) => {
                     let message = format!("{}: {}", e.path, e.message);
@@ -75,7 +96,7 @@ fn parse_without_includes(source: String, file: &Path) -> Result<LoadedScene, Sc
             return Err(SceneError::new(
                 file,
                 format!(
-                    "unknown scene format {}: expected a .toml, .json or .nff file",
+                    "unknown scene format {}: expected a .toml, .json, .nff, .obj or .ply file",
                     other.map_or("(no extension)".to_string(), |e| format!("`.{e}`"))
                 ),
             ))
@@ -87,6 +108,7 @@ fn parse_without_includes(source: String, file: &Path) -> Result<LoadedScene, Sc
         syntax,
         object_lines,
         file: file.to_path_buf(),
+        fit_camera_to: None,
     })
 }
 
@@ -109,6 +131,12 @@ impl LoadedScene {
     fn expand_includes(&mut self, depth: usize) -> Result<(), SceneError> {
         let dir = self.file.parent().map(Path::to_path_buf).unwrap_or_default();
         for i in 0..self.description.objects.len() {
+            if let ShapeDesc::Mesh { file, data, .. } = &mut self.description.objects[i].shape {
+                if data.is_none() {
+                    *data = Some(std::sync::Arc::new(mesh_file::read_mesh(&dir.join(&*file))?));
+                }
+                continue;
+            }
             let ShapeDesc::Scene { file } = &self.description.objects[i].shape else {
                 continue;
             };
@@ -179,6 +207,19 @@ fn rename_materials(o: &mut crate::scene::description::ObjectDesc, prefix: &str)
 
 /// Reads and parses the scene file at `path`.
 pub fn read(path: &Path) -> Result<LoadedScene, SceneError> {
+    let ext = path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
+    if matches!(ext.as_deref(), Some("obj" | "ply")) {
+        let mesh = mesh_file::read_mesh(path)?;
+        let bounds = bare_mesh::used_bounds(&mesh);
+        return Ok(LoadedScene {
+            description: bare_mesh::bare_mesh_scene(mesh, path),
+            source: String::new(),
+            syntax: None,
+            object_lines: vec![1],
+            file: path.to_path_buf(),
+            fit_camera_to: Some(bounds),
+        });
+    }
     let bytes = std::fs::read(path).map_err(|e| SceneError::new(path, format!("cannot read the scene file: {e}")))?;
     let source = String::from_utf8(bytes).map_err(|e| {
         let at = e.utf8_error().valid_up_to();

@@ -5,6 +5,7 @@
 use super::description::{
     LightDesc, MaterialDesc, ObjectDesc, SceneDescription, ShapeDesc, TextureDesc, TransformStep,
 };
+use super::mesh_build::mesh_surface;
 use super::{RenderSettings, Scene, SurfaceTag};
 use crate::accel::Bvh;
 use crate::camera::Camera;
@@ -198,8 +199,26 @@ impl Scene {
                         )
                     })?,
                 };
-                let surface =
-                    surface(member).map_err(|m| err(path(primitive), format!("{}: {m}", member.shape.type_name())))?;
+                let (surface, material) = match &member.shape {
+                    ShapeDesc::Mesh { file, smooth, data } => {
+                        let data = data
+                            .as_ref()
+                            .ok_or_else(|| err(path(primitive), format!("the mesh `{file}` was not read in")))?;
+                        let t = if member.transform.is_empty() {
+                            None
+                        } else {
+                            Some(transform(&member.transform).map_err(|m| err(path(primitive), format!("mesh: {m}")))?)
+                        };
+                        let given = member.material.is_some().then_some(material);
+                        mesh_surface(data, *smooth, t.as_ref(), given, &mut materials)
+                            .map_err(|m| err(path(primitive), format!("mesh `{file}`: {m}")))?
+                    }
+                    _ => {
+                        let s = surface(member)
+                            .map_err(|m| err(path(primitive), format!("{}: {m}", member.shape.type_name())))?;
+                        (s, material)
+                    }
+                };
                 let tag = SurfaceTag {
                     object: i as u32,
                     primitive: primitive as u32,
@@ -396,7 +415,7 @@ fn surface(obj: &ObjectDesc) -> Result<Surface, String> {
             *apex_radius,
             *capped,
         ))),
-        ShapeDesc::Scene { .. } | ShapeDesc::Group { .. } => {
+        ShapeDesc::Scene { .. } | ShapeDesc::Group { .. } | ShapeDesc::Mesh { .. } => {
             return Err("cannot be a single surface (it is expanded by the scene builder)".into());
         }
         ShapeDesc::Ellipsoid { center, radii } => {

@@ -495,6 +495,17 @@ pub enum ShapeDesc {
         /// Path, relative to the including file's folder.
         file: String,
     },
+    /// A triangle mesh from an OBJ or PLY file. The reader fills in `data`
+    /// (shared, so that a scene's description and its copies do not
+    /// duplicate the arrays).
+    Mesh {
+        /// Path, relative to the scene file's folder.
+        file: String,
+        /// Interpolate the file's vertex normals (else flat shading).
+        smooth: bool,
+        /// The file's contents, once read.
+        data: Option<std::sync::Arc<crate::formats::mesh_data::MeshData>>,
+    },
     /// Objects and lights of an included scene, placed together by the
     /// including object's transform; member `i` is primitive `i` of the object.
     Group {
@@ -518,6 +529,7 @@ impl ShapeDesc {
             ShapeDesc::Cone { .. } => "cone",
             ShapeDesc::Ellipsoid { .. } => "ellipsoid",
             ShapeDesc::Scene { .. } | ShapeDesc::Group { .. } => "scene",
+            ShapeDesc::Mesh { .. } => "mesh",
         }
     }
 }
@@ -529,7 +541,6 @@ pub const NOT_YET_SUPPORTED: &[&str] = &[
     "superquadric",
     "bezier_patch",
     "implicit",
-    "mesh",
     "instance",
 ];
 
@@ -585,6 +596,7 @@ const OBJECT_KEYS: &[(&str, Kind)] = &[
     ("base", Kind::Vec3),
     ("apex", Kind::Vec3),
     ("capped", Kind::Bool),
+    ("smooth", Kind::Bool),
     ("base_radius", Kind::NonNegative),
     ("apex_radius", Kind::NonNegative),
     ("radii", Kind::PositiveVec3),
@@ -604,6 +616,7 @@ const OBJECT_TYPES: &[(&str, &[&str], &[&str])] = &[
     ("cone", &["base", "base_radius", "apex", "apex_radius"], &["capped"]),
     ("ellipsoid", &["center", "radii"], &[]),
     ("scene", &["file"], &[]),
+    ("mesh", &["file"], &["smooth"]),
 ];
 
 /// Keys every object type accepts.
@@ -768,6 +781,7 @@ fn build_object<E: de::Error>(t: usize, values: Vec<(&'static str, Value)>) -> R
     let mut lists: BTreeMap<&str, Vec<V3>> = BTreeMap::new();
     let mut uvs = None;
     let mut capped = true;
+    let mut smooth = true;
     for (key, value) in values {
         match value {
             Value::V3(v) => {
@@ -776,6 +790,7 @@ fn build_object<E: de::Error>(t: usize, values: Vec<(&'static str, Value)>) -> R
             Value::Number(x) => {
                 numbers.insert(key, x);
             }
+            Value::Bool(b) if key == "smooth" => smooth = b,
             Value::Bool(b) => capped = b,
             Value::Points(p) => {
                 lists.insert(key, p);
@@ -869,6 +884,11 @@ fn build_object<E: de::Error>(t: usize, values: Vec<(&'static str, Value)>) -> R
         },
         "scene" => ShapeDesc::Scene {
             file: file.unwrap_or_default(),
+        },
+        "mesh" => ShapeDesc::Mesh {
+            file: file.unwrap_or_default(),
+            smooth,
+            data: None,
         },
         other => unreachable!("OBJECT_TYPES lists `{other}` but build_object does not build it"),
     };

@@ -4,6 +4,7 @@
 
 pub mod build;
 pub mod description;
+pub mod mesh_build;
 
 pub use build::BuildError;
 pub use description::SceneDescription;
@@ -13,7 +14,7 @@ use crate::camera::Camera;
 use crate::geometry::{Aabb, Hit, Ray};
 use crate::math::Color;
 use crate::shading::{Light, Material};
-use crate::shapes::{Shape, Surface};
+use crate::shapes::{Candidate, Shape, Surface};
 
 /// Which object, primitive and material a surface belongs to.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -72,37 +73,41 @@ pub struct Scene {
 impl Scene {
     /// The closest hit along `ray`, with its object, primitive and material.
     ///
-    /// The BVH walk asks only for hit distances; the full [`Hit`] (normal,
-    /// (u, v), ...) is built once, for the winner.
+    /// The BVH walk keeps only a [`Candidate`] (distance, primitive,
+    /// barycentrics); the full [`Hit`] (normal, (u, v), ...) is built once,
+    /// for the winner.
     #[inline]
     pub fn intersect(&self, ray: &Ray) -> Option<(Hit, u32)> {
-        let best = self.closest(ray)?;
+        let (best, candidate) = self.closest(ray)?;
         let (surface, tag) = self.entry(best);
-        // Same ray, same surface: the same closest root, now with all fields.
-        let mut h = surface.intersect(ray)?;
+        let mut h = surface.hit_from(ray, &candidate)?;
         h.object = tag.object;
-        h.primitive = tag.primitive;
-        Some((h, tag.material))
+        h.primitive = tag.primitive + candidate.primitive;
+        let material = match surface {
+            Surface::Mesh(m) => m.material(&candidate).unwrap_or(tag.material),
+            _ => tag.material,
+        };
+        Some((h, material))
     }
 
-    /// The surface of the closest hit along `ray`: an index into `surfaces`,
-    /// or `usize::MAX - i` for `unbounded[i]`.
+    /// The surface of the closest hit along `ray` (an index into `surfaces`,
+    /// or `usize::MAX - i` for `unbounded[i]`) and its candidate.
     #[inline]
-    fn closest(&self, ray: &Ray) -> Option<usize> {
+    fn closest(&self, ray: &Ray) -> Option<(usize, Candidate)> {
         let mut r = *ray;
-        let mut best: Option<usize> = None;
+        let mut best: Option<(usize, Candidate)> = None;
         for (i, (s, _)) in self.unbounded.iter().enumerate() {
-            if let Some(t) = s.intersect_t(&r) {
-                r.t_max = t;
-                best = Some(usize::MAX - i);
+            if let Some(c) = s.intersect_candidate(&r) {
+                r.t_max = c.t;
+                best = Some((usize::MAX - i, c));
             }
         }
         let surfaces = &self.surfaces;
         self.bvh
-            .traverse(&mut r, false, |i, r| match surfaces[i].intersect_t(r) {
-                Some(t) => {
-                    r.t_max = t;
-                    best = Some(i);
+            .traverse(&mut r, false, |i, r| match surfaces[i].intersect_candidate(r) {
+                Some(c) => {
+                    r.t_max = c.t;
+                    best = Some((i, c));
                     true
                 }
                 None => false,

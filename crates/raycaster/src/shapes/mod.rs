@@ -8,6 +8,7 @@
 pub mod aabox;
 pub mod cone;
 pub mod cylinder;
+pub mod mesh;
 pub mod plane;
 pub mod polygon;
 pub mod sphere;
@@ -17,6 +18,7 @@ pub mod triangle;
 pub use aabox::AaBox;
 pub use cone::Cone;
 pub use cylinder::Cylinder;
+pub use mesh::{Mesh, MeshError, MeshParts};
 pub use plane::Plane;
 pub use polygon::Polygon;
 pub use sphere::Sphere;
@@ -24,6 +26,37 @@ pub use transformed::Transformed;
 pub use triangle::{Triangle, VertexAttributes};
 
 use crate::geometry::{Aabb, Hit, Ray};
+use std::sync::Arc;
+
+/// What the BVH walk keeps of the closest hit so far: its distance and what
+/// the solver already knows, from which [`Shape::hit_from`] builds the full
+/// [`Hit`] once, for the winner (pbrt-v4's `TriangleIntersection`, Embree's
+/// `RTCHit`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Candidate {
+    /// Ray parameter.
+    pub t: f64,
+    /// The primitive's number within its object (a mesh's triangle in file
+    /// order); 0 for single surfaces.
+    pub primitive: u32,
+    /// Where the shape keeps it (a mesh's stored triangle).
+    pub slot: u32,
+    /// Barycentrics of vertices 1 and 2 (triangles), else unused.
+    pub barycentrics: [f64; 2],
+}
+
+impl Candidate {
+    /// A candidate that only knows its distance.
+    #[inline]
+    pub fn at(t: f64) -> Self {
+        Self {
+            t,
+            primitive: 0,
+            slot: 0,
+            barycentrics: [0.0; 2],
+        }
+    }
+}
 
 /// Most crossings [`Shape::crossings`] counts (a torus has four).
 pub const MAX_CROSSINGS: u32 = 8;
@@ -46,6 +79,19 @@ pub trait Shape: Send + Sync {
     /// Whether the ray meets the surface anywhere in its interval.
     fn occluded(&self, ray: &Ray) -> bool {
         self.intersect(ray).is_some()
+    }
+    /// The closest hit as a [`Candidate`]; its `t` equals `intersect_t`.
+    #[inline]
+    fn intersect_candidate(&self, ray: &Ray) -> Option<Candidate> {
+        self.intersect_t(ray).map(Candidate::at)
+    }
+    /// The full hit for a candidate this shape returned for the same ray.
+    /// By default the closed-form solve simply runs again (cheap for a
+    /// single surface); aggregates such as meshes build it from the
+    /// candidate instead of walking their BVH twice.
+    fn hit_from(&self, ray: &Ray, candidate: &Candidate) -> Option<Hit> {
+        let _ = candidate;
+        self.intersect(ray)
     }
     /// How many times the ray crosses the surface in its interval (at most
     /// [`MAX_CROSSINGS`]): each root in turn, from just past the previous
@@ -88,6 +134,8 @@ pub enum Surface {
     Cone(Box<Cone>),
     /// See [`Transformed`] (boxed: it carries two matrices).
     Transformed(Box<Transformed>),
+    /// See [`Mesh`] (shared: instances may reuse it).
+    Mesh(Arc<Mesh>),
 }
 
 impl Shape for Surface {
@@ -102,6 +150,7 @@ impl Shape for Surface {
             Surface::Cylinder(s) => s.intersect(ray),
             Surface::Cone(s) => s.intersect(ray),
             Surface::Transformed(s) => s.intersect(ray),
+            Surface::Mesh(s) => s.intersect(ray),
         }
     }
 
@@ -116,6 +165,7 @@ impl Shape for Surface {
             Surface::Cylinder(s) => s.intersect_t(ray),
             Surface::Cone(s) => s.intersect_t(ray),
             Surface::Transformed(s) => s.intersect_t(ray),
+            Surface::Mesh(s) => s.intersect_t(ray),
         }
     }
 
@@ -130,6 +180,25 @@ impl Shape for Surface {
             Surface::Cylinder(s) => s.occluded(ray),
             Surface::Cone(s) => s.occluded(ray),
             Surface::Transformed(s) => s.occluded(ray),
+            Surface::Mesh(s) => s.occluded(ray),
+        }
+    }
+
+    #[inline]
+    fn intersect_candidate(&self, ray: &Ray) -> Option<Candidate> {
+        match self {
+            Surface::Mesh(s) => s.intersect_candidate(ray),
+            Surface::Transformed(s) => s.intersect_candidate(ray),
+            _ => self.intersect_t(ray).map(Candidate::at),
+        }
+    }
+
+    #[inline]
+    fn hit_from(&self, ray: &Ray, candidate: &Candidate) -> Option<Hit> {
+        match self {
+            Surface::Mesh(s) => s.hit_from(ray, candidate),
+            Surface::Transformed(s) => s.hit_from(ray, candidate),
+            _ => self.intersect(ray),
         }
     }
 
@@ -144,6 +213,7 @@ impl Shape for Surface {
             Surface::Cylinder(s) => s.crossings(ray),
             Surface::Cone(s) => s.crossings(ray),
             Surface::Transformed(s) => s.crossings(ray),
+            Surface::Mesh(s) => s.crossings(ray),
         }
     }
 
@@ -157,6 +227,7 @@ impl Shape for Surface {
             Surface::Cylinder(s) => s.bounds(),
             Surface::Cone(s) => s.bounds(),
             Surface::Transformed(s) => s.bounds(),
+            Surface::Mesh(s) => s.bounds(),
         }
     }
 }

@@ -6,7 +6,7 @@
 //! inverse transpose. The error bound is the object-space bound grown by
 //! the transform's largest row sum, plus the rounding of the mapping itself.
 
-use super::{Shape, Surface};
+use super::{Candidate, Shape, Surface};
 use crate::geometry::{Aabb, Hit, Ray};
 use crate::math::{max_abs, Transform, Vec3, ERROR_SCALE};
 
@@ -52,15 +52,30 @@ impl Transformed {
     }
 }
 
-impl Shape for Transformed {
-    fn intersect(&self, ray: &Ray) -> Option<Hit> {
-        let mut hit = self.inner.intersect(&self.to_object(ray))?;
+impl Transformed {
+    /// An object-space hit brought back to world space: the point through
+    /// the transform, the normals through its inverse transpose.
+    fn to_world(&self, mut hit: Hit) -> Hit {
         let t = &self.transform;
         hit.point = t.point_to_world(hit.point);
         hit.point_error = hit.point_error * self.gain + ERROR_SCALE * max_abs(hit.point);
         hit.geometric_normal = t.normal_to_world(hit.geometric_normal).normalize();
         hit.shading_normal = t.normal_to_world(hit.shading_normal).normalize();
-        Some(hit)
+        hit
+    }
+}
+
+impl Shape for Transformed {
+    fn intersect(&self, ray: &Ray) -> Option<Hit> {
+        Some(self.to_world(self.inner.intersect(&self.to_object(ray))?))
+    }
+
+    fn intersect_candidate(&self, ray: &Ray) -> Option<Candidate> {
+        self.inner.intersect_candidate(&self.to_object(ray))
+    }
+
+    fn hit_from(&self, ray: &Ray, candidate: &Candidate) -> Option<Hit> {
+        Some(self.to_world(self.inner.hit_from(&self.to_object(ray), candidate)?))
     }
 
     fn intersect_t(&self, ray: &Ray) -> Option<f64> {

@@ -1,0 +1,222 @@
+//! `raycaster bench --embree`: the measurements of embree-bench
+//! (../shared/tools/embree-bench), on its rays, in its line format, so the
+//! two programs' lines can be set side by side.
+//!
+//! - `primary-1ray`: one camera ray per pixel centre; a pass makes the rays
+//!   and stores t, the primitive and the barycentrics of every pixel, in
+//!   16 × 16 tiles over the pool's threads.
+//! - `incoherent-1ray`: embree-bench's generator (splitmix64, `f32`
+//!   uniforms): origins uniform in the scene's box, directions uniform on
+//!   the sphere; made before the timer starts, cast in chunks of 256.
+//!
+//! Each pass is timed; the best of `--reps` is reported. `build_ms` is the
+//! best of three builds in that line's pool.
+
+use crate::bench::BenchArgs;
+use crate::Failure;
+use raycaster::formats::LoadedScene;
+use raycaster::geometry::Ray;
+use raycaster::math::Vec3;
+use raycaster::scene::Scene;
+use rayon::prelude::*;
+use std::time::Instant;
+
+/// What one ray found, as embree-bench's dump stores it.
+#[derive(Clone, Copy, Debug, Default)]
+struct Record {
+    t: f32,
+    prim: u32,
+    u: f32,
+    v: f32,
+    hit: bool,
+}
+
+fn record(scene: &Scene, ray: &Ray) -> Record {
+    match scene.intersect(ray) {
+        Some((h, _)) => Record {
+            t: h.t as f32,
+            prim: h.primitive,
+            u: h.barycentrics.x as f32,
+            v: h.barycentrics.y as f32,
+            hit: true,
+        },
+        None => Record {
+            t: f32::INFINITY,
+            prim: u32::MAX,
+            ..Record::default()
+        },
+    }
+}
+
+/// embree-bench's incoherent rays for the box (lo, hi).
+fn incoherent_rays(lo: Vec3, hi: Vec3, count: usize, seed: u64) -> Vec<Ray> {
+    let mut s = seed;
+    let mut u = move || {
+        s = s.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = s;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        ((z ^ (z >> 31)) >> 40) as f32 * (1.0 / 16_777_216.0)
+    };
+    let (lo32, ext32) = (lo.as_vec3(), (hi - lo).as_vec3());
+    (0..count)
+        .map(|_| {
+            let (a, b, c) = (u(), u(), u());
+            let org = lo32 + glam::Vec3::new(a, b, c) * ext32;
+            let zc = 1.0 - 2.0 * u();
+            let phi = 2.0 * std::f32::consts::PI * u();
+            let r = (1.0 - zc * zc).max(0.0).sqrt();
+            let dir = glam::Vec3::new(r * phi.cos(), r * phi.sin(), zc);
+            Ray::new(org.as_dvec3(), dir.as_dvec3().normalize())
+        })
+        .collect()
+}
+
+pub fn run(
+    args: &BenchArgs,
+    loaded: &LoadedScene,
+    pools: &[(usize, rayon::ThreadPool)],
+    parse_ms: f64,
+) -> Result<(), Failure> {
+    let mut header = false;
+    for (threads, pool) in pools {
+        let threads = *threads;
+        let mut build_ms = f64::INFINITY;
+        let mut built = None;
+        for _ in 0..3 {
+            let t = Instant::now();
+            let s = pool
+                .install(|| loaded.build())
+                .map_err(|e| Failure::Usage(e.to_string()))?;
+            build_ms = build_ms.min(t.elapsed().as_secs_f64() * 1e3);
+            built = Some(s);
+        }
+        let scene = built.expect("built at least once");
+        let (w, h) = (scene.settings.width, scene.settings.height);
+        let bounds = scene.bounds();
+        let incoherent = incoherent_rays(bounds.min, bounds.max, (w * h) as usize, args.seed);
+        if !header {
+            let c = &loaded.description.camera;
+            crate::outln!(
+                "# raycaster bench --embree: scene={} surfaces={} parse_ms={parse_ms:.1}",
+                args.scene.display(),
+                scene.surface_count()
+            );
+            crate::outln!(
+                "# bbox min={},{},{} max={},{},{}",
+                bounds.min.x,
+                bounds.min.y,
+                bounds.min.z,
+                bounds.max.x,
+                bounds.max.y,
+                bounds.max.z
+            );
+            crate::outln!(
+                "# camera eye={},{},{} look={},{},{} fov={} width={w} height={h} reps={} seed={}",
+                c.eye[0],
+                c.eye[1],
+                c.eye[2],
+                c.look_at[0],
+                c.look_at[1],
+                c.look_at[2],
+                c.fov,
+                args.reps,
+                args.seed
+            );
+            header = true;
+        }
+        pool.install(|| -> Result<(), Failure> {
+            let mut records = vec![Record::default(); (w * h) as usize];
+            let tiles_x = w.div_ceil(16);
+            let tiles = (tiles_x * h.div_ceil(16)) as usize;
+            let (best, hits) = best_of(args.reps, || {
+                let out: Vec<(usize, Vec<Record>)> = (0..tiles)
+                    .into_par_iter()
+                    .map(|t| {
+                        let (x0, y0) = ((t as u32 % tiles_x) * 16, (t as u32 / tiles_x) * 16);
+                        let mut tile = Vec::with_capacity(256);
+                        for y in y0..(y0 + 16).min(h) {
+                            for x in x0..(x0 + 16).min(w) {
+                                let ray = scene.camera.ray(x as f64 + 0.5, y as f64 + 0.5);
+                                tile.push(record(&scene, &ray));
+                            }
+                        }
+                        (t, tile)
+                    })
+                    .collect();
+                let mut hits = 0;
+                for (t, tile) in out {
+                    let (x0, y0) = ((t as u32 % tiles_x) * 16, (t as u32 / tiles_x) * 16);
+                    let tw = (x0 + 16).min(w) - x0;
+                    for (k, r) in tile.into_iter().enumerate() {
+                        let (x, y) = (x0 + k as u32 % tw, y0 + k as u32 / tw);
+                        hits += usize::from(r.hit);
+                        records[(y * w + x) as usize] = r;
+                    }
+                }
+                hits
+            });
+            line("primary-1ray", threads, records.len(), build_ms, best, hits);
+            if threads == 1 {
+                if let Some(path) = &args.dump {
+                    write_dump(path, w, h, &records)?;
+                }
+            }
+            let mut found = vec![Record::default(); incoherent.len()];
+            let (best, hits) = best_of(args.reps, || {
+                found
+                    .par_chunks_mut(256)
+                    .zip(incoherent.par_chunks(256))
+                    .map(|(out, rays)| {
+                        let mut hits = 0;
+                        for (o, r) in out.iter_mut().zip(rays) {
+                            *o = record(&scene, r);
+                            hits += usize::from(o.hit);
+                        }
+                        hits
+                    })
+                    .sum()
+            });
+            line("incoherent-1ray", threads, incoherent.len(), build_ms, best, hits);
+            Ok(())
+        })?;
+    }
+    Ok(())
+}
+
+fn best_of(reps: usize, mut pass: impl FnMut() -> usize) -> (f64, usize) {
+    let mut best = f64::INFINITY;
+    let mut hits = 0;
+    for _ in 0..reps.max(1) {
+        let t = Instant::now();
+        hits = pass();
+        best = best.min(t.elapsed().as_secs_f64());
+    }
+    (best, hits)
+}
+
+fn line(mode: &str, threads: usize, rays: usize, build_ms: f64, best: f64, hits: usize) {
+    crate::outln!(
+        "mode={mode} threads={threads} rays={rays} build_ms={build_ms:.1} trace_ms={:.2} mrays_per_s={:.2} hits={hits}",
+        best * 1e3,
+        rays as f64 / best / 1e6
+    );
+}
+
+/// embree-bench's dump: `EMBDUMP1`, width, height, then per pixel (hit,
+/// t, prim, u, v), little-endian.
+fn write_dump(path: &std::path::Path, w: u32, h: u32, records: &[Record]) -> Result<(), Failure> {
+    let mut b = Vec::with_capacity(16 + 20 * records.len());
+    b.extend_from_slice(b"EMBDUMP1");
+    b.extend_from_slice(&w.to_le_bytes());
+    b.extend_from_slice(&h.to_le_bytes());
+    for r in records {
+        b.extend_from_slice(&u32::from(r.hit).to_le_bytes());
+        b.extend_from_slice(&r.t.to_le_bytes());
+        b.extend_from_slice(&r.prim.to_le_bytes());
+        b.extend_from_slice(&r.u.to_le_bytes());
+        b.extend_from_slice(&r.v.to_le_bytes());
+    }
+    raycaster::output::write_atomically(path, |tmp| std::fs::write(tmp, &b))
+        .map_err(|e| Failure::Other(format!("cannot write {}: {e}", path.display())))
+}

@@ -1,0 +1,551 @@
+//! Triangle mesh: shared `f32` vertex positions, three indices per
+//! triangle, optional per-vertex normals, colours and texture coordinates,
+//! and a BVH of its own over its triangles. A mesh answers the same
+//! questions as any shape, so the scene's BVH holds it as one primitive (a
+//! two-level BVH, the pattern instancing builds on).
+//!
+//! Storage (per triangle): 12 bytes of indices and 4 of the triangle's
+//! number in the file (the BVH reorders the triangles); per vertex 12 bytes
+//! of position and, when present, 12 of normal, 8 of (u, v) and 12 of colour.
+//! A material index per triangle is kept only when the file uses several.
+//!
+//! Intersection is two-phase: the walk finds the closest triangle's
+//! [`Candidate`] (t, the triangle, its barycentrics); the full [`Hit`] is
+//! built once, for the winner, by [`Shape::hit_from`].
+//!
+//! Guarantees: the ray–triangle test is Woop, Benthin and Wald's watertight
+//! algorithm (JCGT 2013), in `f64` on vertices that are exact in `f64`. The
+//! ray's permutation and shear are computed once per ray; each vertex is
+//! transformed the same way in every triangle that shares it, so the 2-D
+//! edge function of a shared edge is exactly negated between its two
+//! triangles: a ray through a shared edge or vertex hits at least one of
+//! them, and a degenerate triangle (zero determinant) is never hit. The hit
+//! point's error bound is pbrt-v4's γ₇·Σ|bᵢ pᵢ|.
+
+use super::{Candidate, Shape};
+use crate::accel::Bvh;
+use crate::geometry::{Aabb, Hit, Ray};
+use crate::math::{max_abs, Vec2, Vec3, ERROR_SCALE};
+
+/// A triangle mesh ready to intersect (see the module docs).
+#[derive(Clone, Debug)]
+pub struct Mesh {
+    positions: Vec<[f32; 3]>,
+    normals: Vec<[f32; 3]>,
+    uvs: Vec<[f32; 2]>,
+    colors: Vec<[f32; 3]>,
+    /// Triangles in BVH order.
+    triangles: Vec<[u32; 3]>,
+    /// The file's number of each stored triangle.
+    ids: Vec<u32>,
+    /// Scene material of each stored triangle; empty when they share one.
+    materials: Vec<u32>,
+    bvh: Bvh,
+}
+
+/// Why a mesh cannot be built.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum MeshError {
+    /// No triangles at all.
+    #[error("the mesh has no triangles")]
+    Empty,
+    /// An index beyond the vertex list.
+    #[error("triangle {triangle} uses vertex {index}, but there are only {count} vertices")]
+    IndexOutOfRange {
+        /// The triangle's number.
+        triangle: usize,
+        /// The bad index.
+        index: u32,
+        /// Number of vertices.
+        count: usize,
+    },
+    /// A triangle uses a NaN or infinite vertex.
+    #[error("triangle {triangle} uses vertex {index}, which is not finite")]
+    NotFinite {
+        /// The triangle's number.
+        triangle: usize,
+        /// The bad vertex.
+        index: u32,
+    },
+    /// An attribute list of the wrong length.
+    #[error("{what}: {got} entries for {count} vertices")]
+    AttributeCount {
+        /// Which list.
+        what: &'static str,
+        /// Its length.
+        got: usize,
+        /// Number of vertices.
+        count: usize,
+    },
+}
+
+/// The geometry and attributes a mesh is built from (see [`Mesh::new`]).
+#[derive(Clone, Debug, Default)]
+pub struct MeshParts {
+    /// Vertex positions.
+    pub positions: Vec<[f32; 3]>,
+    /// Per-vertex shading normals, or empty (flat shading).
+    pub normals: Vec<[f32; 3]>,
+    /// Per-vertex texture coordinates, or empty.
+    pub uvs: Vec<[f32; 2]>,
+    /// Per-vertex colours, or empty.
+    pub colors: Vec<[f32; 3]>,
+    /// Triangles, in file order.
+    pub triangles: Vec<[u32; 3]>,
+    /// Per-triangle scene material, or empty.
+    pub materials: Vec<u32>,
+}
+
+#[inline]
+fn v3(p: [f32; 3]) -> Vec3 {
+    Vec3::new(p[0] as f64, p[1] as f64, p[2] as f64)
+}
+
+/// The ray in Woop–Benthin–Wald form: the axis permutation that makes the
+/// largest direction component z, and the shear that maps the ray onto +z.
+#[derive(Clone, Copy)]
+struct ShearedRay {
+    k: [usize; 3],
+    shear: Vec3,
+    origin: Vec3,
+}
+
+impl ShearedRay {
+    #[inline]
+    fn new(ray: &Ray) -> Self {
+        let d = ray.dir;
+        let kz = d.abs().max_position();
+        let kx = (kz + 1) % 3;
+        let ky = (kx + 1) % 3;
+        let dz = d[kz];
+        Self {
+            k: [kx, ky, kz],
+            shear: Vec3::new(-d[kx] / dz, -d[ky] / dz, 1.0 / dz),
+            origin: ray.origin,
+        }
+    }
+
+    /// Vertex `p` relative to the origin, permuted and sheared (x, y); z is
+    /// left unscaled (it is scaled once, for t).
+    #[inline]
+    fn transform(&self, p: [f32; 3]) -> Vec3 {
+        let q = v3(p) - self.origin;
+        let z = q[self.k[2]];
+        Vec3::new(q[self.k[0]] + self.shear.x * z, q[self.k[1]] + self.shear.y * z, z)
+    }
+
+    /// The watertight test of triangle (a, b, c): t and the barycentrics of
+    /// vertices 1 and 2, when the ray meets it within (t_min, t_max).
+    #[inline]
+    fn hit(&self, a: [f32; 3], b: [f32; 3], c: [f32; 3], ray: &Ray) -> Option<(f64, f64, f64)> {
+        let (p0, p1, p2) = (self.transform(a), self.transform(b), self.transform(c));
+        // Edge functions; e_i is the signed area opposite vertex i. Plain
+        // products: each is exactly the negation of the shared edge's in
+        // the neighbouring triangle, which is what watertightness needs.
+        let e0 = p1.x * p2.y - p1.y * p2.x;
+        let e1 = p2.x * p0.y - p2.y * p0.x;
+        let e2 = p0.x * p1.y - p0.y * p1.x;
+        if (e0 < 0.0 || e1 < 0.0 || e2 < 0.0) && (e0 > 0.0 || e1 > 0.0 || e2 > 0.0) {
+            return None;
+        }
+        let det = e0 + e1 + e2;
+        if det == 0.0 {
+            return None;
+        }
+        let t_scaled = (e0 * p0.z + e1 * p1.z + e2 * p2.z) * self.shear.z;
+        // Reject on the scaled t before dividing (det may be negative).
+        if det < 0.0 && (t_scaled >= ray.t_min * det || t_scaled <= ray.t_max * det)
+            || det > 0.0 && (t_scaled <= ray.t_min * det || t_scaled >= ray.t_max * det)
+        {
+            return None;
+        }
+        let inv = 1.0 / det;
+        let t = t_scaled * inv;
+        ray.accepts(t).then_some((t, e1 * inv, e2 * inv))
+    }
+}
+
+impl Mesh {
+    /// Builds the mesh and its BVH. Attribute lists must be empty or have
+    /// one entry per position; every index must name a finite vertex.
+    pub fn new(parts: MeshParts) -> Result<Self, MeshError> {
+        let MeshParts {
+            positions,
+            normals,
+            uvs,
+            colors,
+            triangles,
+            materials,
+        } = parts;
+        let count = positions.len();
+        for (what, got) in [("normals", normals.len()), ("uvs", uvs.len()), ("colors", colors.len())] {
+            if got != 0 && got != count {
+                return Err(MeshError::AttributeCount { what, got, count });
+            }
+        }
+        if triangles.is_empty() {
+            return Err(MeshError::Empty);
+        }
+        let mut bounds = Vec::with_capacity(triangles.len());
+        for (i, tri) in triangles.iter().enumerate() {
+            let mut b = Aabb::EMPTY;
+            for &index in tri {
+                let p = positions.get(index as usize).ok_or(MeshError::IndexOutOfRange {
+                    triangle: i,
+                    index,
+                    count,
+                })?;
+                if !p.iter().all(|c| c.is_finite()) {
+                    return Err(MeshError::NotFinite { triangle: i, index });
+                }
+                b = b.include(v3(*p));
+            }
+            bounds.push(b);
+        }
+        let (bvh, order) = Bvh::build(&bounds);
+        drop(bounds);
+        let stored: Vec<[u32; 3]> = order.iter().map(|&i| triangles[i as usize]).collect();
+        drop(triangles);
+        let materials = if materials.is_empty() {
+            materials
+        } else {
+            order.iter().map(|&i| materials[i as usize]).collect()
+        };
+        Ok(Self {
+            positions,
+            normals,
+            uvs,
+            colors,
+            triangles: stored,
+            ids: order,
+            materials,
+            bvh,
+        })
+    }
+
+    /// Number of triangles.
+    pub fn triangle_count(&self) -> usize {
+        self.triangles.len()
+    }
+
+    /// Number of vertices.
+    pub fn vertex_count(&self) -> usize {
+        self.positions.len()
+    }
+
+    /// Bytes held by the mesh and its BVH.
+    pub fn memory_bytes(&self) -> usize {
+        use std::mem::size_of_val;
+        size_of_val(&self.positions[..])
+            + size_of_val(&self.normals[..])
+            + size_of_val(&self.uvs[..])
+            + size_of_val(&self.colors[..])
+            + size_of_val(&self.triangles[..])
+            + size_of_val(&self.ids[..])
+            + size_of_val(&self.materials[..])
+            + self.bvh.memory_bytes()
+    }
+
+    /// The scene material of the candidate's triangle, when the mesh has
+    /// one per triangle.
+    #[inline]
+    pub fn material(&self, c: &Candidate) -> Option<u32> {
+        self.materials.get(c.slot as usize).copied()
+    }
+
+    #[inline]
+    fn vertices(&self, k: usize) -> [[f32; 3]; 3] {
+        let [a, b, c] = self.triangles[k];
+        [
+            self.positions[a as usize],
+            self.positions[b as usize],
+            self.positions[c as usize],
+        ]
+    }
+}
+
+impl Shape for Mesh {
+    fn intersect(&self, ray: &Ray) -> Option<Hit> {
+        let c = self.intersect_candidate(ray)?;
+        self.hit_from(ray, &c)
+    }
+
+    #[inline]
+    fn intersect_candidate(&self, ray: &Ray) -> Option<Candidate> {
+        let sheared = ShearedRay::new(ray);
+        let mut r = *ray;
+        let mut best = None;
+        self.bvh.traverse(&mut r, false, |k, r| {
+            let [a, b, c] = self.vertices(k);
+            match sheared.hit(a, b, c, r) {
+                Some((t, b1, b2)) => {
+                    r.t_max = t;
+                    best = Some(Candidate {
+                        t,
+                        primitive: self.ids[k],
+                        slot: k as u32,
+                        barycentrics: [b1, b2],
+                    });
+                    true
+                }
+                None => false,
+            }
+        });
+        best
+    }
+
+    #[inline]
+    fn intersect_t(&self, ray: &Ray) -> Option<f64> {
+        self.intersect_candidate(ray).map(|c| c.t)
+    }
+
+    #[inline]
+    fn occluded(&self, ray: &Ray) -> bool {
+        let sheared = ShearedRay::new(ray);
+        let mut r = *ray;
+        self.bvh.traverse(&mut r, true, |k, r| {
+            let [a, b, c] = self.vertices(k);
+            sheared.hit(a, b, c, r).is_some()
+        })
+    }
+
+    fn hit_from(&self, _ray: &Ray, c: &Candidate) -> Option<Hit> {
+        let k = c.slot as usize;
+        let [b1, b2] = c.barycentrics;
+        let b = [1.0 - b1 - b2, b1, b2];
+        let [p0, p1, p2] = self.vertices(k).map(v3);
+        let (w0, w1, w2) = (b[0] * p0, b[1] * p1, b[2] * p2);
+        let point = w0 + w1 + w2;
+        let error = ERROR_SCALE * max_abs(w0.abs() + w1.abs() + w2.abs());
+        let n = (p1 - p0).cross(p2 - p0);
+        let normal = if n.length_squared() > 0.0 {
+            n.normalize()
+        } else {
+            Vec3::Z
+        };
+        let mut hit = Hit::new(c.t, point, error, normal, Vec2::new(b1, b2));
+        hit.primitive = c.primitive;
+        let idx = self.triangles[k].map(|i| i as usize);
+        let blend3 = |a: &[[f32; 3]]| b[0] * v3(a[idx[0]]) + b[1] * v3(a[idx[1]]) + b[2] * v3(a[idx[2]]);
+        if !self.normals.is_empty() {
+            let ns = blend3(&self.normals);
+            // A zero normal (a vertex without one) falls back to the face's.
+            if ns.length_squared() > 0.0 && ns.is_finite() {
+                hit.shading_normal = ns.normalize();
+            }
+        }
+        if !self.colors.is_empty() {
+            hit.vertex_color = Some(blend3(&self.colors));
+        }
+        if !self.uvs.is_empty() {
+            let uv = |i: usize| Vec2::new(self.uvs[i][0] as f64, self.uvs[i][1] as f64);
+            hit.uv = b[0] * uv(idx[0]) + b[1] * uv(idx[1]) + b[2] * uv(idx[2]);
+        }
+        Some(hit)
+    }
+
+    fn bounds(&self) -> Aabb {
+        self.bvh.bounds()
+    }
+}
+
+#[cfg(test)]
+pub(crate) mod tests {
+    use super::*;
+    use crate::render::sampling::PixelRng;
+    use crate::shapes::Triangle;
+    use std::collections::HashMap;
+
+    /// A closed unit sphere: an octahedron subdivided `levels` times, with
+    /// shared vertices (each edge's midpoint made once), pushed out to radius 1.
+    pub(crate) fn geosphere(levels: u32) -> MeshParts {
+        let mut positions: Vec<[f32; 3]> = vec![
+            [1.0, 0.0, 0.0],
+            [-1.0, 0.0, 0.0],
+            [0.0, 1.0, 0.0],
+            [0.0, -1.0, 0.0],
+            [0.0, 0.0, 1.0],
+            [0.0, 0.0, -1.0],
+        ];
+        let mut triangles: Vec<[u32; 3]> = vec![
+            [0, 2, 4],
+            [2, 1, 4],
+            [1, 3, 4],
+            [3, 0, 4],
+            [2, 0, 5],
+            [1, 2, 5],
+            [3, 1, 5],
+            [0, 3, 5],
+        ];
+        for _ in 0..levels {
+            let mut midpoints: HashMap<(u32, u32), u32> = HashMap::new();
+            let mut mid = |a: u32, b: u32, positions: &mut Vec<[f32; 3]>| {
+                *midpoints.entry((a.min(b), a.max(b))).or_insert_with(|| {
+                    let (p, q) = (v3(positions[a as usize]), v3(positions[b as usize]));
+                    let m = ((p + q) * 0.5).normalize();
+                    positions.push([m.x as f32, m.y as f32, m.z as f32]);
+                    positions.len() as u32 - 1
+                })
+            };
+            let mut next = Vec::with_capacity(triangles.len() * 4);
+            for [a, b, c] in triangles {
+                let (ab, bc, ca) = (
+                    mid(a, b, &mut positions),
+                    mid(b, c, &mut positions),
+                    mid(c, a, &mut positions),
+                );
+                next.extend([[a, ab, ca], [ab, b, bc], [ca, bc, c], [ab, bc, ca]]);
+            }
+            triangles = next;
+        }
+        MeshParts {
+            positions,
+            triangles,
+            ..Default::default()
+        }
+    }
+
+    fn random_unit(rng: &mut PixelRng) -> Vec3 {
+        let z = 1.0 - 2.0 * rng.next_f64();
+        let phi = std::f64::consts::TAU * rng.next_f64();
+        let s = (1.0 - z * z).sqrt();
+        Vec3::new(s * phi.cos(), s * phi.sin(), z)
+    }
+
+    /// A million rays from inside a closed mesh, a third aimed exactly at
+    /// its vertices and a third at points on its edges (where a test that is
+    /// not watertight lets rays slip through): every one hits.
+    #[test]
+    fn no_ray_escapes_a_closed_mesh() {
+        let parts = geosphere(4);
+        let mesh = Mesh::new(parts.clone()).unwrap();
+        let mut rng = PixelRng::for_pixel(17, 4);
+        let mut escaped = 0;
+        for i in 0..1_000_000u32 {
+            let origin = 0.9 * rng.next_f64().cbrt() * random_unit(&mut rng);
+            let tri = parts.triangles[(rng.next_u64() % parts.triangles.len() as u64) as usize];
+            let (a, b) = (
+                v3(parts.positions[tri[0] as usize]),
+                v3(parts.positions[tri[1] as usize]),
+            );
+            let dir = match i % 3 {
+                0 => a - origin,
+                1 => a + rng.next_f64() * (b - a) - origin,
+                _ => random_unit(&mut rng),
+            };
+            let ray = Ray::new(origin, dir.normalize());
+            if !mesh.occluded(&ray) || mesh.intersect_candidate(&ray).is_none() {
+                escaped += 1;
+            }
+        }
+        assert_eq!(escaped, 0, "{escaped} of a million rays escaped the closed mesh");
+    }
+
+    /// The mesh finds the same closest triangle and distance as testing every
+    /// triangle on its own, and its full hit is that triangle's.
+    #[test]
+    fn agrees_with_brute_force_over_its_triangles() {
+        let mut parts = geosphere(2);
+        // Shuffle the file order so that ids and BVH slots differ.
+        parts.triangles.reverse();
+        let mesh = Mesh::new(parts.clone()).unwrap();
+        let singles: Vec<Triangle> = parts
+            .triangles
+            .iter()
+            .map(|t| Triangle::new(t.map(|i| v3(parts.positions[i as usize]))))
+            .collect();
+        let mut rng = PixelRng::for_pixel(3, 9);
+        let (mut hits, mut checked) = (0, 0);
+        for _ in 0..20_000 {
+            let origin = 3.0 * random_unit(&mut rng);
+            let target = 0.8 * random_unit(&mut rng);
+            let ray = Ray::new(origin, (target - origin).normalize());
+            let brute = singles
+                .iter()
+                .enumerate()
+                .filter_map(|(i, t)| t.intersect_t(&ray).map(|t| (t, i)))
+                .min_by(|a, b| a.0.total_cmp(&b.0));
+            let got = mesh.intersect_candidate(&ray);
+            match (brute, got) {
+                (None, None) => {}
+                (Some((t, i)), Some(c)) => {
+                    // The single triangle's edge functions are computed
+                    // with one rounding fewer: t agrees to a few ulps.
+                    assert!((c.t - t).abs() <= 1e-14 * t, "{} against {t}", c.t);
+                    // Rays through a shared edge may report either triangle.
+                    if c.primitive as usize != i {
+                        let other = singles[c.primitive as usize].intersect_t(&ray).unwrap();
+                        assert!((other - t).abs() <= 1e-14 * t);
+                    }
+                    let h = mesh.hit_from(&ray, &c).unwrap();
+                    let reference = singles[c.primitive as usize].intersect(&ray).unwrap();
+                    assert!((h.point - reference.point).length() < 1e-12);
+                    assert!((h.geometric_normal - reference.geometric_normal).length() < 1e-6);
+                    assert_eq!(h.primitive, c.primitive);
+                    hits += 1;
+                }
+                other => panic!("brute force and mesh disagree: {other:?}"),
+            }
+            checked += 1;
+        }
+        assert!(hits > 10_000 && checked == 20_000, "{hits} hits");
+    }
+
+    #[test]
+    fn degenerate_triangles_are_never_hit() {
+        let mesh = Mesh::new(MeshParts {
+            positions: vec![[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [2.0, 0.0, 0.0], [0.0, 1.0, 0.0]],
+            // Collinear, a repeated vertex, and one real triangle far away.
+            triangles: vec![[0, 1, 2], [0, 0, 3], [1, 1, 1]],
+            ..Default::default()
+        })
+        .unwrap();
+        let mut rng = PixelRng::for_pixel(5, 5);
+        for _ in 0..10_000 {
+            let target = Vec3::new(2.0 * rng.next_f64(), rng.next_f64() * 1e-9, 0.0);
+            let origin = target + random_unit(&mut rng);
+            let ray = Ray::new(origin, (target - origin).normalize());
+            assert!(!mesh.occluded(&ray) && mesh.intersect_candidate(&ray).is_none());
+        }
+    }
+
+    #[test]
+    fn smooth_normals_colours_and_uvs_are_interpolated() {
+        let mesh = Mesh::new(MeshParts {
+            positions: vec![[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]],
+            normals: vec![[0.0, 0.0, 1.0], [1.0, 0.0, 1.0], [0.0, 0.0, 0.0]],
+            colors: vec![[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
+            uvs: vec![[0.0, 0.0], [1.0, 0.0], [0.0, 2.0]],
+            triangles: vec![[0, 1, 2]],
+            materials: Vec::new(),
+        })
+        .unwrap();
+        let ray = Ray::new(Vec3::new(0.25, 0.5, 1.0), -Vec3::Z);
+        let h = mesh.intersect(&ray).unwrap();
+        let b = [0.25, 0.25, 0.5];
+        assert!((h.barycentrics - Vec2::new(0.25, 0.5)).length() < 1e-12);
+        assert!((h.shading_normal - Vec3::new(0.25, 0.0, 0.5).normalize()).length() < 1e-12);
+        assert!((h.vertex_color.unwrap() - Vec3::from(b)).length() < 1e-12);
+        assert!((h.uv - Vec2::new(0.25, 1.0)).length() < 1e-12);
+        assert_eq!(h.geometric_normal, Vec3::Z);
+    }
+
+    #[test]
+    fn bad_meshes_are_refused() {
+        assert_eq!(Mesh::new(MeshParts::default()).unwrap_err(), MeshError::Empty);
+        let bad = MeshParts {
+            positions: vec![[0.0; 3], [1.0, 0.0, 0.0], [0.0, f32::NAN, 0.0]],
+            triangles: vec![[0, 1, 3]],
+            ..Default::default()
+        };
+        assert!(matches!(
+            Mesh::new(bad.clone()),
+            Err(MeshError::IndexOutOfRange { index: 3, .. })
+        ));
+        let nan = MeshParts {
+            triangles: vec![[0, 1, 2]],
+            ..bad
+        };
+        assert!(matches!(Mesh::new(nan), Err(MeshError::NotFinite { index: 2, .. })));
+    }
+}
