@@ -55,18 +55,29 @@ struct PairNode {
 /// A BVH over primitives given by their bounding boxes.
 #[derive(Clone, Debug, Default)]
 pub struct Bvh {
-    /// The tree as built (bounds per node), kept for statistics and bounds.
-    nodes: Vec<Node>,
+    /// The root as built: the whole tree's bounds (and, when the tree is a
+    /// single leaf, its primitives). The build's other nodes are freed.
+    root: Option<Node>,
+    /// How many nodes the build made.
+    node_count: usize,
     /// The inner nodes in traversal layout, depth first; the root is 0.
     pairs: Vec<PairNode>,
     /// Threads of the rayon pool the build ran in.
     build_threads: usize,
 }
 
+/// A primitive during the build: its box and its number (56 bytes; the
+/// centroid is recomputed when needed rather than stored).
 struct BuildItem {
     bounds: Aabb,
-    centroid: Vec3,
     index: u32,
+}
+
+impl BuildItem {
+    #[inline(always)]
+    fn centroid(&self) -> Vec3 {
+        self.bounds.center()
+    }
 }
 
 impl Bvh {
@@ -78,30 +89,38 @@ impl Bvh {
     /// one installed with `ThreadPool::install` around the call, else the
     /// global pool. The tree is the same for any number of threads.
     pub fn build(bounds: &[Aabb]) -> (Bvh, Vec<u32>) {
-        let mut items: Vec<BuildItem> = bounds
-            .iter()
-            .enumerate()
-            .map(|(i, b)| BuildItem {
-                bounds: *b,
-                centroid: b.center(),
+        Self::build_with(bounds.len(), |i| bounds[i])
+    }
+
+    /// Like [`Bvh::build`], over `count` primitives whose boxes
+    /// `bounds_of(i)` gives, so that callers need not hold a box array.
+    /// Only the traversal nodes are kept once the tree is packed.
+    pub fn build_with(count: usize, bounds_of: impl Fn(usize) -> Aabb) -> (Bvh, Vec<u32>) {
+        let mut items: Vec<BuildItem> = (0..count)
+            .map(|i| BuildItem {
+                bounds: bounds_of(i),
                 index: i as u32,
             })
             .collect();
         let mut bvh = Bvh {
-            nodes: Vec::new(),
+            root: None,
+            node_count: 0,
             pairs: Vec::new(),
             build_threads: rayon::current_num_threads(),
         };
         if !items.is_empty() {
-            bvh.nodes = build_subtree(&mut items, 0, 0);
-            bvh.pack();
+            let nodes = build_subtree(&mut items, 0, 0);
+            bvh.pack(&nodes);
+            bvh.root = Some(nodes[0]);
+            bvh.node_count = nodes.len();
         }
-        (bvh, items.iter().map(|it| it.index).collect())
+        let order = items.iter().map(|it| it.index).collect();
+        (bvh, order)
     }
 
     /// Fills `pairs` from `nodes`, depth first so that a node's first child
     /// usually follows it in memory.
-    fn pack(&mut self) {
+    fn pack(&mut self, nodes: &[Node]) {
         fn visit(nodes: &[Node], pairs: &mut Vec<PairNode>, n: usize) -> u32 {
             let index = pairs.len();
             let l = nodes[n].first as usize;
@@ -130,9 +149,11 @@ impl Bvh {
             }
             index as u32
         }
-        self.pairs.clear();
-        if self.nodes[0].count == 0 {
-            visit(&self.nodes, &mut self.pairs, 0);
+        // One pair per inner node, and a binary tree of n nodes has
+        // (n − 1) / 2 inner ones: allocate exactly, never grow.
+        self.pairs = Vec::with_capacity((nodes.len() - 1) / 2);
+        if nodes[0].count == 0 {
+            visit(nodes, &mut self.pairs, 0);
         }
     }
 
@@ -144,17 +165,17 @@ impl Bvh {
 
     /// Bytes held by the tree (both node arrays).
     pub fn memory_bytes(&self) -> usize {
-        std::mem::size_of_val(&self.nodes[..]) + std::mem::size_of_val(&self.pairs[..])
+        std::mem::size_of::<Self>() + std::mem::size_of_val(&self.pairs[..])
     }
 
     /// Number of nodes.
     pub fn node_count(&self) -> usize {
-        self.nodes.len()
+        self.node_count
     }
 
     /// Bounds of everything in the tree.
     pub fn bounds(&self) -> Aabb {
-        self.nodes.first().map_or(Aabb::EMPTY, |n| n.bounds)
+        self.root.map_or(Aabb::EMPTY, |n| n.bounds)
     }
 
     /// Walks the tree for `ray`. `test(i, ray)` must test primitive `i` of
@@ -163,7 +184,7 @@ impl Bvh {
     /// Returns whether anything was hit.
     #[inline]
     pub fn traverse<F: FnMut(usize, &mut Ray) -> bool>(&self, ray: &mut Ray, any_hit: bool, mut test: F) -> bool {
-        let Some(root) = self.nodes.first() else {
+        let Some(root) = &self.root else {
             return false;
         };
         let pre = RayBoxTest::new(ray);
@@ -371,7 +392,7 @@ fn split(items: &mut [BuildItem], bounds: &Aabb, depth: usize) -> Option<usize> 
     if n <= 1 || depth + 1 >= MAX_DEPTH {
         return None;
     }
-    let centroid_bounds = Aabb::from_points(items.iter().map(|it| it.centroid));
+    let centroid_bounds = Aabb::from_points(items.iter().map(|it| it.centroid()));
     let mid = match best_split(items, &centroid_bounds, bounds.surface_area()) {
         Some((axis, bin, cost)) if cost < n as f64 || n > MAX_LEAF => partition(items, axis, bin, &centroid_bounds),
         // All centroids coincide: split the list in half.
@@ -487,8 +508,9 @@ fn best_split(items: &[BuildItem], centroids: &Aabb, parent_area: f64) -> Option
     let mut bin_bounds = [[Aabb::EMPTY; BINS]; 3];
     let mut bin_count = [[0usize; BINS]; 3];
     for it in items {
+        let c = it.centroid();
         for axis in 0..3 {
-            let b = binning.bin(it.centroid, axis);
+            let b = binning.bin(c, axis);
             bin_bounds[axis][b] = bin_bounds[axis][b].union(it.bounds);
             bin_count[axis][b] += 1;
         }
@@ -532,7 +554,7 @@ fn partition(items: &mut [BuildItem], axis: usize, bin: usize, centroids: &Aabb)
     let binning = Binning::new(centroids);
     let mut i = 0;
     for j in 0..items.len() {
-        if binning.bin(items[j].centroid, axis) <= bin {
+        if binning.bin(items[j].centroid(), axis) <= bin {
             items.swap(i, j);
             i += 1;
         }

@@ -186,9 +186,7 @@ impl Mesh {
         if triangles.is_empty() {
             return Err(MeshError::Empty);
         }
-        let mut bounds = Vec::with_capacity(triangles.len());
         for (i, tri) in triangles.iter().enumerate() {
-            let mut b = Aabb::EMPTY;
             for &index in tri {
                 let p = positions.get(index as usize).ok_or(MeshError::IndexOutOfRange {
                     triangle: i,
@@ -198,12 +196,11 @@ impl Mesh {
                 if !p.iter().all(|c| c.is_finite()) {
                     return Err(MeshError::NotFinite { triangle: i, index });
                 }
-                b = b.include(v3(*p));
             }
-            bounds.push(b);
         }
-        let (bvh, order) = Bvh::build(&bounds);
-        drop(bounds);
+        let (bvh, order) = Bvh::build_with(triangles.len(), |i| {
+            Aabb::from_points(triangles[i].iter().map(|&k| v3(positions[k as usize])))
+        });
         let stored: Vec<[u32; 3]> = order.iter().map(|&i| triangles[i as usize]).collect();
         drop(triangles);
         let materials = if materials.is_empty() {

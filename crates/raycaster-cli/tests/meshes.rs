@@ -1,0 +1,121 @@
+//! Meshes from the command line: a bare OBJ or PLY renders with the default
+//! view, `type = "mesh"` places one in a scene, and bad mesh files are
+//! refused with the file and line, exit status 2 and no image.
+
+use assert_cmd::Command;
+use std::path::{Path, PathBuf};
+
+fn data(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../raycaster/tests/data/meshes")
+        .join(name)
+}
+
+fn raycaster(dir: &Path) -> Command {
+    let mut cmd = Command::cargo_bin("raycaster").expect("the raycaster binary is built");
+    cmd.current_dir(dir);
+    cmd
+}
+
+#[test]
+fn bare_obj_and_ply_render_with_the_default_view() {
+    let dir = tempfile::tempdir().unwrap();
+    for (mesh, out) in [("cube.obj", "cube.png"), ("tetra_le.ply", "tetra.png")] {
+        let r = raycaster(dir.path())
+            .args([
+                "render",
+                data(mesh).to_str().unwrap(),
+                "-o",
+                out,
+                "--width",
+                "64",
+                "--height",
+                "48",
+            ])
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&r.stderr);
+        assert!(r.status.success(), "{mesh}: {stderr}");
+        assert!(stderr.contains("64×48"), "{stderr}");
+        let img = image::open(dir.path().join(out)).unwrap().to_rgb8();
+        // The view is fitted to the mesh: it covers much of the image, but
+        // not all of it (its box's front face fills the height).
+        let covered = img.pixels().filter(|p| p.0 != [0, 0, 0]).count();
+        let share = covered as f64 / (64.0 * 48.0);
+        assert!(
+            share > 0.1 && share < 0.95,
+            "{mesh}: the mesh covers {share} of the image"
+        );
+    }
+}
+
+#[test]
+fn scene_mesh_with_transform_and_material() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::copy(data("cube.obj"), dir.path().join("cube.obj")).unwrap();
+    std::fs::copy(data("cube.mtl"), dir.path().join("cube.mtl")).unwrap();
+    let scene = "[camera]\neye = [0.0, 0.0, 5.0]\nlook_at = [0.0, 0.0, 0.0]\n\
+                 [image]\nwidth = 32\nheight = 32\n\
+                 [materials.white]\ncolor = [1.0, 1.0, 1.0]\nambient = 1.0\ndiffuse = 0.0\n\
+                 [[objects]]\ntype = \"mesh\"\nfile = \"cube.obj\"\nmaterial = \"white\"\n\
+                 transform = [{ translate = [-0.5, -0.5, -0.5] }, { scale = 2.0 }]\n";
+    std::fs::write(dir.path().join("s.toml"), scene).unwrap();
+    let r = raycaster(dir.path())
+        .args(["render", "s.toml", "-o", "s.png"])
+        .output()
+        .unwrap();
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let img = image::open(dir.path().join("s.png")).unwrap().to_rgb8();
+    // Ambient 0.1 × white × ka 1 (sRGB 89) in the middle: the cube, moved
+    // and scaled to −1..1, covers it; the corner sees the background.
+    assert_eq!(img.get_pixel(16, 16).0, [89, 89, 89]);
+    assert_eq!(img.get_pixel(0, 0).0, [0, 0, 0]);
+    // Without the transform the unit cube (0..1) misses the centre ray's
+    // neighbourhood on the left: pixel (10, 16) looks at x ≈ −0.6.
+    let moved = scene.replace(
+        "transform = [{ translate = [-0.5, -0.5, -0.5] }, { scale = 2.0 }]\n",
+        "",
+    );
+    std::fs::write(dir.path().join("s.toml"), moved).unwrap();
+    let r = raycaster(dir.path())
+        .args(["render", "s.toml", "-o", "t.png"])
+        .output()
+        .unwrap();
+    assert!(r.status.success());
+    let img = image::open(dir.path().join("t.png")).unwrap().to_rgb8();
+    assert_eq!(img.get_pixel(10, 16).0, [0, 0, 0]);
+}
+
+#[test]
+fn bad_meshes_are_refused_with_file_and_line() {
+    let dir = tempfile::tempdir().unwrap();
+    for (name, text, needle) in [
+        ("zero.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 0 1 2\n", "zero.obj:4"),
+        ("range.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 9\n", "range.obj:4"),
+        ("short.obj", "v 0 0 0\nv 1 0 0\nf 1 2\n", "short.obj:3"),
+        ("number.obj", "v 0 0 x\n", "number.obj:1"),
+        ("empty.obj", "v 0 0 0\n", "empty.obj"),
+        ("trunc.ply", "ply\nformat binary_little_endian 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\nelement face 1\nproperty list uchar int vertex_indices\nend_header\n\0\0\0\0", "vertex 0 of 3"),
+    ] {
+        std::fs::write(dir.path().join(name), text).unwrap();
+        let r = raycaster(dir.path()).args(["render", name, "-o", "out.png"]).output().unwrap();
+        let stderr = String::from_utf8_lossy(&r.stderr);
+        assert_eq!(r.status.code(), Some(2), "{name}: {stderr}");
+        assert!(stderr.starts_with("error: ") && stderr.contains(needle), "{name}: {stderr}");
+        assert!(!stderr.contains("panicked"));
+        assert!(!dir.path().join("out.png").exists());
+    }
+    // A scene naming a mesh that is not there.
+    std::fs::write(
+        dir.path().join("s.toml"),
+        "[camera]\neye = [0.0, 0.0, 5.0]\nlook_at = [0.0, 0.0, 0.0]\n[[objects]]\ntype = \"mesh\"\nfile = \"missing.obj\"\n",
+    )
+    .unwrap();
+    let r = raycaster(dir.path())
+        .args(["render", "s.toml", "-o", "out.png"])
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&r.stderr);
+    assert_eq!(r.status.code(), Some(2), "{stderr}");
+    assert!(stderr.contains("missing.obj"), "{stderr}");
+}
