@@ -1,10 +1,9 @@
 #!/usr/bin/env python3
 """Writes the large test meshes of the mesh benchmarks as OBJ files, with
-fixed seeds: a geodesic sphere (an octahedron subdivided to about 1 M
-triangles), a ~1 M-triangle quad heightfield, and a soup of 200 k random
-triangles.
+fixed seeds: a closed UV sphere of 998 000 triangles, a ~1 M-triangle quad
+heightfield, and a soup of 200 k random triangles.
 
-Usage: scripts/make_meshes.py OUT_DIR [--levels 8] [--grid 708] [--soup 200000]
+Usage: scripts/make_meshes.py OUT_DIR [--slices 1000] [--stacks 500] [--grid 708] [--soup 200000]
 """
 import argparse
 import math
@@ -12,31 +11,27 @@ import os
 import random
 
 
-def sphere(path, levels):
-    pos = [(1, 0, 0), (-1, 0, 0), (0, 1, 0), (0, -1, 0), (0, 0, 1), (0, 0, -1)]
-    tris = [(0, 2, 4), (2, 1, 4), (1, 3, 4), (3, 0, 4), (2, 0, 5), (1, 2, 5), (3, 1, 5), (0, 3, 5)]
-    for _ in range(levels):
-        mids = {}
-
-        def mid(a, b):
-            k = (min(a, b), max(a, b))
-            if k not in mids:
-                p, q = pos[a], pos[b]
-                m = [(p[i] + q[i]) / 2 for i in range(3)]
-                n = math.sqrt(sum(c * c for c in m))
-                pos.append(tuple(c / n for c in m))
-                mids[k] = len(pos) - 1
-            return mids[k]
-
-        nxt = []
-        for a, b, c in tris:
-            ab, bc, ca = mid(a, b), mid(b, c), mid(c, a)
-            nxt += [(a, ab, ca), (ab, b, bc), (ca, bc, c), (ab, bc, ca)]
-        tris = nxt
+def sphere(path, slices, stacks):
+    """A closed UV sphere of radius 1: 2 * slices * (stacks - 1) triangles."""
     with open(path, "w") as f:
-        f.writelines(f"v {x:.7g} {y:.7g} {z:.7g}\n" for x, y, z in pos)
-        f.writelines(f"f {a + 1} {b + 1} {c + 1}\n" for a, b, c in tris)
-    return len(tris)
+        f.write("v 0 1 0\n")
+        for j in range(1, stacks):
+            theta = math.pi * j / stacks
+            for i in range(slices):
+                phi = 2 * math.pi * i / slices
+                f.write(f"v {math.sin(theta) * math.cos(phi):.7g} {math.cos(theta):.7g} {math.sin(theta) * math.sin(phi):.7g}\n")
+        f.write("v 0 -1 0\n")
+        ring = lambda j, i: 2 + (j - 1) * slices + i % slices
+        bottom = 2 + (stacks - 1) * slices
+        for i in range(slices):
+            f.write(f"f 1 {ring(1, i + 1)} {ring(1, i)}\n")
+        for j in range(1, stacks - 1):
+            for i in range(slices):
+                a, b, c, d = ring(j, i), ring(j, i + 1), ring(j + 1, i + 1), ring(j + 1, i)
+                f.write(f"f {a} {b} {c} {d}\n")
+        for i in range(slices):
+            f.write(f"f {bottom} {ring(stacks - 1, i)} {ring(stacks - 1, i + 1)}\n")
+    return 2 * slices * (stacks - 1)
 
 
 def heightfield(path, n):
@@ -68,12 +63,13 @@ def soup(path, count):
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("out")
-    ap.add_argument("--levels", type=int, default=8)
+    ap.add_argument("--slices", type=int, default=1000)
+    ap.add_argument("--stacks", type=int, default=500)
     ap.add_argument("--grid", type=int, default=708)
     ap.add_argument("--soup", type=int, default=200000)
     a = ap.parse_args()
     os.makedirs(a.out, exist_ok=True)
-    print("sphere", sphere(os.path.join(a.out, "sphere-1m.obj"), a.levels))
+    print("sphere", sphere(os.path.join(a.out, "sphere-1m.obj"), a.slices, a.stacks))
     print("heightfield", heightfield(os.path.join(a.out, "heightfield-1m.obj"), a.grid))
     print("soup", soup(os.path.join(a.out, "soup-200k.obj"), a.soup))
 

@@ -7,7 +7,7 @@ use std::path::PathBuf;
 
 #[derive(Args, Debug)]
 pub struct InfoArgs {
-    /// Scene file (.toml, .json, .nff).
+    /// Scene file (.toml, .json, .nff, or a mesh .obj or .ply).
     pub scene: PathBuf,
     /// Threads for building the BVH (default: all cores).
     #[arg(long, value_name = "N", value_parser = crate::render::at_least_one::<usize>)]

@@ -11,7 +11,7 @@ use std::time::Instant;
 
 #[derive(Args, Debug, Default)]
 pub struct RenderArgs {
-    /// Scene file (.toml, .json, .nff); the built-in showcase when omitted.
+    /// Scene file (.toml, .json, .nff, or a mesh .obj or .ply); the built-in showcase when omitted.
     pub scene: Option<PathBuf>,
     /// Output image (.png: 8-bit sRGB; .exr: linear float RGB).
     #[arg(short, long, value_name = "OUT")]
