@@ -30,7 +30,7 @@ const MAX_LEAF: usize = 8;
 
 #[derive(Clone, Copy, Debug)]
 struct Node {
-    bounds: Aabb,
+    bounds: Box32,
     /// Inner: index of the left child (right is `first + 1`).
     /// Leaf: index of the first primitive.
     first: u32,
@@ -39,17 +39,40 @@ struct Node {
 }
 
 /// An inner node as traversal sees it: both children's boxes stored in the
-/// parent, lane by lane, so that one visit tests the two boxes together
-/// (the compiler turns each pair of lanes into one SSE2 instruction).
+/// parent, lane by lane, so that one visit tests the two boxes together.
+/// The boxes are `f32`, rounded outwards (so they still hold everything
+/// their `f64` originals held): one node is one 64-byte cache line.
 #[derive(Clone, Copy, Debug)]
 #[repr(C, align(64))]
 struct PairNode {
-    min: [[f64; 2]; 3],
-    max: [[f64; 2]; 3],
+    min: [[f32; 2]; 3],
+    max: [[f32; 2]; 3],
     /// Per child: the index of its `PairNode` (inner) or its first primitive (leaf).
     child: [u32; 2],
     /// Per child: 0 for an inner node, else its number of primitives.
     count: [u32; 2],
+}
+
+/// The largest `f32` not above `x` (−∞ below the `f32` range).
+#[inline]
+fn f32_down(x: f64) -> f32 {
+    let y = x as f32;
+    if (y as f64) > x {
+        y.next_down()
+    } else {
+        y
+    }
+}
+
+/// The smallest `f32` not below `x` (+∞ above the `f32` range).
+#[inline]
+fn f32_up(x: f64) -> f32 {
+    let y = x as f32;
+    if (y as f64) < x {
+        y.next_up()
+    } else {
+        y
+    }
 }
 
 /// A BVH over primitives given by their bounding boxes.
@@ -69,14 +92,46 @@ pub struct Bvh {
 /// A primitive during the build: its box and its number (56 bytes; the
 /// centroid is recomputed when needed rather than stored).
 struct BuildItem {
-    bounds: Aabb,
+    bounds: Box32,
     index: u32,
 }
 
 impl BuildItem {
     #[inline(always)]
     fn centroid(&self) -> Vec3 {
-        self.bounds.center()
+        self.bounds.to_aabb().center()
+    }
+}
+
+/// A box in `f32`, rounded outwards from its `f64` original, so that it
+/// still holds everything the original held. The build and the traversal
+/// nodes store boxes this way (half the bytes); the arithmetic is `f64`.
+#[derive(Clone, Copy, Debug)]
+struct Box32 {
+    min: [f32; 3],
+    max: [f32; 3],
+}
+
+impl Box32 {
+    const EMPTY: Self = Self {
+        min: [f32::INFINITY; 3],
+        max: [f32::NEG_INFINITY; 3],
+    };
+
+    #[inline]
+    fn outward(b: &Aabb) -> Self {
+        Self {
+            min: [0, 1, 2].map(|k| f32_down(b.min[k])),
+            max: [0, 1, 2].map(|k| f32_up(b.max[k])),
+        }
+    }
+
+    #[inline(always)]
+    fn to_aabb(self) -> Aabb {
+        Aabb {
+            min: Vec3::new(self.min[0] as f64, self.min[1] as f64, self.min[2] as f64),
+            max: Vec3::new(self.max[0] as f64, self.max[1] as f64, self.max[2] as f64),
+        }
     }
 }
 
@@ -98,7 +153,7 @@ impl Bvh {
     pub fn build_with(count: usize, bounds_of: impl Fn(usize) -> Aabb) -> (Bvh, Vec<u32>) {
         let mut items: Vec<BuildItem> = (0..count)
             .map(|i| BuildItem {
-                bounds: bounds_of(i),
+                bounds: Box32::outward(&bounds_of(i)),
                 index: i as u32,
             })
             .collect();
@@ -175,7 +230,7 @@ impl Bvh {
 
     /// Bounds of everything in the tree.
     pub fn bounds(&self) -> Aabb {
-        self.root.map_or(Aabb::EMPTY, |n| n.bounds)
+        self.root.map_or(Aabb::EMPTY, |n| n.bounds.to_aabb())
     }
 
     /// Walks the tree for `ray`. `test(i, ray)` must test primitive `i` of
@@ -188,7 +243,7 @@ impl Bvh {
             return false;
         };
         let pre = RayBoxTest::new(ray);
-        if pre.entry(&root.bounds, ray.t_max).is_none() {
+        if pre.entry(&root.bounds.to_aabb(), ray.t_max).is_none() {
             return false;
         }
         let mut hit = false;
@@ -353,8 +408,8 @@ impl RayBoxTest {
                 (n.min[axis], n.max[axis])
             };
             for k in 0..2 {
-                near[k] = raise(near[k], (lo[k] - o) * inv);
-                far[k] = lower(far[k], (hi[k] - o) * inv * WIDEN);
+                near[k] = raise(near[k], (lo[k] as f64 - o) * inv);
+                far[k] = lower(far[k], (hi[k] as f64 - o) * inv * WIDEN);
             }
         }
         [(near[0] <= far[0], near[0]), (near[1] <= far[1], near[1])]
@@ -406,11 +461,11 @@ fn split(items: &mut [BuildItem], bounds: &Aabb, depth: usize) -> Option<usize> 
 /// as a node array of its own: the root at 0 and every inner node's two
 /// children side by side, indices relative to this array.
 fn build_subtree(items: &mut [BuildItem], offset: usize, depth: usize) -> Vec<Node> {
-    let bounds = items.iter().fold(Aabb::EMPTY, |b, it| b.union(it.bounds));
+    let bounds = items.iter().fold(Aabb::EMPTY, |b, it| b.union(it.bounds.to_aabb()));
     if items.len() < PARALLEL_BUILD {
         let mut nodes = Vec::with_capacity(2 * items.len());
         nodes.push(Node {
-            bounds,
+            bounds: Box32::outward(&bounds),
             first: 0,
             count: 0,
         });
@@ -419,7 +474,7 @@ fn build_subtree(items: &mut [BuildItem], offset: usize, depth: usize) -> Vec<No
     }
     let Some(mid) = split(items, &bounds, depth) else {
         return vec![Node {
-            bounds,
+            bounds: Box32::outward(&bounds),
             first: offset as u32,
             count: items.len() as u32,
         }];
@@ -443,7 +498,7 @@ fn build_subtree(items: &mut [BuildItem], offset: usize, depth: usize) -> Vec<No
         n
     };
     nodes.push(Node {
-        bounds,
+        bounds: Box32::outward(&bounds),
         first: 1,
         count: 0,
     });
@@ -456,8 +511,8 @@ fn build_subtree(items: &mut [BuildItem], offset: usize, depth: usize) -> Vec<No
 
 /// Builds, in place in `nodes`, the subtree of node `node` over `items`.
 fn build_serial(nodes: &mut Vec<Node>, node: usize, items: &mut [BuildItem], offset: usize, depth: usize) {
-    let bounds = items.iter().fold(Aabb::EMPTY, |b, it| b.union(it.bounds));
-    nodes[node].bounds = bounds;
+    let bounds = items.iter().fold(Aabb::EMPTY, |b, it| b.union(it.bounds.to_aabb()));
+    nodes[node].bounds = Box32::outward(&bounds);
     let Some(mid) = split(items, &bounds, depth) else {
         nodes[node].first = offset as u32;
         nodes[node].count = items.len() as u32;
@@ -467,7 +522,7 @@ fn build_serial(nodes: &mut Vec<Node>, node: usize, items: &mut [BuildItem], off
     nodes[node].first = left as u32;
     nodes[node].count = 0;
     let blank = Node {
-        bounds: Aabb::EMPTY,
+        bounds: Box32::EMPTY,
         first: 0,
         count: 0,
     };
@@ -508,10 +563,11 @@ fn best_split(items: &[BuildItem], centroids: &Aabb, parent_area: f64) -> Option
     let mut bin_bounds = [[Aabb::EMPTY; BINS]; 3];
     let mut bin_count = [[0usize; BINS]; 3];
     for it in items {
-        let c = it.centroid();
+        let bounds = it.bounds.to_aabb();
+        let c = bounds.center();
         for axis in 0..3 {
             let b = binning.bin(c, axis);
-            bin_bounds[axis][b] = bin_bounds[axis][b].union(it.bounds);
+            bin_bounds[axis][b] = bin_bounds[axis][b].union(bounds);
             bin_count[axis][b] += 1;
         }
     }
@@ -720,5 +776,28 @@ mod tests {
             },
         );
         assert_eq!(seen, 100);
+    }
+}
+
+#[cfg(test)]
+mod layout_tests {
+    use super::*;
+
+    #[test]
+    fn a_pair_node_is_one_cache_line() {
+        assert_eq!(std::mem::size_of::<PairNode>(), 64);
+    }
+
+    /// Rounding outwards keeps every f64 box inside its f32 copy, also far
+    /// from the origin and beyond the f32 range.
+    #[test]
+    fn f32_boxes_round_outwards() {
+        for x in [0.1, -0.1, 1e6 + 0.3, -1e6 - 0.3, 1e-30, 3.0, 1e300, -1e300] {
+            assert!((f32_down(x) as f64) <= x && (f32_up(x) as f64) >= x, "{x}");
+            assert!(f32_up(x) as f64 - f32_down(x) as f64 <= (x.abs() * 2.5e-7).max(1e-44) || x.abs() > 3e38);
+        }
+        assert_eq!(f32_down(3.0), 3.0);
+        assert_eq!(f32_up(1e300), f32::INFINITY);
+        assert_eq!(f32_down(-1e300), f32::NEG_INFINITY);
     }
 }
