@@ -240,6 +240,29 @@ fn spec_type_not_built_yet_says_not_supported() {
     assert_mentions(&stderr, &["torus", "not supported"]);
 }
 
+#[test]
+fn missing_image_texture_names_the_file_and_the_material_line() {
+    let dir = tempdir();
+    let scene = format!(
+        "{HEADER}[materials.wood]\nambient = 1.0\ntexture = {{ image = \"maps/wood.png\" }}\n\n\
+         [[objects]]\ntype = \"sphere\"\ncenter = [0, 0, 0]\nradius = 1\nmaterial = \"wood\"\n"
+    );
+    write(&dir, "x.toml", &scene);
+    let line = line_of(&scene, "wood.png");
+    for args in [&["render", "x.toml", "-o", "out.png"][..], &["info", "x.toml"][..]] {
+        let stderr = refused_with(&dir, 2, "out.png", args);
+        assert_line(&stderr, "x.toml", line);
+        assert_mentions(&stderr, &["maps/wood.png", "materials.wood.texture"]);
+        assert!(!stderr.contains("not supported"), "{stderr}");
+    }
+    // A file that is there but is no image: refused the same way.
+    std::fs::create_dir(dir.path().join("maps")).unwrap();
+    write(&dir, "maps/wood.png", "not a PNG");
+    let stderr = render_refused(&dir, "x.toml");
+    assert_line(&stderr, "x.toml", line);
+    assert_mentions(&stderr, &["maps/wood.png"]);
+}
+
 // ---------------------------------------------------------------------------
 // 5. Unknown material
 // ---------------------------------------------------------------------------

@@ -87,6 +87,43 @@ fn scene_mesh_with_transform_and_material() {
 }
 
 #[test]
+fn map_kd_textures_apply_and_a_missing_one_is_a_warning() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::copy(data("cube.obj"), dir.path().join("cube.obj")).unwrap();
+    // The sides (`red`) textured with a flat sRGB 188 image, Kd white.
+    let mtl = |map: &str| format!("newmtl red\nKa 1 1 1\nKd 1 1 1\nmap_Kd {map}\nnewmtl glass\nKd 0 0 1\n");
+    image::RgbImage::from_pixel(4, 4, image::Rgb([188, 60, 20]))
+        .save(dir.path().join("flat.png"))
+        .unwrap();
+    // Seen face-on through its x = 0 side, lit by ambient light only.
+    let scene = "[camera]\neye = [-2.0, 0.5, 0.5]\nlook_at = [0.0, 0.5, 0.5]\n\
+                 [image]\nwidth = 16\nheight = 16\n[render]\nambient = [1.0, 1.0, 1.0]\n\
+                 [[objects]]\ntype = \"mesh\"\nfile = \"cube.obj\"\n";
+    std::fs::write(dir.path().join("s.toml"), scene).unwrap();
+    let render = |mtl_text: String, out: &str| {
+        std::fs::write(dir.path().join("cube.mtl"), mtl_text).unwrap();
+        let r = raycaster(dir.path())
+            .args(["render", "s.toml", "-o", out])
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&r.stderr).into_owned();
+        assert!(r.status.success(), "{stderr}");
+        (image::open(dir.path().join(out)).unwrap().to_rgb8(), stderr)
+    };
+    let (img, stderr) = render(mtl("flat.png"), "a.png");
+    assert!(!stderr.contains("warning"), "{stderr}");
+    // Decoded to linear and encoded back for the PNG: the texel again.
+    let p = img.get_pixel(8, 8).0;
+    assert!(p.iter().zip([188u8, 60, 20]).all(|(&a, b)| a.abs_diff(b) <= 1), "{p:?}");
+    let (img, stderr) = render(mtl("textures/missing.png"), "b.png");
+    assert!(
+        stderr.contains("warning: cube.mtl:4:8: ") && stderr.contains("textures/missing.png"),
+        "{stderr}"
+    );
+    assert_eq!(img.get_pixel(8, 8).0, [255, 255, 255], "the plain Kd colour");
+}
+
+#[test]
 fn bad_meshes_are_refused_with_file_and_line() {
     let dir = tempfile::tempdir().unwrap();
     for (name, text, needle) in [

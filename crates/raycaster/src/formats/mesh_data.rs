@@ -3,7 +3,9 @@
 //! n-gon fanned into (v0 v1 v2), (v0 v2 v3), …). Nothing here is per
 //! triangle but the three indices and, with several materials, one index.
 
+use crate::shading::ImageTexture;
 use std::path::PathBuf;
+use std::sync::Arc;
 
 /// A mesh's geometry and attributes, single-indexed: attribute lists are
 /// either empty or hold one entry per position.
@@ -43,6 +45,9 @@ pub struct MeshMaterial {
     pub dissolve: f32,
     /// `map_Kd`, resolved against the MTL file's folder.
     pub diffuse_map: Option<PathBuf>,
+    /// The `map_Kd` image, when the reader could load it (a used
+    /// material's only: an OBJ reader does not decode what no face uses).
+    pub diffuse_texture: Option<Arc<ImageTexture>>,
 }
 
 impl Default for MeshMaterial {
@@ -55,6 +60,7 @@ impl Default for MeshMaterial {
             shininess: 32.0,
             dissolve: 1.0,
             diffuse_map: None,
+            diffuse_texture: None,
         }
     }
 }

@@ -5,6 +5,7 @@ use std::path::Path;
 
 use super::mesh_data::MeshData;
 use super::{obj, ply};
+use crate::shading::TextureCache;
 use crate::SceneError;
 
 /// Reads the mesh file at `path`, choosing the reader by its extension
@@ -15,9 +16,19 @@ use crate::SceneError;
 /// A [`SceneError`] for any other extension, or whatever the reader
 /// refuses.
 pub fn read_mesh(path: &Path) -> Result<MeshData, SceneError> {
+    read_mesh_with_textures(path, &mut TextureCache::new())
+}
+
+/// As [`read_mesh`], the OBJ's `map_Kd` images read through `textures`
+/// (so that files several meshes share are decoded once).
+///
+/// # Errors
+///
+/// As [`read_mesh`].
+pub fn read_mesh_with_textures(path: &Path, textures: &mut TextureCache) -> Result<MeshData, SceneError> {
     let ext = path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
     match ext.as_deref() {
-        Some("obj") => obj::read_obj(path),
+        Some("obj") => obj::read_obj_with_textures(path, textures),
         Some("ply") => ply::read_ply(path),
         other => Err(SceneError::new(
             path,

@@ -10,8 +10,9 @@ pub mod nff;
 pub mod obj;
 pub mod ply;
 
-use crate::scene::description::ShapeDesc;
+use crate::scene::description::{ShapeDesc, TextureDesc};
 use crate::scene::{Scene, SceneDescription};
+use crate::shading::TextureCache;
 use crate::SceneError;
 use locate::Syntax;
 use std::path::Path;
@@ -74,10 +75,11 @@ impl LoadedScene {
 }
 
 /// Parses scene text whose format is given by `file`'s extension; `scene`
-/// objects are read in from their files.
+/// objects, `mesh` files and image textures are read in from their files
+/// (relative to `file`'s folder), each image file once.
 pub fn parse(source: String, file: &Path) -> Result<LoadedScene, SceneError> {
     let mut loaded = parse_without_includes(source, file)?;
-    loaded.expand_includes(0)?;
+    loaded.expand_includes(0, &mut TextureCache::new())?;
     Ok(loaded)
 }
 
@@ -124,16 +126,49 @@ impl LoadedScene {
         }
     }
 
-    /// Replaces every `scene` object by a group of that file's objects and
+    /// Loads the image of every image texture of this file's materials
+    /// (relative to its folder); an image that cannot be read is an error
+    /// at the material's `texture`.
+    fn load_textures(&mut self, textures: &mut TextureCache) -> Result<(), SceneError> {
+        let dir = self.file.parent().map(Path::to_path_buf).unwrap_or_default();
+        let names: Vec<String> = self.description.materials.keys().cloned().collect();
+        for name in names {
+            let Some(TextureDesc::Image(image)) = &self.description.materials[&name].texture else {
+                continue;
+            };
+            if image.data.is_some() {
+                continue;
+            }
+            let path = dir.join(&image.file);
+            let loaded = textures.load(&path).map_err(|e| {
+                let at = format!("materials.{name}.texture");
+                let message = format!("{at}: cannot read the image texture `{}`: {e}", path.display());
+                self.error_at(&at, message)
+            })?;
+            if let Some(m) = self.description.materials.get_mut(&name) {
+                if let Some(TextureDesc::Image(image)) = &mut m.texture {
+                    image.data = Some(loaded);
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Reads this file's image textures and mesh files in, and replaces
+    /// every `scene` object by a group of that file's objects and
     /// lights. The included materials join this scene's, renamed
     /// `FILE:NAME` so that two included files cannot clash; the included
     /// camera and image settings are ignored.
-    fn expand_includes(&mut self, depth: usize) -> Result<(), SceneError> {
+    fn expand_includes(&mut self, depth: usize, textures: &mut TextureCache) -> Result<(), SceneError> {
+        self.load_textures(textures)?;
         let dir = self.file.parent().map(Path::to_path_buf).unwrap_or_default();
         for i in 0..self.description.objects.len() {
             if let ShapeDesc::Mesh { file, data, .. } = &mut self.description.objects[i].shape {
                 if data.is_none() {
-                    *data = Some(std::sync::Arc::new(mesh_file::read_mesh(&dir.join(&*file))?));
+                    *data = Some(std::sync::Arc::new(mesh_file::read_mesh_with_textures(
+                        &dir.join(&*file),
+                        textures,
+                    )?));
                 }
                 continue;
             }
@@ -161,7 +196,7 @@ impl LoadedScene {
                 )
             })?;
             let mut inner = parse_without_includes(text, &path)?;
-            inner.expand_includes(depth + 1)?;
+            inner.expand_includes(depth + 1, textures)?;
             // Build it on its own once, so that what is wrong inside it is
             // reported against its own file, line and column.
             inner.build()?;

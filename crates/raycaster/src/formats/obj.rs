@@ -25,6 +25,10 @@
 //!   when both are given), and `map_Kd` (resolved against the MTL's folder;
 //!   options such as `-s 1 1 1` before the file name are skipped with a
 //!   warning). Everything else in an MTL file is ignored.
+//! - The `map_Kd` images of the materials that faces use are read (through
+//!   a [`TextureCache`], so each file once) into
+//!   [`MeshMaterial::diffuse_texture`]. A missing or undecodable image is
+//!   a warning at the `map_Kd` line, and the material keeps its `Kd` colour.
 //! - Ignored: `o`, `g`, `s`, `l`, `p`, `vp`, free-form geometry, unknown
 //!   statements, and comments (`#` to the end of the line, also after a
 //!   statement). CRLF line endings, tabs, a UTF-8 byte-order mark and
@@ -74,6 +78,7 @@ use std::hash::{BuildHasherDefault, Hasher};
 use std::path::{Path, PathBuf};
 
 use super::mesh_data::{MeshData, MeshMaterial};
+use crate::shading::TextureCache;
 use crate::SceneError;
 
 /// Reads the OBJ file at `path` (and the MTL files it names) into a mesh.
@@ -85,8 +90,17 @@ use crate::SceneError;
 /// A [`SceneError`] when the file cannot be read, or for what the
 /// [module documentation](self) lists, with the line and column.
 pub fn read_obj(path: &Path) -> Result<MeshData, SceneError> {
+    read_obj_with_textures(path, &mut TextureCache::new())
+}
+
+/// As [`read_obj`], the `map_Kd` images read through `textures`.
+///
+/// # Errors
+///
+/// As [`read_obj`].
+pub fn read_obj_with_textures(path: &Path, textures: &mut TextureCache) -> Result<MeshData, SceneError> {
     let bytes = std::fs::read(path).map_err(|e| SceneError::new(path, format!("cannot read the OBJ file: {e}")))?;
-    print_warnings(parse_with_warnings(&bytes, path))
+    print_warnings(parse_with_textures(&bytes, path, textures))
 }
 
 /// Parses OBJ text; `path` names the file in messages and locates the MTL
@@ -109,8 +123,17 @@ fn print_warnings(parsed: Result<(MeshData, Vec<SceneError>), SceneError>) -> Re
 
 /// Parses OBJ bytes, returning the warnings instead of printing them.
 pub(crate) fn parse_with_warnings(bytes: &[u8], path: &Path) -> Result<(MeshData, Vec<SceneError>), SceneError> {
+    parse_with_textures(bytes, path, &mut TextureCache::new())
+}
+
+/// As [`parse_with_warnings`], the `map_Kd` images read through `textures`.
+pub(crate) fn parse_with_textures(
+    bytes: &[u8],
+    path: &Path,
+    textures: &mut TextureCache,
+) -> Result<(MeshData, Vec<SceneError>), SceneError> {
     let bytes = bytes.strip_prefix(b"\xef\xbb\xbf").unwrap_or(bytes);
-    let mut parser = Parser::new(path);
+    let mut parser = Parser::new(path, textures);
     for line in Lines::new(bytes) {
         parser.statement(&line)?;
     }
@@ -496,13 +519,22 @@ struct Parser<'a> {
     /// Per triangle; filled once a second material is used.
     triangle_materials: Vec<u32>,
     several_materials: bool,
-    library: HashMap<String, MeshMaterial>,
+    library: HashMap<String, LibraryMaterial>,
     library_failed: bool,
     warnings: Vec<SceneError>,
+    /// Where the `map_Kd` images of used materials are read.
+    textures: &'a mut TextureCache,
+}
+
+/// A material of an MTL file, with the place of its `map_Kd` (an empty
+/// message) for the warning when the image cannot be read.
+struct LibraryMaterial {
+    material: MeshMaterial,
+    map_at: Option<SceneError>,
 }
 
 impl<'a> Parser<'a> {
-    fn new(path: &'a Path) -> Self {
+    fn new(path: &'a Path, textures: &'a mut TextureCache) -> Self {
         Self {
             path,
             positions: Vec::new(),
@@ -526,6 +558,7 @@ impl<'a> Parser<'a> {
             library: HashMap::new(),
             library_failed: false,
             warnings: Vec::new(),
+            textures,
         }
     }
 
@@ -911,7 +944,26 @@ impl<'a> Parser<'a> {
         let mut out = Vec::with_capacity(self.used.len());
         for (name, &line) in self.used.iter().zip(&self.used_line) {
             match self.library.get(name) {
-                Some(m) => out.push(m.clone()),
+                Some(LibraryMaterial { material, map_at }) => {
+                    let mut m = material.clone();
+                    if let Some(file) = &m.diffuse_map {
+                        match self.textures.load(file) {
+                            Ok(image) => m.diffuse_texture = Some(image),
+                            Err(e) => {
+                                let at = map_at.clone().unwrap_or_else(|| SceneError::new(self.path, ""));
+                                self.warnings.push(SceneError {
+                                    message: format!(
+                                        "cannot read the texture `{}` of material `{name}` ({e}): the material \
+                                         gets its plain `Kd` colour",
+                                        file.display()
+                                    ),
+                                    ..at
+                                });
+                            }
+                        }
+                    }
+                    out.push(m);
+                }
                 None => {
                     if !name.is_empty() && !self.library_failed {
                         self.warnings.push(SceneError::at(
@@ -969,18 +1021,20 @@ const MAP_OPTIONS: &[(&str, usize)] = &[
 fn parse_mtl(
     bytes: &[u8],
     path: &Path,
-    library: &mut HashMap<String, MeshMaterial>,
+    library: &mut HashMap<String, LibraryMaterial>,
     warnings: &mut Vec<SceneError>,
 ) -> Result<(), SceneError> {
     let bytes = bytes.strip_prefix(b"\xef\xbb\xbf").unwrap_or(bytes);
     let dir = path.parent().unwrap_or(Path::new(""));
     let error =
         |line: &Line<'_>, token: &[u8], message: String| SceneError::at(path, line.number, line.column(token), message);
-    // The material being read, its line, and whether it had a `d`.
-    let mut current: Option<(MeshMaterial, usize, bool)> = None;
+    // The material being read, its line, whether it had a `d`, and where
+    // its `map_Kd` is.
+    type Current = Option<(MeshMaterial, usize, bool, Option<SceneError>)>;
+    let mut current: Current = None;
     let mut first_line: HashMap<String, usize> = HashMap::new();
-    let mut store = |m: Option<(MeshMaterial, usize, bool)>, warnings: &mut Vec<SceneError>| {
-        if let Some((m, line, _)) = m {
+    let mut store = |m: Current, warnings: &mut Vec<SceneError>| {
+        if let Some((m, line, _, map_at)) = m {
             if let Some(&first) = first_line.get(&m.name) {
                 warnings.push(SceneError::at(
                     path,
@@ -1004,7 +1058,7 @@ fn parse_mtl(
                 first_line.insert(m.name.clone(), line);
             } else {
                 first_line.insert(m.name.clone(), line);
-                library.insert(m.name.clone(), m);
+                library.insert(m.name.clone(), LibraryMaterial { material: m, map_at });
             }
         }
     };
@@ -1023,10 +1077,11 @@ fn parse_mtl(
                 },
                 line.number,
                 false,
+                None,
             ));
             continue;
         }
-        let Some((material, _, had_d)) = current.as_mut() else {
+        let Some((material, _, had_d, map_at)) = current.as_mut() else {
             continue;
         };
         let number = |token: Option<&[u8]>, what: &str| -> Result<f32, SceneError> {
@@ -1137,6 +1192,7 @@ fn parse_mtl(
                     warnings.push(error(&line, keyword, "`map_Kd` names no file: ignored".to_string()));
                 } else {
                     material.diffuse_map = Some(dir.join(file_name(name)));
+                    *map_at = Some(error(&line, name, String::new()));
                 }
             }
             _ => {}
@@ -1479,6 +1535,51 @@ mod tests {
             }
         );
         assert_eq!(m.triangle_materials, vec![0, 1]);
+    }
+
+    #[test]
+    fn map_kd_images_of_used_materials_are_loaded_once_and_a_missing_one_is_a_warning() {
+        let dir = tempfile::tempdir().unwrap();
+        image::RgbImage::from_pixel(2, 1, image::Rgb([188, 0, 255]))
+            .save(dir.path().join("wood.png"))
+            .unwrap();
+        write(
+            dir.path(),
+            "m.mtl",
+            "newmtl a\nKd 1 1 1\nmap_Kd wood.png\nnewmtl b\nmap_Kd -bm 1 ./wood.png\n\
+             newmtl c\nKd 0.5 0.5 0.5\nmap_Kd  missing.png\nnewmtl unused\nmap_Kd unused.png\n",
+        );
+        let obj = write(
+            dir.path(),
+            "m.obj",
+            &format!("mtllib m.mtl\n{TRIS}usemtl a\nf 1 2 3\nusemtl b\nf 1 2 4\nusemtl c\nf 1 3 4\n"),
+        );
+        let mut cache = TextureCache::new();
+        let (m, w) = parse_with_textures(&std::fs::read(&obj).unwrap(), &obj, &mut cache).unwrap();
+        let (a, b, c) = (&m.materials[0], &m.materials[1], &m.materials[2]);
+        let image = a.diffuse_texture.as_ref().expect("wood.png is loaded");
+        assert_eq!((image.width(), image.height()), (2, 1));
+        assert!((image.texel(0, 0).x - 0.502886).abs() < 1e-5, "sRGB-decoded");
+        assert!(
+            std::sync::Arc::ptr_eq(image, b.diffuse_texture.as_ref().unwrap()),
+            "one file, one image"
+        );
+        assert_eq!(c.diffuse_map, Some(dir.path().join("missing.png")));
+        assert_eq!(c.diffuse_texture, None);
+        // wood.png and missing.png were tried; unused.png was not.
+        assert_eq!(cache.len(), 1, "a missing file is not cached (canonicalize fails)");
+        let text: Vec<String> = w.iter().map(|w| w.to_string()).collect();
+        let missing: Vec<&String> = text.iter().filter(|w| w.contains("missing.png")).collect();
+        assert_eq!(missing.len(), 1, "{text:?}");
+        assert!(
+            missing[0].starts_with(&format!("{}:8:9: ", dir.path().join("m.mtl").display())),
+            "{missing:?}"
+        );
+        assert!(
+            missing[0].contains("material `c`") && missing[0].contains("Kd"),
+            "{missing:?}"
+        );
+        assert!(!text.iter().any(|w| w.contains("unused.png")), "{text:?}");
     }
 
     #[test]

@@ -113,19 +113,14 @@ impl Scene {
         let mut materials = vec![Material::default()];
         let mut by_name: HashMap<&str, u32> = HashMap::new();
         for (name, m) in &desc.materials {
-            if matches!(m.texture, Some(TextureDesc::Image(_))) {
-                return Err(err(
-                    format!("materials.{name}.texture"),
-                    "image textures are part of the scene format but are not supported by this version of raycaster yet",
-                ));
-            }
+            let built = material(m).map_err(|e| err(format!("materials.{name}.texture"), e))?;
             if name == "default" {
                 // Overriding the default material is allowed.
-                materials[0] = material(m);
+                materials[0] = built;
                 continue;
             }
             by_name.insert(name.as_str(), materials.len() as u32);
-            materials.push(material(m));
+            materials.push(built);
         }
 
         let lights = desc
@@ -270,8 +265,10 @@ impl Scene {
     }
 }
 
-fn material(m: &MaterialDesc) -> Material {
-    Material {
+/// The render-ready material; an image texture must have been loaded by
+/// the reader (building reads no file).
+fn material(m: &MaterialDesc) -> Result<Material, String> {
+    Ok(Material {
         color: v3(m.color),
         ambient: m.ambient,
         diffuse: m.diffuse,
@@ -282,14 +279,27 @@ fn material(m: &MaterialDesc) -> Material {
         transmit: m.transmit,
         ior: m.ior,
         texture: match &m.texture {
-            None | Some(TextureDesc::Image(_)) => Texture::Solid,
+            None => Texture::Solid,
             Some(TextureDesc::Checker { even, odd, scale }) => Texture::Checker {
                 even: v3(*even),
                 odd: v3(*odd),
                 scale: *scale,
             },
+            Some(TextureDesc::Image(image)) => match &image.data {
+                Some(data) => Texture::Image {
+                    image: data.clone(),
+                    tint: Vec3::ONE,
+                },
+                None => {
+                    return Err(format!(
+                        "the image `{}` was not loaded: a description made in code must fill `ImageRef::data` \
+                         (the scene readers in `formats` do)",
+                        image.file
+                    ))
+                }
+            },
         },
-    }
+    })
 }
 
 /// A light moved by an including object's transform.

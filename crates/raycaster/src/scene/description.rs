@@ -239,8 +239,40 @@ pub enum TextureDesc {
         #[serde(default = "default_checker_scale", deserialize_with = "positive")]
         scale: f64,
     },
-    /// An image file sampled at (u, v) (not built yet; refused).
-    Image(String),
+    /// An image file (PNG or JPEG) sampled at (u, v), written
+    /// `{ image = "wood.png" }`.
+    Image(ImageRef),
+}
+
+/// The file of an image texture, as written (relative to the scene file's
+/// folder), and the decoded image once the scene reader has loaded it
+/// ([`crate::formats::parse`] does, so that building a scene reads no file).
+#[derive(Clone, Debug, PartialEq)]
+pub struct ImageRef {
+    /// The path as written in the scene file.
+    pub file: String,
+    /// The image, filled by the reader; `None` straight from the parser.
+    pub data: Option<std::sync::Arc<crate::shading::ImageTexture>>,
+}
+
+impl ImageRef {
+    /// A reference to `file`, not loaded yet.
+    pub fn new(file: impl Into<String>) -> Self {
+        Self {
+            file: file.into(),
+            data: None,
+        }
+    }
+}
+
+impl<'de> Deserialize<'de> for ImageRef {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        let file = String::deserialize(d)?;
+        if file.is_empty() {
+            return Err(de::Error::custom("the image file name is empty"));
+        }
+        Ok(Self::new(file))
+    }
 }
 
 fn default_checker_scale() -> f64 {

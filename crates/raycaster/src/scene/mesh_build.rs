@@ -5,7 +5,7 @@
 
 use crate::formats::mesh_data::{MeshData, MeshMaterial};
 use crate::math::{Color, Transform, Vec3};
-use crate::shading::Material;
+use crate::shading::{Material, Texture};
 use crate::shapes::{Mesh, MeshParts, Surface};
 use std::sync::Arc;
 
@@ -107,7 +107,9 @@ pub fn vertex_normals(positions: &[[f32; 3]], triangles: &[[u32; 3]]) -> Vec<[f3
 /// the highlight (ks = its largest component, the colour scaled to it),
 /// `Ns` the exponent, `Ka` the ambient coefficient (its mean; the default
 /// 0.1 when `Ka` is black or absent, as most exporters write it), and
-/// `d` < 1 makes the surface transmit 1 − d with index 1.
+/// `d` < 1 makes the surface transmit 1 − d with index 1. A loaded
+/// `map_Kd` image becomes the texture, its colour multiplied by `Kd` (the
+/// MTL convention; most files write `Kd 1 1 1` beside a map).
 pub fn phong_of_mtl(m: &MeshMaterial) -> Material {
     let c = |a: [f32; 3]| Color::new(a[0] as f64, a[1] as f64, a[2] as f64);
     let ks = c(m.specular).max_element();
@@ -120,6 +122,13 @@ pub fn phong_of_mtl(m: &MeshMaterial) -> Material {
         shininess: (m.shininess as f64).max(1.0),
         specular_color: if ks > 0.0 { c(m.specular) / ks } else { Color::ONE },
         transmit: (1.0 - m.dissolve as f64).clamp(0.0, 1.0),
+        texture: match &m.diffuse_texture {
+            Some(image) => Texture::Image {
+                image: image.clone(),
+                tint: c(m.diffuse),
+            },
+            None => Texture::Solid,
+        },
         ..Material::default()
     }
 }

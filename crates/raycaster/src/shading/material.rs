@@ -4,7 +4,7 @@ use super::Texture;
 use crate::math::Color;
 
 /// A material as the integrator uses it (see `docs/scene-format.md`).
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq)]
 pub struct Material {
     /// Diffuse colour (replaced by the texture, or by vertex colours).
     pub color: Color,
