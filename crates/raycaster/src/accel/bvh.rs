@@ -40,17 +40,62 @@ struct Node {
 
 /// An inner node as traversal sees it: both children's boxes stored in the
 /// parent, lane by lane, so that one visit tests the two boxes together.
-/// The boxes are `f32`, rounded outwards (so they still hold everything
-/// their `f64` originals held): one node is one 64-byte cache line.
+/// The lanes are `f64` for small trees (no conversion per visit) and `f32`
+/// for large ones, where one node is then one 64-byte cache line instead of
+/// two; either way the boxes are the build's `f32` boxes, rounded outwards.
 #[derive(Clone, Copy, Debug)]
 #[repr(C, align(64))]
-struct PairNode {
-    min: [[f32; 2]; 3],
-    max: [[f32; 2]; 3],
+struct PairNode<T> {
+    min: [[T; 2]; 3],
+    max: [[T; 2]; 3],
     /// Per child: the index of its `PairNode` (inner) or its first primitive (leaf).
     child: [u32; 2],
     /// Per child: 0 for an inner node, else its number of primitives.
     count: [u32; 2],
+}
+
+/// A lane type of [`PairNode`]: exact from `f32`, read as `f64`.
+trait Lane: Copy + Default + std::fmt::Debug {
+    fn from_f32(x: f32) -> Self;
+    fn get(self) -> f64;
+}
+
+impl Lane for f32 {
+    #[inline(always)]
+    fn from_f32(x: f32) -> Self {
+        x
+    }
+    #[inline(always)]
+    fn get(self) -> f64 {
+        self as f64
+    }
+}
+
+impl Lane for f64 {
+    #[inline(always)]
+    fn from_f32(x: f32) -> Self {
+        x as f64
+    }
+    #[inline(always)]
+    fn get(self) -> f64 {
+        self
+    }
+}
+
+/// Trees with at least this many primitives store `f32` lanes.
+const NARROW_LANES_FROM: usize = 1 << 16;
+
+/// The traversal nodes, in one of the two lane types.
+#[derive(Clone, Debug)]
+enum Pairs {
+    Wide(Vec<PairNode<f64>>),
+    Narrow(Vec<PairNode<f32>>),
+}
+
+impl Default for Pairs {
+    fn default() -> Self {
+        Pairs::Wide(Vec::new())
+    }
 }
 
 /// The largest `f32` not above `x` (−∞ below the `f32` range).
@@ -84,7 +129,7 @@ pub struct Bvh {
     /// How many nodes the build made.
     node_count: usize,
     /// The inner nodes in traversal layout, depth first; the root is 0.
-    pairs: Vec<PairNode>,
+    pairs: Pairs,
     /// Threads of the rayon pool the build ran in.
     build_threads: usize,
 }
@@ -160,7 +205,7 @@ impl Bvh {
         let mut bvh = Bvh {
             root: None,
             node_count: 0,
-            pairs: Vec::new(),
+            pairs: Pairs::default(),
             build_threads: rayon::current_num_threads(),
         };
         if !items.is_empty() {
@@ -176,40 +221,11 @@ impl Bvh {
     /// Fills `pairs` from `nodes`, depth first so that a node's first child
     /// usually follows it in memory.
     fn pack(&mut self, nodes: &[Node]) {
-        fn visit(nodes: &[Node], pairs: &mut Vec<PairNode>, n: usize) -> u32 {
-            let index = pairs.len();
-            let l = nodes[n].first as usize;
-            let mut pair = PairNode {
-                min: [[0.0; 2]; 3],
-                max: [[0.0; 2]; 3],
-                child: [0; 2],
-                count: [0; 2],
-            };
-            for (k, c) in [l, l + 1].into_iter().enumerate() {
-                let b = nodes[c].bounds;
-                for axis in 0..3 {
-                    pair.min[axis][k] = b.min[axis];
-                    pair.max[axis][k] = b.max[axis];
-                }
-            }
-            pairs.push(pair);
-            for (k, c) in [l, l + 1].into_iter().enumerate() {
-                let (child, count) = if nodes[c].count > 0 {
-                    (nodes[c].first, nodes[c].count)
-                } else {
-                    (visit(nodes, pairs, c), 0)
-                };
-                pairs[index].child[k] = child;
-                pairs[index].count[k] = count;
-            }
-            index as u32
-        }
-        // One pair per inner node, and a binary tree of n nodes has
-        // (n − 1) / 2 inner ones: allocate exactly, never grow.
-        self.pairs = Vec::with_capacity((nodes.len() - 1) / 2);
-        if nodes[0].count == 0 {
-            visit(nodes, &mut self.pairs, 0);
-        }
+        self.pairs = if nodes.len() / 2 >= NARROW_LANES_FROM {
+            Pairs::Narrow(packed(nodes))
+        } else {
+            Pairs::Wide(packed(nodes))
+        };
     }
 
     /// Number of threads in the rayon pool the build ran in (0 for a
@@ -220,7 +236,11 @@ impl Bvh {
 
     /// Bytes held by the tree (both node arrays).
     pub fn memory_bytes(&self) -> usize {
-        std::mem::size_of::<Self>() + std::mem::size_of_val(&self.pairs[..])
+        std::mem::size_of::<Self>()
+            + match &self.pairs {
+                Pairs::Wide(p) => std::mem::size_of_val(&p[..]),
+                Pairs::Narrow(p) => std::mem::size_of_val(&p[..]),
+            }
     }
 
     /// Number of nodes.
@@ -238,7 +258,21 @@ impl Bvh {
     /// return true. With `any_hit` the walk stops at the first hit.
     /// Returns whether anything was hit.
     #[inline]
-    pub fn traverse<F: FnMut(usize, &mut Ray) -> bool>(&self, ray: &mut Ray, any_hit: bool, mut test: F) -> bool {
+    pub fn traverse<F: FnMut(usize, &mut Ray) -> bool>(&self, ray: &mut Ray, any_hit: bool, test: F) -> bool {
+        match &self.pairs {
+            Pairs::Wide(p) => self.walk(p, ray, any_hit, test),
+            Pairs::Narrow(p) => self.walk(p, ray, any_hit, test),
+        }
+    }
+
+    #[inline(always)]
+    fn walk<T: Lane, F: FnMut(usize, &mut Ray) -> bool>(
+        &self,
+        pairs: &[PairNode<T>],
+        ray: &mut Ray,
+        any_hit: bool,
+        mut test: F,
+    ) -> bool {
         let Some(root) = &self.root else {
             return false;
         };
@@ -267,7 +301,7 @@ impl Bvh {
         loop {
             match next {
                 Some((index, 0)) => {
-                    let node = &self.pairs[index as usize];
+                    let node = &pairs[index as usize];
                     let [(hit0, near0), (hit1, near1)] = pre.entry_pair(node, ray.t_max);
                     next = match (hit0, hit1) {
                         (true, true) => {
@@ -303,6 +337,45 @@ impl Bvh {
             }
         }
     }
+}
+
+/// The traversal nodes of the built tree `nodes`, depth first.
+fn packed<T: Lane>(nodes: &[Node]) -> Vec<PairNode<T>> {
+    fn visit<T: Lane>(nodes: &[Node], pairs: &mut Vec<PairNode<T>>, n: usize) -> u32 {
+        let index = pairs.len();
+        let l = nodes[n].first as usize;
+        let mut pair = PairNode {
+            min: [[T::default(); 2]; 3],
+            max: [[T::default(); 2]; 3],
+            child: [0; 2],
+            count: [0; 2],
+        };
+        for (k, c) in [l, l + 1].into_iter().enumerate() {
+            let b = nodes[c].bounds;
+            for axis in 0..3 {
+                pair.min[axis][k] = T::from_f32(b.min[axis]);
+                pair.max[axis][k] = T::from_f32(b.max[axis]);
+            }
+        }
+        pairs.push(pair);
+        for (k, c) in [l, l + 1].into_iter().enumerate() {
+            let (child, count) = if nodes[c].count > 0 {
+                (nodes[c].first, nodes[c].count)
+            } else {
+                (visit(nodes, pairs, c), 0)
+            };
+            pairs[index].child[k] = child;
+            pairs[index].count[k] = count;
+        }
+        index as u32
+    }
+    // One pair per inner node, and a binary tree of n nodes has (n − 1) / 2
+    // inner ones: allocate exactly, never grow.
+    let mut pairs = Vec::with_capacity((nodes.len() - 1) / 2);
+    if nodes[0].count == 0 {
+        visit(nodes, &mut pairs, 0);
+    }
+    pairs
 }
 
 /// The traversal stack: pending (child, primitive count, entry distance).
@@ -396,7 +469,7 @@ impl RayBoxTest {
     /// `t_max`, and its entry distance. The same arithmetic as [`Self::entry`],
     /// lane by lane.
     #[inline(always)]
-    fn entry_pair(&self, n: &PairNode, t_max: f64) -> [(bool, f64); 2] {
+    fn entry_pair<T: Lane>(&self, n: &PairNode<T>, t_max: f64) -> [(bool, f64); 2] {
         const WIDEN: f64 = 1.0 + 4.0 * f64::EPSILON;
         let mut near = [self.t_min; 2];
         let mut far = [t_max; 2];
@@ -408,8 +481,8 @@ impl RayBoxTest {
                 (n.min[axis], n.max[axis])
             };
             for k in 0..2 {
-                near[k] = raise(near[k], (lo[k] as f64 - o) * inv);
-                far[k] = lower(far[k], (hi[k] as f64 - o) * inv * WIDEN);
+                near[k] = raise(near[k], (lo[k].get() - o) * inv);
+                far[k] = lower(far[k], (hi[k].get() - o) * inv * WIDEN);
             }
         }
         [(near[0] <= far[0], near[0]), (near[1] <= far[1], near[1])]
@@ -676,6 +749,50 @@ mod tests {
     /// thickness on one axis), and rays that lie in the lattice's planes,
     /// which are the slab planes of primitive and node boxes alike. More than
     /// PARALLEL_BUILD boxes, so that the parallel build path runs too.
+    /// A tree big enough for `f32` lanes finds exactly what testing every
+    /// box finds, also far from the origin (where `f32` rounding is coarse).
+    #[test]
+    fn narrow_lanes_agree_with_brute_force() {
+        let mut s = 42u64;
+        let mut rnd = || {
+            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (s >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let far = Vec3::new(1e6, -2e6, 3e6);
+        let boxes: Vec<AaBox> = (0..3 * NARROW_LANES_FROM)
+            .map(|_| {
+                let lo = far + Vec3::new(rnd(), rnd(), rnd()) * 100.0;
+                AaBox::new(lo, lo + Vec3::new(rnd(), rnd(), rnd()) * 0.3 + Vec3::splat(1e-3))
+            })
+            .collect();
+        let bounds: Vec<_> = boxes.iter().map(|b| b.bounds()).collect();
+        let (bvh, order) = Bvh::build(&bounds);
+        assert!(matches!(bvh.pairs, Pairs::Narrow(_)));
+        let ordered: Vec<_> = order.iter().map(|&i| boxes[i as usize]).collect();
+        let mut hits = 0;
+        for _ in 0..300 {
+            let o = far + Vec3::new(rnd(), rnd(), rnd()) * 100.0;
+            let d = Vec3::new(rnd() - 0.5, rnd() - 0.5, rnd() - 0.5).normalize();
+            let ray = Ray::new(o, d);
+            let brute = boxes
+                .iter()
+                .filter_map(|b| b.intersect_t(&ray))
+                .fold(f64::INFINITY, f64::min);
+            let (mut r, mut best) = (ray, f64::INFINITY);
+            bvh.traverse(&mut r, false, |i, r| match ordered[i].intersect_t(r) {
+                Some(t) => {
+                    r.t_max = t;
+                    best = t;
+                    true
+                }
+                None => false,
+            });
+            assert_eq!(best, brute, "{ray:?}");
+            hits += usize::from(brute.is_finite());
+        }
+        assert!(hits > 50, "only {hits} of 300 rays hit a box");
+    }
+
     #[test]
     fn agrees_with_brute_force_on_flat_boxes_and_rays_in_slab_planes() {
         let mut s = 987654321u64;
@@ -785,7 +902,8 @@ mod layout_tests {
 
     #[test]
     fn a_pair_node_is_one_cache_line() {
-        assert_eq!(std::mem::size_of::<PairNode>(), 64);
+        assert_eq!(std::mem::size_of::<PairNode<f32>>(), 64);
+        assert_eq!(std::mem::size_of::<PairNode<f64>>(), 128);
     }
 
     /// Rounding outwards keeps every f64 box inside its f32 copy, also far

@@ -186,11 +186,19 @@ impl Shape for Surface {
 
     #[inline]
     fn intersect_candidate(&self, ray: &Ray) -> Option<Candidate> {
-        match self {
-            Surface::Mesh(s) => s.intersect_candidate(ray),
-            Surface::Transformed(s) => s.intersect_candidate(ray),
-            _ => self.intersect_t(ray).map(Candidate::at),
-        }
+        // One dispatch: the simple surfaces answer with their distance.
+        let t = match self {
+            Surface::Mesh(s) => return s.intersect_candidate(ray),
+            Surface::Transformed(s) => return s.intersect_candidate(ray),
+            Surface::Sphere(s) => s.intersect_t(ray),
+            Surface::Plane(s) => s.intersect_t(ray),
+            Surface::Triangle(s) => s.intersect_t(ray),
+            Surface::Polygon(s) => s.intersect_t(ray),
+            Surface::Box(s) => s.intersect_t(ray),
+            Surface::Cylinder(s) => s.intersect_t(ray),
+            Surface::Cone(s) => s.intersect_t(ray),
+        };
+        t.map(Candidate::at)
     }
 
     #[inline]
