@@ -88,14 +88,20 @@ pub fn vertex_normals(positions: &[[f32; 3]], triangles: &[[u32; 3]]) -> Vec<[f3
         }
     }
     // Vertices at the same place (patch seams written twice) share one
-    // normal, so seams do not show.
-    let mut by_place: std::collections::HashMap<[u32; 3], Vec3> = std::collections::HashMap::new();
-    for (p, n) in positions.iter().zip(&sums) {
-        *by_place.entry(p.map(f32::to_bits)).or_default() += *n;
+    // normal, so seams do not show: sort the vertices by position and add
+    // up each run of equal ones.
+    let mut by_place: Vec<u32> = (0..positions.len() as u32).collect();
+    let key = |i: u32| positions[i as usize].map(f32::to_bits);
+    by_place.sort_unstable_by_key(|&i| key(i));
+    for run in by_place.chunk_by(|&a, &b| key(a) == key(b)) {
+        if run.len() > 1 {
+            let total: Vec3 = run.iter().map(|&i| sums[i as usize]).sum();
+            for &i in run {
+                sums[i as usize] = total;
+            }
+        }
     }
-    positions
-        .iter()
-        .map(|p| by_place[&p.map(f32::to_bits)])
+    sums.into_iter()
         .map(|n| {
             let n = n.normalize_or_zero();
             [n.x as f32, n.y as f32, n.z as f32]
@@ -130,5 +136,38 @@ pub fn phong_of_mtl(m: &MeshMaterial) -> Material {
             None => Texture::Solid,
         },
         ..Material::default()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Two triangles folded along the x axis, the shared edge written twice
+    /// (as patch seams are): the seam vertices get one normal, the average
+    /// of both faces', and the other vertices their own face's.
+    #[test]
+    fn vertex_normals_weld_vertices_at_the_same_place() {
+        let positions = vec![
+            [0.0, 0.0, 0.0],
+            [1.0, 0.0, 0.0],
+            [0.0, 1.0, 0.0],
+            // The seam again, then the second face's own vertex (it lies in y = 0).
+            [0.0, 0.0, 0.0],
+            [1.0, 0.0, 0.0],
+            [0.0, 0.0, 1.0],
+        ];
+        let triangles = vec![[0, 1, 2], [3, 5, 4]];
+        let n = vertex_normals(&positions, &triangles);
+        let h = std::f32::consts::FRAC_1_SQRT_2;
+        for i in [0, 1, 3, 4] {
+            assert!(
+                (n[i][1] - h).abs() < 1e-6 && (n[i][2] - h).abs() < 1e-6,
+                "{i}: {:?}",
+                n[i]
+            );
+        }
+        assert_eq!(n[2], [0.0, 0.0, 1.0]);
+        assert_eq!(n[5], [0.0, 1.0, 0.0]);
     }
 }
