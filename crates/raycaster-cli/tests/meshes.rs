@@ -156,3 +156,95 @@ fn bad_meshes_are_refused_with_file_and_line() {
     assert_eq!(r.status.code(), Some(2), "{stderr}");
     assert!(stderr.contains("missing.obj"), "{stderr}");
 }
+
+/// A binary PLY point cloud of `n` spheres along x with radius and colour.
+fn cloud_ply(n: usize, radius: Option<f32>) -> Vec<u8> {
+    let mut b = format!(
+        "ply\nformat binary_little_endian 1.0\nelement vertex {n}\nproperty float x\nproperty float y\nproperty float z\n{}property uchar red\nproperty uchar green\nproperty uchar blue\nend_header\n",
+        if radius.is_some() { "property float radius\n" } else { "" }
+    )
+    .into_bytes();
+    for k in 0..n {
+        for v in [k as f32 - (n as f32 - 1.0) / 2.0, 0.0, 0.0] {
+            b.extend_from_slice(&v.to_le_bytes());
+        }
+        if let Some(r) = radius {
+            b.extend_from_slice(&r.to_le_bytes());
+        }
+        b.extend_from_slice(&[255, (k * 60) as u8, 0]);
+    }
+    b
+}
+
+#[test]
+fn spheres_from_a_ply_point_cloud() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("cloud.ply"), cloud_ply(3, Some(0.4))).unwrap();
+    std::fs::write(dir.path().join("bare.ply"), cloud_ply(3, None)).unwrap();
+    let scene = |file: &str, radius: &str| {
+        format!(
+            "[camera]\neye = [0.0, 0.0, 6.0]\nlook_at = [0.0, 0.0, 0.0]\n[image]\nwidth = 48\nheight = 16\n\
+             [materials.flat]\nambient = 1.0\ndiffuse = 0.0\n[render]\nambient = [1.0, 1.0, 1.0]\n\
+             [[objects]]\ntype = \"spheres\"\nfile = \"{file}\"\nmaterial = \"flat\"\n{radius}"
+        )
+    };
+    std::fs::write(dir.path().join("s.toml"), scene("cloud.ply", "")).unwrap();
+    let r = raycaster(dir.path())
+        .args(["render", "s.toml", "-o", "s.png"])
+        .output()
+        .unwrap();
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let img = image::open(dir.path().join("s.png")).unwrap().to_rgb8();
+    // Each sphere shows its own vertex colour (ambient only, so exactly it).
+    // 3.2 pixels a unit: the spheres at x = −1, 0, 1 are at columns 20, 23.5, 27.
+    let (left, middle) = (img.get_pixel(20, 8).0, img.get_pixel(23, 8).0);
+    assert_eq!(left[0], 255);
+    assert_eq!(left[1], 0, "{left:?}");
+    assert!(middle[1] > 100, "{middle:?}");
+    assert_eq!(img.get_pixel(24, 1).0, [0, 0, 0]);
+
+    // No radius in the file and none given: refused; given: used.
+    std::fs::write(dir.path().join("b.toml"), scene("bare.ply", "")).unwrap();
+    let r = raycaster(dir.path())
+        .args(["render", "b.toml", "-o", "b.png"])
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&r.stderr);
+    assert_eq!(r.status.code(), Some(2), "{stderr}");
+    assert!(stderr.contains("radius") && stderr.contains("b.toml"), "{stderr}");
+    assert!(!dir.path().join("b.png").exists());
+    std::fs::write(dir.path().join("b.toml"), scene("bare.ply", "radius = 0.3\n")).unwrap();
+    let r = raycaster(dir.path())
+        .args(["render", "b.toml", "-o", "b.png"])
+        .output()
+        .unwrap();
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+
+    // A negative radius in the file, a truncated file, a non-PLY file.
+    let mut negative = cloud_ply(3, Some(0.4));
+    let at = negative.len() - 4 - 3; // the last vertex's radius
+    negative[at..at + 4].copy_from_slice(&(-1.0f32).to_le_bytes());
+    std::fs::write(dir.path().join("cloud.ply"), &negative).unwrap();
+    let mut truncated = cloud_ply(3, Some(0.4));
+    truncated.truncate(truncated.len() - 5);
+    std::fs::write(dir.path().join("short.ply"), &truncated).unwrap();
+    std::fs::write(dir.path().join("points.obj"), "v 0 0 0\n").unwrap();
+    for (file, needle) in [
+        ("cloud.ply", "vertex 2"),
+        ("short.ply", "vertex 2"),
+        ("points.obj", ".ply"),
+    ] {
+        std::fs::write(dir.path().join("s.toml"), scene(file, "")).unwrap();
+        let r = raycaster(dir.path())
+            .args(["render", "s.toml", "-o", "x.png"])
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&r.stderr);
+        assert_eq!(r.status.code(), Some(2), "{file}: {stderr}");
+        assert!(
+            stderr.contains(needle) && !stderr.contains("panicked"),
+            "{file}: {stderr}"
+        );
+        assert!(!dir.path().join("x.png").exists());
+    }
+}

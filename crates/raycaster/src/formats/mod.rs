@@ -163,6 +163,18 @@ impl LoadedScene {
         self.load_textures(textures)?;
         let dir = self.file.parent().map(Path::to_path_buf).unwrap_or_default();
         for i in 0..self.description.objects.len() {
+            if let ShapeDesc::Spheres { file, data: None, .. } = &self.description.objects[i].shape {
+                let path = dir.join(file);
+                if !path.extension().is_some_and(|e| e.eq_ignore_ascii_case("ply")) {
+                    let message = format!("`{file}`: the spheres of a `spheres` object come from a .ply point cloud");
+                    return Err(self.error_at(&format!("objects[{i}].file"), message));
+                }
+                let points = std::sync::Arc::new(ply::read_ply_points(&path)?);
+                if let ShapeDesc::Spheres { data, .. } = &mut self.description.objects[i].shape {
+                    *data = Some(points);
+                }
+                continue;
+            }
             if let ShapeDesc::Mesh { file, data, .. } = &mut self.description.objects[i].shape {
                 if data.is_none() {
                     *data = Some(std::sync::Arc::new(mesh_file::read_mesh_with_textures(

@@ -13,7 +13,7 @@ use crate::math::{Transform, Vec2, Vec3};
 use crate::shading::{Light, Material, Texture};
 use crate::shapes::polygon::PolygonAttributes;
 use crate::shapes::{
-    AaBox, Cone, Cylinder, Plane, Polygon, Shape, Sphere, Surface, Transformed, Triangle, VertexAttributes,
+    AaBox, Cone, Cylinder, Plane, Polygon, Shape, Sphere, SphereSet, Surface, Transformed, Triangle, VertexAttributes,
 };
 use glam::DMat4;
 use std::borrow::Cow;
@@ -207,6 +207,21 @@ impl Scene {
                         let given = member.material.is_some().then_some(material);
                         mesh_surface(data, *smooth, t.as_ref(), given, &mut materials)
                             .map_err(|m| err(path(primitive), format!("mesh `{file}`: {m}")))?
+                    }
+                    ShapeDesc::Spheres { file, radius, data } => {
+                        let data = data
+                            .as_ref()
+                            .ok_or_else(|| err(path(primitive), format!("the point cloud `{file}` was not read in")))?;
+                        let s = sphere_set(data, *radius)
+                            .map_err(|m| err(path(primitive), format!("spheres `{file}`: {m}")))?;
+                        let s = if member.transform.is_empty() {
+                            s
+                        } else {
+                            let t = transform(&member.transform)
+                                .map_err(|m| err(path(primitive), format!("spheres: {m}")))?;
+                            Surface::Transformed(Box::new(Transformed::new(s, t)))
+                        };
+                        (s, material)
                     }
                     _ => {
                         let s = surface(member)
@@ -425,7 +440,7 @@ fn surface(obj: &ObjectDesc) -> Result<Surface, String> {
             *apex_radius,
             *capped,
         ))),
-        ShapeDesc::Scene { .. } | ShapeDesc::Group { .. } | ShapeDesc::Mesh { .. } => {
+        ShapeDesc::Scene { .. } | ShapeDesc::Group { .. } | ShapeDesc::Mesh { .. } | ShapeDesc::Spheres { .. } => {
             return Err("cannot be a single surface (it is expanded by the scene builder)".into());
         }
         ShapeDesc::Ellipsoid { center, radii } => {
@@ -442,4 +457,22 @@ fn surface(obj: &ObjectDesc) -> Result<Surface, String> {
     }
     let t = transform(&obj.transform)?;
     Ok(Surface::Transformed(Box::new(Transformed::new(s, t))))
+}
+
+/// The sphere set of a point cloud: the file's radii, or `radius` for all.
+fn sphere_set(points: &crate::formats::ply::PlyPoints, radius: Option<f64>) -> Result<Surface, String> {
+    let n = points.centers.len();
+    if radius.is_none() && points.radii.is_empty() {
+        return Err("the file's vertices have no `radius` property: give the object a `radius`".into());
+    }
+    let mut spheres = Vec::with_capacity(n);
+    for (k, c) in points.centers.iter().enumerate() {
+        let r = radius.unwrap_or_else(|| points.radii[k] as f64);
+        if r.is_nan() || r <= 0.0 {
+            return Err(format!("vertex {k} has radius {r}: radii must be positive"));
+        }
+        spheres.push(Sphere::new(Vec3::new(c[0] as f64, c[1] as f64, c[2] as f64), r));
+    }
+    let set = SphereSet::new(spheres, points.colors.clone()).ok_or("the file has no vertices")?;
+    Ok(Surface::Spheres(std::sync::Arc::new(set)))
 }

@@ -538,6 +538,16 @@ pub enum ShapeDesc {
         /// The file's contents, once read.
         data: Option<std::sync::Arc<crate::formats::mesh_data::MeshData>>,
     },
+    /// Spheres at the vertices of a PLY point cloud, with the file's
+    /// per-vertex `radius` and colours. The reader fills in `data`.
+    Spheres {
+        /// Path, relative to the scene file's folder.
+        file: String,
+        /// One radius for every sphere (overrides the file's `radius`).
+        radius: Option<f64>,
+        /// The file's points, once read.
+        data: Option<std::sync::Arc<crate::formats::ply::PlyPoints>>,
+    },
     /// Objects and lights of an included scene, placed together by the
     /// including object's transform; member `i` is primitive `i` of the object.
     Group {
@@ -562,6 +572,7 @@ impl ShapeDesc {
             ShapeDesc::Ellipsoid { .. } => "ellipsoid",
             ShapeDesc::Scene { .. } | ShapeDesc::Group { .. } => "scene",
             ShapeDesc::Mesh { .. } => "mesh",
+            ShapeDesc::Spheres { .. } => "spheres",
         }
     }
 }
@@ -649,6 +660,7 @@ const OBJECT_TYPES: &[(&str, &[&str], &[&str])] = &[
     ("ellipsoid", &["center", "radii"], &[]),
     ("scene", &["file"], &[]),
     ("mesh", &["file"], &["smooth"]),
+    ("spheres", &["file"], &["radius"]),
 ];
 
 /// Keys every object type accepts.
@@ -920,6 +932,11 @@ fn build_object<E: de::Error>(t: usize, values: Vec<(&'static str, Value)>) -> R
         "mesh" => ShapeDesc::Mesh {
             file: file.unwrap_or_default(),
             smooth,
+            data: None,
+        },
+        "spheres" => ShapeDesc::Spheres {
+            file: file.unwrap_or_default(),
+            radius: numbers.get("radius").copied(),
             data: None,
         },
         other => unreachable!("OBJECT_TYPES lists `{other}` but build_object does not build it"),

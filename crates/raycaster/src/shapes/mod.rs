@@ -12,6 +12,7 @@ pub mod mesh;
 pub mod plane;
 pub mod polygon;
 pub mod sphere;
+pub mod sphere_set;
 pub mod transformed;
 pub mod triangle;
 
@@ -22,6 +23,7 @@ pub use mesh::{Mesh, MeshError, MeshParts};
 pub use plane::Plane;
 pub use polygon::Polygon;
 pub use sphere::Sphere;
+pub use sphere_set::SphereSet;
 pub use transformed::Transformed;
 pub use triangle::{Triangle, VertexAttributes};
 
@@ -136,6 +138,8 @@ pub enum Surface {
     Transformed(Box<Transformed>),
     /// See [`Mesh`] (shared: instances may reuse it).
     Mesh(Arc<Mesh>),
+    /// See [`SphereSet`] (shared, as a mesh).
+    Spheres(Arc<SphereSet>),
 }
 
 impl Shape for Surface {
@@ -151,6 +155,7 @@ impl Shape for Surface {
             Surface::Cone(s) => s.intersect(ray),
             Surface::Transformed(s) => s.intersect(ray),
             Surface::Mesh(s) => s.intersect(ray),
+            Surface::Spheres(s) => s.intersect(ray),
         }
     }
 
@@ -166,6 +171,7 @@ impl Shape for Surface {
             Surface::Cone(s) => s.intersect_t(ray),
             Surface::Transformed(s) => s.intersect_t(ray),
             Surface::Mesh(s) => s.intersect_t(ray),
+            Surface::Spheres(s) => s.intersect_t(ray),
         }
     }
 
@@ -181,6 +187,7 @@ impl Shape for Surface {
             Surface::Cone(s) => s.occluded(ray),
             Surface::Transformed(s) => s.occluded(ray),
             Surface::Mesh(s) => s.occluded(ray),
+            Surface::Spheres(s) => s.occluded(ray),
         }
     }
 
@@ -189,6 +196,7 @@ impl Shape for Surface {
         // One dispatch: the simple surfaces answer with their distance.
         let t = match self {
             Surface::Mesh(s) => return s.intersect_candidate(ray),
+            Surface::Spheres(s) => return s.intersect_candidate(ray),
             Surface::Transformed(s) => return s.intersect_candidate(ray),
             Surface::Sphere(s) => s.intersect_t(ray),
             Surface::Plane(s) => s.intersect_t(ray),
@@ -205,6 +213,7 @@ impl Shape for Surface {
     fn hit_from(&self, ray: &Ray, candidate: &Candidate) -> Option<Hit> {
         match self {
             Surface::Mesh(s) => s.hit_from(ray, candidate),
+            Surface::Spheres(s) => s.hit_from(ray, candidate),
             Surface::Transformed(s) => s.hit_from(ray, candidate),
             _ => self.intersect(ray),
         }
@@ -222,6 +231,7 @@ impl Shape for Surface {
             Surface::Cone(s) => s.crossings(ray),
             Surface::Transformed(s) => s.crossings(ray),
             Surface::Mesh(s) => s.crossings(ray),
+            Surface::Spheres(s) => s.crossings(ray),
         }
     }
 
@@ -236,6 +246,7 @@ impl Shape for Surface {
             Surface::Cone(s) => s.bounds(),
             Surface::Transformed(s) => s.bounds(),
             Surface::Mesh(s) => s.bounds(),
+            Surface::Spheres(s) => s.bounds(),
         }
     }
 }
