@@ -258,3 +258,125 @@ fn an_edge_through_the_pixel_middle_averages_one_half_for_every_sample_count() {
         assert_eq!(pixel(&film, column + 1, height / 2), Color::ZERO);
     }
 }
+
+// ---- review fixes -----------------------------------------------------------
+
+/// A half-mirror, half-clear pane: its refracted branch runs into a box of
+/// half-mirror, half-glass spheres whose ray tree alone would spend the
+/// whole budget; its mirror branch sees a red wall. The budget is shared by
+/// weight, so the mirror branch is still traced: red is at least the 0.5
+/// it brings (light from the box that reaches the wall adds more), at any
+/// max_depth.
+#[test]
+fn a_deep_branch_does_not_starve_its_sibling() {
+    for depth in [4, 20, 64] {
+        let scene = build(&format!(
+            "[camera]\neye = [0.0, 0.0, 5.0]\nlook_at = [0.0, 0.0, 0.0]\n\
+             [image]\nbackground = [0.0, 0.0, 0.0]\n[render]\nambient = [1.0, 1.0, 1.0]\nmax_depth = {depth}\n\
+             [materials.pane]\nambient = 0.0\ndiffuse = 0.0\nreflect = 0.5\ntransmit = 0.5\nior = 1.0\n\
+             [materials.red]\ncolor = [1.0, 0.0, 0.0]\nambient = 1.0\ndiffuse = 0.0\n\
+             [materials.glassy]\ncolor = [0.0, 0.3, 0.8]\nambient = 0.1\ndiffuse = 0.0\nreflect = 0.5\ntransmit = 0.5\nior = 1.5\n\
+             [[objects]]\ntype = \"triangle\"\nvertices = [[-5.0, -5.0, 0.0], [5.0, -5.0, 0.0], [0.0, 5.0, 0.0]]\nmaterial = \"pane\"\n\
+             [[objects]]\ntype = \"plane\"\npoint = [0.0, 0.0, 10.0]\nnormal = [0.0, 0.0, -1.0]\nmaterial = \"red\"\n\
+             [[objects]]\ntype = \"box\"\nmin = [-3.0, -3.0, -7.0]\nmax = [3.0, 3.0, -1.0]\nmaterial = \"glassy\"\n\
+             [[objects]]\ntype = \"sphere\"\ncenter = [-0.5, 0.1, -4.0]\nradius = 0.5\nmaterial = \"glassy\"\n\
+             [[objects]]\ntype = \"sphere\"\ncenter = [0.5, 0.1, -4.0]\nradius = 0.5\nmaterial = \"glassy\"\n"
+        ));
+        let (c, ctx) = see(&scene, Vec3::new(0.01, 0.02, 5.0), -Vec3::Z);
+        assert!(
+            c.x >= 0.5 - 1e-12,
+            "max_depth {depth}: red {} ({} secondary rays)",
+            c.x,
+            ctx.counts.secondary
+        );
+    }
+}
+
+/// A clear sheet (one triangle, index 1.5) in front of a glass sphere of the
+/// same index, crossed at normal incidence: the sheet bends nothing and
+/// must not leave the ray "inside glass" (which made the sphere vanish).
+#[test]
+fn a_clear_sheet_in_front_of_glass_changes_nothing_at_normal_incidence() {
+    let scene = |pane: bool| {
+        let pane = if pane {
+            "[[objects]]\ntype = \"triangle\"\nvertices = [[-5.0, -5.0, 2.0], [5.0, -5.0, 2.0], [0.0, 5.0, 2.0]]\nmaterial = \"glass\"\n"
+        } else {
+            ""
+        };
+        build(&format!(
+            "[camera]\neye = [0.0, 0.0, 5.0]\nlook_at = [0.0, 0.0, 0.0]\n\
+             [image]\nbackground = [0.0, 0.0, 0.0]\n[render]\nambient = [1.0, 1.0, 1.0]\nmax_depth = 8\n\
+             [materials.glass]\nambient = 0.0\ndiffuse = 0.0\ntransmit = 1.0\nior = 1.5\n\
+             [materials.target]\ncolor = [1.0, 0.0, 0.0]\nambient = 1.0\ndiffuse = 0.0\n\
+             [[objects]]\ntype = \"sphere\"\ncenter = [0.0, 0.0, 0.0]\nradius = 1.0\nmaterial = \"glass\"\n\
+             [[objects]]\ntype = \"sphere\"\ncenter = [0.0, 0.0, -1.6]\nradius = 0.3\nmaterial = \"target\"\n{pane}"
+        ))
+    };
+    let (with, without) = (scene(true), scene(false));
+    let mut seen_red = 0;
+    for k in 0..20 {
+        let o = Vec3::new(-0.9 + 0.09 * k as f64, 0.05, 4.0);
+        let (a, b) = (see(&with, o, -Vec3::Z).0, see(&without, o, -Vec3::Z).0);
+        assert!(
+            (a - b).abs().max_element() < 1e-12,
+            "ray {k}: {a} with the sheet, {b} without"
+        );
+        seen_red += usize::from(b.x > 0.5);
+    }
+    // The sphere lens does focus some rays onto the target: the check bites.
+    assert!(seen_red > 0 && seen_red < 20, "{seen_red}");
+}
+
+fn cube_obj() -> String {
+    format!("{}/tests/data/meshes/cube.obj", env!("CARGO_MANIFEST_DIR"))
+}
+
+/// cube.obj: red opaque sides, glass caps (`Tr 0.75`, so transmit 0.75) at
+/// z = 0 and z = 1. A shadow segment through both caps keeps 0.75² of the
+/// light; one through a side is blocked — each triangle's own material.
+#[test]
+fn shadows_through_a_mesh_use_each_triangles_material() {
+    let scene = build(&format!(
+        "[camera]\neye = [0.5, 0.5, 5.0]\nlook_at = [0.5, 0.5, 0.0]\n\
+         [[objects]]\ntype = \"mesh\"\nfile = \"{}\"\n",
+        cube_obj()
+    ));
+    let mut cache = u32::MAX;
+    let through_caps = Ray::segment(Vec3::new(0.4, 0.6, 3.0), -Vec3::Z, 6.0);
+    assert!((scene.transmittance(&through_caps, &mut cache) - 0.5625).abs() < 1e-12);
+    let through_sides = Ray::segment(Vec3::new(-2.0, 0.6, 0.4), Vec3::X, 6.0);
+    assert_eq!(scene.transmittance(&through_sides, &mut cache), 0.0);
+    // The caps again: no cached "opaque" mesh blocks them now.
+    assert!((scene.transmittance(&through_caps, &mut cache) - 0.5625).abs() < 1e-12);
+}
+
+/// A glass cube under a mirroring scale is the same solid as under the
+/// plain scale: baking the transform must keep the normals outward.
+#[test]
+fn a_mirrored_mesh_is_the_same_solid() {
+    let scene = |sx: f64| {
+        build(&format!(
+            "[camera]\neye = [0.0, 0.0, 5.0]\nlook_at = [0.0, 0.0, 0.0]\n\
+             [image]\nbackground = [0.2, 0.5, 0.9]\n[render]\nambient = [1.0, 1.0, 1.0]\nmax_depth = 8\n\
+             [materials.glass]\nambient = 0.0\ndiffuse = 0.0\ntransmit = 1.0\nior = 1.5\n\
+             [materials.floor]\nambient = 1.0\ndiffuse = 0.0\n\
+             texture = {{ checker = {{ even = [1.0, 1.0, 1.0], odd = [0.0, 0.0, 0.0], scale = 2.0 }} }}\n\
+             [[objects]]\ntype = \"plane\"\npoint = [0.0, 0.0, -3.0]\nnormal = [0.0, 0.0, 1.0]\nmaterial = \"floor\"\n\
+             [[objects]]\ntype = \"mesh\"\nfile = \"{}\"\nmaterial = \"glass\"\n\
+             transform = [{{ translate = [-0.5, -0.5, -0.5] }}, {{ scale = [{sx:?}, 2.0, 2.0] }}]\n",
+            cube_obj()
+        ))
+    };
+    let (plain, mirrored) = (scene(2.0), scene(-2.0));
+    let mut differ_from_background = 0;
+    for k in 0..20 {
+        let d = Vec3::new(-0.15 + 0.015 * k as f64, 0.07, -1.0);
+        let (a, b) = (
+            see(&plain, Vec3::new(0.0, 0.0, 5.0), d).0,
+            see(&mirrored, Vec3::new(0.0, 0.0, 5.0), d).0,
+        );
+        assert!((a - b).abs().max_element() < 1e-9, "ray {k}: {a} plain, {b} mirrored");
+        differ_from_background += usize::from(a != Color::new(0.2, 0.5, 0.9));
+    }
+    assert!(differ_from_background > 10);
+}

@@ -134,8 +134,8 @@ pub struct Bvh {
     build_threads: usize,
 }
 
-/// A primitive during the build: its box and its number (56 bytes; the
-/// centroid is recomputed when needed rather than stored).
+/// A primitive during the build: its `f32` box and its number (28 bytes;
+/// the centroid is recomputed when needed rather than stored).
 struct BuildItem {
     bounds: Box32,
     index: u32,

@@ -34,6 +34,9 @@ pub struct Hit {
     pub object: u32,
     /// Index of the primitive within that object (e.g. a mesh triangle).
     pub primitive: u32,
+    /// Whether the surface bounds a solid (filled in by the scene): only
+    /// then does a refracted ray enter or leave a medium.
+    pub closed: bool,
 }
 
 impl Hit {
@@ -52,6 +55,7 @@ impl Hit {
             vertex_color: None,
             object: 0,
             primitive: 0,
+            closed: false,
         }
     }
 

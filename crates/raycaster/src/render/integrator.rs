@@ -8,8 +8,8 @@
 //! - The ray tree is bounded twice over: a branch whose weight (the product
 //!   of the `reflect`/`transmit` factors along its path) falls below
 //!   [`MIN_PATH_WEIGHT`] is not traced, and no camera ray spawns more than
-//!   [`MAX_SECONDARY_RAYS`] secondary rays (the heavier branch is traced
-//!   first, so a spent budget drops the lightest ones).
+//!   [`MAX_SECONDARY_RAYS`] secondary rays: at each hit the budget left is
+//!   shared between its two branches in proportion to their weights.
 //! - Every surface is two-sided (pbrt-v4's convention): the geometric normal
 //!   is turned to face the incoming ray, and the shading normal is then put
 //!   in the same hemisphere as the geometric one. The shading normal lights
@@ -21,7 +21,8 @@
 //!   materials it is inside ([`MediumStack`]), and the relative index at an
 //!   interface is taken from it, so glass in glass of the same `ior` does not
 //!   refract and water in a glass bends by 1.5/1.33. Outside everything the
-//!   index is 1.
+//!   index is 1. Only closed surfaces (solids, meshes) are entered and left;
+//!   a sheet bends the ray against the medium around it.
 //! - Shadow rays pass through transparent surfaces: every interface between
 //!   the point and the light multiplies the light by its material's
 //!   `transmit` — the same rule as for camera rays, so with `ior = 1` a
@@ -295,16 +296,30 @@ fn shade(scene: &Scene, ray: &Ray, hit: &Hit, material: u32, path: PathState, ct
     let mut refracted = None;
     if m.transmit > 0.0 {
         let materials = &scene.materials;
-        let (eta, media) = path
-            .media
-            .interface(material, m.ior, entering, |k| materials[k as usize].ior);
-        // Refract about the shading normal unless that would send the ray
-        // out on the viewer's side; then about the true normal.
-        let dir = (ns.dot(d) < 0.0)
-            .then(|| refract(d, ns, eta))
-            .flatten()
-            .filter(|t| t.dot(ng) < 0.0)
-            .or_else(|| refract(d, ng, eta));
+        let ior_of = |k: u32| materials[k as usize].ior;
+        let (eta, media) = if hit.closed {
+            path.media.interface(material, m.ior, entering, ior_of)
+        } else {
+            // A sheet (triangle, polygon, plane, open tube) bounds no solid:
+            // it bends the ray against the medium around it, but the ray
+            // neither enters nor leaves a medium.
+            let around = path.media.innermost().map_or(1.0, ior_of);
+            let eta = if entering { around / m.ior } else { m.ior / around };
+            (eta, path.media)
+        };
+        // Refract about the shading normal when it faces the ray (total
+        // internal reflection about it stands); about the true normal when
+        // it does not, or when the refracted ray would leave on the viewer's
+        // side.
+        let dir = if ns.dot(d) < 0.0 {
+            match refract(d, ns, eta) {
+                Some(t) if t.dot(ng) < 0.0 => Some(t),
+                Some(_) => refract(d, ng, eta),
+                None => None,
+            }
+        } else {
+            refract(d, ng, eta)
+        };
         match dir {
             Some(t) => refracted = Some((m.transmit, t, media)),
             None => mirror_weight += m.transmit,
@@ -326,20 +341,29 @@ fn shade(scene: &Scene, ray: &Ray, hit: &Hit, material: u32, path: PathState, ct
             branches.swap(0, 1);
         }
     }
-    for (factor, dir, media) in branches.into_iter().flatten() {
-        let weight = path.weight * factor;
-        if weight < MIN_PATH_WEIGHT || ctx.rays_left == 0 {
-            continue;
+    // The budget left is shared between the branches in proportion to
+    // their weights (what one leaves unused goes on to the next), so a deep
+    // first branch cannot starve a heavy sibling.
+    let traced = branches.map(|b| b.filter(|&(factor, _, _)| path.weight * factor >= MIN_PATH_WEIGHT));
+    let mut weight_left: f64 = traced.iter().flatten().map(|b| b.0).sum();
+    let mut budget = ctx.rays_left;
+    for (factor, dir, media) in traced.into_iter().flatten() {
+        if budget == 0 {
+            break;
         }
-        ctx.rays_left -= 1;
+        let share = ((budget as f64 * factor / weight_left).ceil() as u32).clamp(1, budget);
+        weight_left -= factor;
+        ctx.rays_left = share - 1;
         let next = PathState {
             depth: path.depth + 1,
-            weight,
+            weight: path.weight * factor,
             media,
         };
         let r = Ray::new(hit.spawn_origin(dir), dir);
         color += factor * trace(scene, &r, next, ctx);
+        budget = budget - share + ctx.rays_left;
     }
+    ctx.rays_left = budget;
     color
 }
 

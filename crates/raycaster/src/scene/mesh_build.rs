@@ -47,19 +47,27 @@ pub fn mesh_surface(
             (first, per_triangle)
         }
     };
+    // A mirroring transform turns the winding inside out: swap two corners
+    // so that the geometric normal still points outwards.
+    let mirrored = transform.is_some_and(|t| t.world_from_object.determinant() < 0.0);
+    let triangles = if mirrored {
+        data.triangles.iter().map(|&[a, b, c]| [a, c, b]).collect()
+    } else {
+        data.triangles.clone()
+    };
     // Smooth shading of a file without normals: area-weighted vertex
     // normals, as most renderers make them.
     let normals = match (smooth, normals.is_empty()) {
         (false, _) => Vec::new(),
         (true, false) => normals,
-        (true, true) => vertex_normals(&positions, &data.triangles),
+        (true, true) => vertex_normals(&positions, &triangles),
     };
     let mesh = Mesh::new(MeshParts {
         positions,
         normals,
         uvs: data.uvs.clone(),
         colors: data.colors.clone(),
-        triangles: data.triangles.clone(),
+        triangles,
         materials: triangle_materials,
     })
     .map_err(|e| e.to_string())?;
@@ -67,8 +75,9 @@ pub fn mesh_surface(
 }
 
 /// Per-vertex normals: the sum of the (area-weighted) normals of the
-/// triangles around each vertex, and of any other vertex at the same place. Triangles with out-of-range indices are
-/// skipped here; the mesh build reports them.
+/// triangles around each vertex, and of any other vertex at the same place.
+/// Triangles with out-of-range indices are skipped here; the mesh build
+/// reports them.
 pub fn vertex_normals(positions: &[[f32; 3]], triangles: &[[u32; 3]]) -> Vec<[f32; 3]> {
     let p = |i: u32| {
         positions
@@ -91,7 +100,8 @@ pub fn vertex_normals(positions: &[[f32; 3]], triangles: &[[u32; 3]]) -> Vec<[f3
     // normal, so seams do not show: sort the vertices by position and add
     // up each run of equal ones.
     let mut by_place: Vec<u32> = (0..positions.len() as u32).collect();
-    let key = |i: u32| positions[i as usize].map(f32::to_bits);
+    // (+ 0.0 makes −0.0 and 0.0 one key.)
+    let key = |i: u32| positions[i as usize].map(|x| (x + 0.0).to_bits());
     by_place.sort_unstable_by_key(|&i| key(i));
     for run in by_place.chunk_by(|&a, &b| key(a) == key(b)) {
         if run.len() > 1 {
@@ -169,5 +179,9 @@ mod tests {
         }
         assert_eq!(n[2], [0.0, 0.0, 1.0]);
         assert_eq!(n[5], [0.0, 1.0, 0.0]);
+        // A seam written once as 0 and once as −0 (symmetry planes) welds too.
+        let mut signed = positions.clone();
+        signed[3] = [-0.0, 0.0, -0.0];
+        assert_eq!(vertex_normals(&signed, &triangles), n);
     }
 }

@@ -81,6 +81,7 @@ impl Scene {
         let (best, candidate) = self.closest(ray)?;
         let (surface, tag) = self.entry(best);
         let mut h = surface.hit_from(ray, &candidate)?;
+        h.closed = surface.is_closed();
         h.object = tag.object;
         h.primitive = tag.primitive + candidate.primitive;
         let material = match surface {
@@ -189,6 +190,14 @@ impl Scene {
         }
         let mut r = *ray;
         let blocked = self.bvh.traverse(&mut r, true, |i, r| {
+            if let Surface::Mesh(mesh) = &surfaces[i] {
+                if mesh.has_triangle_materials() {
+                    // Each triangle's own material; never cached, since the
+                    // mesh may be opaque in one place and clear in another.
+                    through *= mesh.transmittance(r, |k| materials[k as usize].transmit.min(1.0));
+                    return through == 0.0;
+                }
+            }
             let t = materials[tags[i].material as usize].transmit.min(1.0);
             if t == 0.0 {
                 let blocks = surfaces[i].occluded(r);

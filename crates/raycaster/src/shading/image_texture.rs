@@ -20,6 +20,10 @@ use std::fmt;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
+/// The largest image texture read, in texels (8192 × 8192: 805 MB of
+/// linear `f32` RGB).
+pub const MAX_TEXELS: u64 = 8192 * 8192;
+
 /// A decoded image, ready to sample.
 #[derive(Clone, PartialEq)]
 pub struct ImageTexture {
@@ -79,10 +83,20 @@ impl ImageTexture {
     /// A message (without the file's name) when the file cannot be read,
     /// is neither PNG nor JPEG, or does not decode.
     pub fn load(path: &Path) -> Result<Self, String> {
-        let reader = image::ImageReader::open(path)
-            .and_then(|r| r.with_guessed_format())
-            .map_err(|e| e.to_string())?;
-        let decoded = reader.decode().map_err(|e| match e {
+        let open = || {
+            image::ImageReader::open(path)
+                .and_then(|r| r.with_guessed_format())
+                .map_err(|e| e.to_string())
+        };
+        // Refuse huge images from their header, before decoding: a tiny
+        // compressed file can claim billions of pixels.
+        let (w, h) = open()?.into_dimensions().map_err(|e| e.to_string())?;
+        if w as u64 * h as u64 > MAX_TEXELS {
+            return Err(format!(
+                "the image is {w} × {h} pixels, more than the limit of {MAX_TEXELS} texels (8192 × 8192)"
+            ));
+        }
+        let decoded = open()?.decode().map_err(|e| match e {
             image::ImageError::Unsupported(u) => format!("{u} (PNG and JPEG images are read)"),
             other => other.to_string(),
         })?;

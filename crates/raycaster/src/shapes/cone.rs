@@ -147,6 +147,10 @@ impl Cone {
 }
 
 impl Shape for Cone {
+    fn is_closed(&self) -> bool {
+        self.capped
+    }
+
     #[inline]
     fn intersect(&self, ray: &Ray) -> Option<Hit> {
         let l = self.local(ray);

@@ -266,6 +266,10 @@ impl Cylinder {
 }
 
 impl Shape for Cylinder {
+    fn is_closed(&self) -> bool {
+        self.capped
+    }
+
     #[inline]
     fn intersect(&self, ray: &Ray) -> Option<Hit> {
         let l = self.local(ray);

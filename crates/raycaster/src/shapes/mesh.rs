@@ -250,6 +250,33 @@ impl Mesh {
         self.materials.get(c.slot as usize).copied()
     }
 
+    /// Whether the triangles have materials of their own.
+    pub fn has_triangle_materials(&self) -> bool {
+        !self.materials.is_empty()
+    }
+
+    /// For a mesh with materials per triangle: the fraction of light that
+    /// passes along the segment `ray`, the product of `transmit(material)`
+    /// over the triangles it crosses (0 as soon as one is opaque).
+    pub fn transmittance(&self, ray: &Ray, transmit: impl Fn(u32) -> f64) -> f64 {
+        let sheared = ShearedRay::new(ray);
+        let (mut r, mut through) = (*ray, 1.0);
+        let blocked = self.bvh.traverse(&mut r, true, |k, r| {
+            let [a, b, c] = self.vertices(k);
+            if sheared.hit(a, b, c, r).is_none() {
+                return false;
+            }
+            let material = self.materials.get(k).copied().unwrap_or(0);
+            through *= transmit(material);
+            through == 0.0
+        });
+        if blocked {
+            0.0
+        } else {
+            through
+        }
+    }
+
     #[inline]
     fn vertices(&self, k: usize) -> [[f32; 3]; 3] {
         let [a, b, c] = self.triangles[k];

@@ -115,6 +115,12 @@ pub trait Shape: Send + Sync {
     }
     /// A box holding the whole surface; infinite for unbounded surfaces.
     fn bounds(&self) -> Aabb;
+    /// Whether the surface bounds a solid, so that a ray through it enters
+    /// or leaves a medium (spheres, boxes, capped cylinders and cones,
+    /// meshes, which are taken to be closed); flat and open surfaces do not.
+    fn is_closed(&self) -> bool {
+        false
+    }
 }
 
 /// Every surface the scene can hold.
@@ -232,6 +238,16 @@ impl Shape for Surface {
             Surface::Transformed(s) => s.crossings(ray),
             Surface::Mesh(s) => s.crossings(ray),
             Surface::Spheres(s) => s.crossings(ray),
+        }
+    }
+
+    fn is_closed(&self) -> bool {
+        match self {
+            Surface::Sphere(_) | Surface::Box(_) | Surface::Mesh(_) | Surface::Spheres(_) => true,
+            Surface::Cylinder(s) => s.is_closed(),
+            Surface::Cone(s) => s.is_closed(),
+            Surface::Transformed(s) => s.is_closed(),
+            Surface::Plane(_) | Surface::Triangle(_) | Surface::Polygon(_) => false,
         }
     }
 

@@ -90,6 +90,10 @@ impl Shape for Transformed {
         self.inner.crossings(&self.to_object(ray))
     }
 
+    fn is_closed(&self) -> bool {
+        self.inner.is_closed()
+    }
+
     fn bounds(&self) -> Aabb {
         self.bounds
     }
