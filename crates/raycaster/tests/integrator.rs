@@ -380,3 +380,38 @@ fn a_mirrored_mesh_is_the_same_solid() {
     }
     assert!(differ_from_background > 10);
 }
+
+/// cube.obj splits its corners (per-face normals and uvs), yet it is one
+/// closed solid: a glass sphere inside the glass cube, of the same index, is
+/// invisible only if the mesh counts as a medium the ray is inside.
+#[test]
+fn a_mesh_with_split_corners_is_a_closed_medium() {
+    let scene = |inner: bool| {
+        let inner = if inner {
+            "[[objects]]\ntype = \"sphere\"\ncenter = [0.0, 0.0, 0.0]\nradius = 1.0\nmaterial = \"glass\"\n"
+        } else {
+            ""
+        };
+        build(&format!(
+            "[camera]\neye = [0.0, 0.0, 5.0]\nlook_at = [0.0, 0.0, 0.0]\n\
+             [image]\nbackground = [0.2, 0.5, 0.9]\n[render]\nambient = [1.0, 1.0, 1.0]\nmax_depth = 10\n\
+             [materials.glass]\nambient = 0.0\ndiffuse = 0.0\ntransmit = 1.0\nior = 1.5\n\
+             [materials.floor]\nambient = 1.0\ndiffuse = 0.0\n\
+             texture = {{ checker = {{ even = [1.0, 1.0, 1.0], odd = [0.0, 0.0, 0.0], scale = 2.0 }} }}\n\
+             [[objects]]\ntype = \"plane\"\npoint = [0.0, 0.0, -3.0]\nnormal = [0.0, 0.0, 1.0]\nmaterial = \"floor\"\n\
+             [[objects]]\ntype = \"mesh\"\nfile = \"{}\"\nmaterial = \"glass\"\n\
+             transform = [{{ translate = [-0.5, -0.5, -0.5] }}, {{ scale = 3.0 }}]\n{inner}",
+            cube_obj()
+        ))
+    };
+    let (alone, nested) = (scene(false), scene(true));
+    for k in 0..20 {
+        let d = Vec3::new(-0.12 + 0.012 * k as f64, 0.05, -1.0);
+        let o = Vec3::new(0.0, 0.0, 5.0);
+        let (a, b) = (see(&alone, o, d).0, see(&nested, o, d).0);
+        assert!(
+            (a - b).abs().max_element() < 1e-9,
+            "ray {k}: {a} cube alone, {b} with the sphere inside"
+        );
+    }
+}

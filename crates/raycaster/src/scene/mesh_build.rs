@@ -68,10 +68,20 @@ pub fn mesh_surface(
         uvs: data.uvs.clone(),
         colors: data.colors.clone(),
         triangles,
+        check_closed: transmits(object_material, &triangle_materials, materials),
         materials: triangle_materials,
     })
     .map_err(|e| e.to_string())?;
     Ok((Surface::Mesh(Arc::new(mesh)), object_material))
+}
+
+/// Whether any of the mesh's materials lets light through (then whether the
+/// mesh is closed matters: only a closed one is a medium).
+fn transmits(object_material: u32, per_triangle: &[u32], materials: &[Material]) -> bool {
+    let clear = |k: u32| materials.get(k as usize).is_some_and(|m| m.transmit > 0.0);
+    // Per-triangle materials are the file's, appended from `object_material` on.
+    let last = per_triangle.iter().copied().max().unwrap_or(object_material);
+    (object_material..=last).any(clear)
 }
 
 /// Per-vertex normals: the sum of the (area-weighted) normals of the

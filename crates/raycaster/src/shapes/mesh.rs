@@ -40,6 +40,8 @@ pub struct Mesh {
     ids: Vec<u32>,
     /// Scene material of each stored triangle; empty when they share one.
     materials: Vec<u32>,
+    /// Whether the mesh bounds a solid (see [`MeshParts::check_closed`]).
+    closed: bool,
     bvh: Bvh,
 }
 
@@ -94,6 +96,34 @@ pub struct MeshParts {
     pub triangles: Vec<[u32; 3]>,
     /// Per-triangle scene material, or empty.
     pub materials: Vec<u32>,
+    /// Check whether the mesh is closed (every edge shared by exactly two
+    /// triangles), which decides whether refracted rays enter and leave it
+    /// as a medium. Costs a sort of the edges, so it is asked for only when
+    /// the mesh transmits light; unchecked meshes count as closed.
+    pub check_closed: bool,
+}
+
+/// Whether every edge of `triangles` is shared by exactly two of them,
+/// vertices at the same place counting as one (files split a vertex where
+/// its normal or (u, v) changes).
+fn is_closed(triangles: &[[u32; 3]], positions: &[[f32; 3]]) -> bool {
+    let key = |i: u32| positions[i as usize].map(|x| (x + 0.0).to_bits());
+    let mut by_place: Vec<u32> = (0..positions.len() as u32).collect();
+    by_place.sort_unstable_by_key(|&i| key(i));
+    let mut place = vec![0u32; positions.len()];
+    for run in by_place.chunk_by(|&a, &b| key(a) == key(b)) {
+        for &i in run {
+            place[i as usize] = run[0];
+        }
+    }
+    let mut edges: Vec<u64> = triangles
+        .iter()
+        .map(|t| t.map(|i| place[i as usize]))
+        .flat_map(|[a, b, c]| [(a, b), (b, c), (c, a)])
+        .map(|(p, q)| (p.min(q) as u64) << 32 | p.max(q) as u64)
+        .collect();
+    edges.sort_unstable();
+    edges.chunk_by(|x, y| x == y).all(|run| run.len() == 2)
 }
 
 #[inline]
@@ -176,6 +206,7 @@ impl Mesh {
             colors,
             triangles,
             materials,
+            check_closed,
         } = parts;
         let count = positions.len();
         for (what, got) in [("normals", normals.len()), ("uvs", uvs.len()), ("colors", colors.len())] {
@@ -201,6 +232,7 @@ impl Mesh {
         let (bvh, order) = Bvh::build_with(triangles.len(), |i| {
             Aabb::from_points(triangles[i].iter().map(|&k| v3(positions[k as usize])))
         });
+        let closed = !check_closed || is_closed(&triangles, &positions);
         let stored: Vec<[u32; 3]> = order.iter().map(|&i| triangles[i as usize]).collect();
         drop(triangles);
         let materials = if materials.is_empty() {
@@ -216,6 +248,7 @@ impl Mesh {
             triangles: stored,
             ids: order,
             materials,
+            closed,
             bvh,
         })
     }
@@ -248,6 +281,11 @@ impl Mesh {
     #[inline]
     pub fn material(&self, c: &Candidate) -> Option<u32> {
         self.materials.get(c.slot as usize).copied()
+    }
+
+    /// Whether the mesh bounds a solid.
+    pub fn closed(&self) -> bool {
+        self.closed
     }
 
     /// Whether the triangles have materials of their own.
@@ -370,6 +408,10 @@ impl Shape for Mesh {
 
     fn bounds(&self) -> Aabb {
         self.bvh.bounds()
+    }
+
+    fn is_closed(&self) -> bool {
+        self.closed
     }
 }
 
@@ -516,6 +558,26 @@ pub(crate) mod tests {
     }
 
     #[test]
+    fn closedness_is_checked_when_asked() {
+        let sphere = geosphere(2);
+        let mut open = sphere.clone();
+        open.triangles.pop();
+        assert!(Mesh::new(MeshParts {
+            check_closed: true,
+            ..sphere
+        })
+        .unwrap()
+        .closed());
+        assert!(!Mesh::new(MeshParts {
+            check_closed: true,
+            ..open.clone()
+        })
+        .unwrap()
+        .closed());
+        assert!(Mesh::new(open).unwrap().closed(), "unchecked meshes count as closed");
+    }
+
+    #[test]
     fn degenerate_triangles_are_never_hit() {
         let mesh = Mesh::new(MeshParts {
             positions: vec![[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [2.0, 0.0, 0.0], [0.0, 1.0, 0.0]],
@@ -542,6 +604,7 @@ pub(crate) mod tests {
             uvs: vec![[0.0, 0.0], [1.0, 0.0], [0.0, 2.0]],
             triangles: vec![[0, 1, 2]],
             materials: Vec::new(),
+            check_closed: false,
         })
         .unwrap();
         let ray = Ray::new(Vec3::new(0.25, 0.5, 1.0), -Vec3::Z);

@@ -243,7 +243,8 @@ impl Shape for Surface {
 
     fn is_closed(&self) -> bool {
         match self {
-            Surface::Sphere(_) | Surface::Box(_) | Surface::Mesh(_) | Surface::Spheres(_) => true,
+            Surface::Sphere(_) | Surface::Box(_) | Surface::Spheres(_) => true,
+            Surface::Mesh(s) => s.closed(),
             Surface::Cylinder(s) => s.is_closed(),
             Surface::Cone(s) => s.is_closed(),
             Surface::Transformed(s) => s.is_closed(),
