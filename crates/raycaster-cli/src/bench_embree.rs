@@ -17,6 +17,7 @@ use crate::Failure;
 use raycaster::formats::LoadedScene;
 use raycaster::geometry::Ray;
 use raycaster::math::Vec3;
+use raycaster::render::sampling::PixelRng;
 use raycaster::scene::Scene;
 use rayon::prelude::*;
 use std::time::Instant;
@@ -50,14 +51,9 @@ fn record(scene: &Scene, ray: &Ray) -> Record {
 
 /// embree-bench's incoherent rays for the box (lo, hi).
 fn incoherent_rays(lo: Vec3, hi: Vec3, count: usize, seed: u64) -> Vec<Ray> {
-    let mut s = seed;
-    let mut u = move || {
-        s = s.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = s;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        ((z ^ (z >> 31)) >> 40) as f32 * (1.0 / 16_777_216.0)
-    };
+    // embree-bench's U(): the top 24 bits of splitmix64, as an f32 in [0, 1).
+    let mut rng = PixelRng::from_state(seed);
+    let mut u = move || (rng.next_u64() >> 40) as f32 * (1.0 / 16_777_216.0);
     let (lo32, ext32) = (lo.as_vec3(), (hi - lo).as_vec3());
     (0..count)
         .map(|_| {

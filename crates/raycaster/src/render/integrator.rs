@@ -181,6 +181,19 @@ impl MediumStack {
             }
         }
     }
+
+    /// The relative index at a sheet of index `ior` (a surface that bounds
+    /// no solid: a triangle, polygon, plane, open tube or open mesh): it
+    /// bends the ray against the medium around it, and the ray stays in
+    /// that medium.
+    pub fn sheet(&self, ior: f64, entering: bool, ior_of: impl Fn(u32) -> f64) -> f64 {
+        let around = self.innermost().map_or(1.0, ior_of);
+        if entering {
+            around / ior
+        } else {
+            ior / around
+        }
+    }
 }
 
 /// Where a ray path stands: its depth, its weight (the product of the
@@ -300,12 +313,7 @@ fn shade(scene: &Scene, ray: &Ray, hit: &Hit, material: u32, path: PathState, ct
         let (eta, media) = if hit.closed {
             path.media.interface(material, m.ior, entering, ior_of)
         } else {
-            // A sheet (triangle, polygon, plane, open tube) bounds no solid:
-            // it bends the ray against the medium around it, but the ray
-            // neither enters nor leaves a medium.
-            let around = path.media.innermost().map_or(1.0, ior_of);
-            let eta = if entering { around / m.ior } else { m.ior / around };
-            (eta, path.media)
+            (path.media.sheet(m.ior, entering, ior_of), path.media)
         };
         // Refract about the shading normal when it faces the ray (total
         // internal reflection about it stands); about the true normal when
@@ -334,7 +342,8 @@ fn shade(scene: &Scene, ray: &Ray, hit: &Hit, material: u32, path: PathState, ct
         }
         (mirror_weight, r, path.media)
     });
-    // The heavier branch first, so that a spent budget drops the lighter.
+    // The heavier branch first: it takes the larger share of the budget
+    // before the lighter one.
     let mut branches = [refracted, mirrored];
     if let [Some(a), Some(b)] = branches {
         if b.0 > a.0 {
@@ -437,6 +446,9 @@ mod tests {
         let both = in_glass.entered(2);
         let (eta, only_water) = both.interface(1, 1.5, false, ior_of);
         assert_eq!((eta, only_water), (1.0, air.entered(2)));
+        // A sheet bends against the medium around it, in water as in air.
+        assert_eq!(air.sheet(1.5, true, ior_of), 1.0 / 1.5);
+        assert_eq!(in_water.sheet(1.5, false, ior_of), 1.5 / 1.33);
     }
 
     #[test]

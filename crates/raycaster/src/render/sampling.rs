@@ -23,6 +23,13 @@ impl PixelRng {
         r
     }
 
+    /// The generator with state `state` as it is (splitmix64 seeded
+    /// directly, as other programs seed it: embree-bench's incoherent rays).
+    #[inline]
+    pub fn from_state(state: u64) -> Self {
+        Self(state)
+    }
+
     /// The next 64 random bits.
     #[inline]
     pub fn next_u64(&mut self) -> u64 {
