@@ -10,7 +10,7 @@ pub mod nff;
 pub mod obj;
 pub mod ply;
 
-use crate::scene::description::{ShapeDesc, TextureDesc};
+use crate::scene::description::{ObjectDesc, ShapeDesc, TextureDesc};
 use crate::scene::{Scene, SceneDescription};
 use crate::shading::TextureCache;
 use crate::SceneError;
@@ -161,77 +161,126 @@ impl LoadedScene {
     /// camera and image settings are ignored.
     fn expand_includes(&mut self, depth: usize, textures: &mut TextureCache) -> Result<(), SceneError> {
         self.load_textures(textures)?;
+        // Taken out while they are expanded (an include adds materials to
+        // the description), put back after.
+        let mut objects = std::mem::take(&mut self.description.objects);
+        let mut defines = std::mem::take(&mut self.description.defines);
+        let mut result = Ok(());
+        for (i, o) in objects.iter_mut().enumerate() {
+            result = result.and_then(|()| self.expand_object(o, &format!("objects[{i}]"), depth, textures));
+        }
+        for (name, define) in &mut defines {
+            for (k, o) in define.objects.iter_mut().enumerate() {
+                let at = format!("define.{name}.objects[{k}]");
+                result = result.and_then(|()| self.expand_object(o, &at, depth, textures));
+            }
+        }
+        self.description.objects = objects;
+        self.description.defines = defines;
+        result
+    }
+
+    /// Reads in the files one object names (at `at`, e.g. `objects[2]`).
+    fn expand_object(
+        &mut self,
+        object: &mut ObjectDesc,
+        at: &str,
+        depth: usize,
+        textures: &mut TextureCache,
+    ) -> Result<(), SceneError> {
         let dir = self.file.parent().map(Path::to_path_buf).unwrap_or_default();
-        for i in 0..self.description.objects.len() {
-            if let ShapeDesc::Spheres { file, data: None, .. } = &self.description.objects[i].shape {
-                let path = dir.join(file);
+        match &mut object.shape {
+            ShapeDesc::Spheres {
+                file,
+                data: data @ None,
+                ..
+            } => {
+                let path = dir.join(&*file);
                 if !path.extension().is_some_and(|e| e.eq_ignore_ascii_case("ply")) {
                     let message = format!("`{file}`: the spheres of a `spheres` object come from a .ply point cloud");
-                    return Err(self.error_at(&format!("objects[{i}].file"), message));
+                    return Err(self.error_at(&format!("{at}.file"), message));
                 }
-                let points = std::sync::Arc::new(ply::read_ply_points(&path)?);
-                if let ShapeDesc::Spheres { data, .. } = &mut self.description.objects[i].shape {
-                    *data = Some(points);
-                }
-                continue;
+                *data = Some(std::sync::Arc::new(ply::read_ply_points(&path)?));
+                Ok(())
             }
-            if let ShapeDesc::Mesh { file, data, .. } = &mut self.description.objects[i].shape {
-                if data.is_none() {
-                    *data = Some(std::sync::Arc::new(mesh_file::read_mesh_with_textures(
-                        &dir.join(&*file),
-                        textures,
-                    )?));
-                }
-                continue;
+            ShapeDesc::Mesh {
+                file,
+                data: data @ None,
+                ..
+            } => {
+                *data = Some(std::sync::Arc::new(mesh_file::read_mesh_with_textures(
+                    &dir.join(&*file),
+                    textures,
+                )?));
+                Ok(())
             }
-            let ShapeDesc::Scene { file } = &self.description.objects[i].shape else {
-                continue;
-            };
-            let file = file.clone();
-            if depth >= MAX_INCLUDE_DEPTH {
-                return Err(self.error_at(
-                    &format!("objects[{i}].file"),
-                    format!("`{file}` is included {MAX_INCLUDE_DEPTH} levels deep: is a scene including itself?"),
-                ));
+            ShapeDesc::Scene { file } => {
+                let file = file.clone();
+                object.shape = self.included_scene(&file, object.material.as_deref(), at, depth, textures)?;
+                Ok(())
             }
-            let path = dir.join(&file);
-            let bytes = std::fs::read(&path).map_err(|e| {
-                self.error_at(
-                    &format!("objects[{i}].file"),
-                    format!("cannot read the scene `{}`: {e}", path.display()),
-                )
-            })?;
-            let text = String::from_utf8(bytes).map_err(|_| {
-                self.error_at(
-                    &format!("objects[{i}].file"),
-                    format!("`{}` is not a text scene file", path.display()),
-                )
-            })?;
-            let mut inner = parse_without_includes(text, &path)?;
-            inner.expand_includes(depth + 1, textures)?;
-            // Build it on its own once, so that what is wrong inside it is
-            // reported against its own file, line and column.
-            inner.build()?;
-            // The scene object's material applies to members without one.
-            let outer_material = self.description.objects[i].material.clone();
-            let prefix = format!("{file}:");
-            let inner = inner.description;
-            for (name, m) in inner.materials {
-                self.description.materials.insert(format!("{prefix}{name}"), m);
-            }
-            let mut objects = inner.objects;
-            for o in &mut objects {
-                rename_materials(o, &prefix);
-                if o.material.is_none() {
-                    o.material.clone_from(&outer_material);
-                }
-            }
-            self.description.objects[i].shape = ShapeDesc::Group {
-                objects,
-                lights: inner.lights,
-            };
+            _ => Ok(()),
         }
-        Ok(())
+    }
+
+    /// The group that replaces a `scene` object: the file's objects and
+    /// lights, its materials joined to this scene's. The scene object's
+    /// material applies to members without one.
+    fn included_scene(
+        &mut self,
+        file: &str,
+        outer_material: Option<&str>,
+        at: &str,
+        depth: usize,
+        textures: &mut TextureCache,
+    ) -> Result<ShapeDesc, SceneError> {
+        let dir = self.file.parent().map(Path::to_path_buf).unwrap_or_default();
+        if depth >= MAX_INCLUDE_DEPTH {
+            return Err(self.error_at(
+                &format!("{at}.file"),
+                format!("`{file}` is included {MAX_INCLUDE_DEPTH} levels deep: is a scene including itself?"),
+            ));
+        }
+        let path = dir.join(file);
+        let bytes = std::fs::read(&path).map_err(|e| {
+            self.error_at(
+                &format!("{at}.file"),
+                format!("cannot read the scene `{}`: {e}", path.display()),
+            )
+        })?;
+        let text = String::from_utf8(bytes).map_err(|_| {
+            self.error_at(
+                &format!("{at}.file"),
+                format!("`{}` is not a text scene file", path.display()),
+            )
+        })?;
+        let mut inner = parse_without_includes(text, &path)?;
+        inner.expand_includes(depth + 1, textures)?;
+        // Build it on its own once, so that what is wrong inside it is
+        // reported against its own file, line and column.
+        inner.build()?;
+        let prefix = format!("{file}:");
+        let inner = inner.description;
+        for (name, m) in inner.materials {
+            self.description.materials.insert(format!("{prefix}{name}"), m);
+        }
+        for (name, mut define) in inner.defines {
+            for o in &mut define.objects {
+                rename_references(o, &prefix);
+            }
+            self.description.defines.insert(format!("{prefix}{name}"), define);
+        }
+        let mut objects = inner.objects;
+        for o in &mut objects {
+            rename_references(o, &prefix);
+            if o.material.is_none() {
+                o.material = outer_material.map(str::to_string);
+            }
+        }
+        Ok(ShapeDesc::Group {
+            objects,
+            lights: inner.lights,
+        })
     }
 }
 
@@ -240,15 +289,21 @@ fn object_index(path: &str) -> Option<usize> {
     path.strip_prefix("objects[")?.split(']').next()?.parse().ok()
 }
 
-/// Prefixes the material names of `o` (and of a group's members).
-fn rename_materials(o: &mut crate::scene::description::ObjectDesc, prefix: &str) {
+/// Prefixes the material and definition names `o` uses (and those of a
+/// group's members), as an included file's materials and definitions are
+/// renamed when they join the including scene.
+fn rename_references(o: &mut ObjectDesc, prefix: &str) {
     if let Some(name) = &o.material {
         o.material = (name != "default").then(|| format!("{prefix}{name}"));
     }
-    if let ShapeDesc::Group { objects, .. } = &mut o.shape {
-        for m in objects {
-            rename_materials(m, prefix);
+    match &mut o.shape {
+        ShapeDesc::Group { objects, .. } => {
+            for m in objects {
+                rename_references(m, prefix);
+            }
         }
+        ShapeDesc::Instance { of } => *of = format!("{prefix}{of}"),
+        _ => {}
     }
 }
 

@@ -6,8 +6,7 @@ use super::description::{
     LightDesc, MaterialDesc, ObjectDesc, SceneDescription, ShapeDesc, TextureDesc, TransformStep,
 };
 use super::mesh_build::mesh_surface;
-use super::{RenderSettings, Scene, SurfaceTag};
-use crate::accel::Bvh;
+use super::{Group, Instance, RenderSettings, Scene, SurfaceTag};
 use crate::camera::Camera;
 use crate::math::{Transform, Vec2, Vec3};
 use crate::shading::{Light, Material, Texture};
@@ -18,6 +17,7 @@ use crate::shapes::{
 use glam::DMat4;
 use std::borrow::Cow;
 use std::collections::HashMap;
+use std::sync::Arc;
 
 /// The largest image, in pixels, the renderer agrees to allocate
 /// (8192 × 8192 ≈ 67 megapixels). A render holds the film twice (tiles and
@@ -62,12 +62,6 @@ impl Scene {
                     "unsupported scene format version {} (this raycaster reads version 1)",
                     desc.version
                 ),
-            ));
-        }
-        if let Some(name) = desc.defines.keys().next() {
-            return Err(err(
-                format!("define.{name}"),
-                "`[define]` and `instance` objects are part of the scene format but are not supported by this version of raycaster yet",
             ));
         }
         let image = &desc.image;
@@ -130,125 +124,18 @@ impl Scene {
             .map(|(i, l)| light(l).map_err(|m| err(format!("lights[{i}]"), m)))
             .collect::<Result<Vec<_>, _>>()?;
 
-        let mut bounded: Vec<(Surface, SurfaceTag)> = Vec::with_capacity(desc.objects.len());
-        let mut unbounded = Vec::new();
-        let mut object_types = Vec::with_capacity(desc.objects.len());
+        let object_types = desc.objects.iter().map(|o| o.shape.type_name()).collect();
+        let mut builder = Builder {
+            desc,
+            materials,
+            by_name,
+            defines: HashMap::new(),
+            building: Vec::new(),
+        };
         let mut lights = lights;
-        for (i, obj) in desc.objects.iter().enumerate() {
-            object_types.push(obj.shape.type_name());
-            // An included scene is one object whose members are its primitives.
-            // Members are borrowed; only an included scene's members are
-            // copied, to append the including object's transform.
-            let members: Vec<Cow<ObjectDesc>> = match &obj.shape {
-                ShapeDesc::Group {
-                    objects,
-                    lights: group_lights,
-                } => {
-                    let t =
-                        transform(&obj.transform).map_err(|m| err(format!("objects[{i}]"), format!("scene: {m}")))?;
-                    for (k, l) in group_lights.iter().enumerate() {
-                        let placed = light(l).map_err(|m| err(format!("objects[{i}].lights[{k}]"), m))?;
-                        lights.push(placed_light(placed, &t));
-                    }
-                    objects
-                        .iter()
-                        .map(|o| {
-                            let mut o = o.clone();
-                            o.transform.extend(obj.transform.iter().cloned());
-                            Cow::Owned(o)
-                        })
-                        .collect()
-                }
-                ShapeDesc::Scene { file } => {
-                    return Err(err(
-                        format!("objects[{i}]"),
-                        format!("the scene `{file}` was not read in"),
-                    ));
-                }
-                _ => vec![Cow::Borrowed(obj)],
-            };
-            let is_group = matches!(obj.shape, ShapeDesc::Group { .. });
-            // The error path, built only when there is an error.
-            let path = |j: usize| {
-                if is_group {
-                    format!("objects[{i}] (scene member {j})")
-                } else {
-                    format!("objects[{i}]")
-                }
-            };
-            for (primitive, member) in members.iter().enumerate() {
-                let material = match member.material.as_deref() {
-                    None | Some("default") => 0,
-                    Some(name) => *by_name.get(name).ok_or_else(|| {
-                        let known: Vec<&str> = desc.materials.keys().map(String::as_str).collect();
-                        err(
-                            format!("{}.material", path(primitive)),
-                            format!(
-                                "unknown material `{name}` (defined: {})",
-                                if known.is_empty() {
-                                    "none".to_string()
-                                } else {
-                                    known.join(", ")
-                                }
-                            ),
-                        )
-                    })?,
-                };
-                let (surface, material) = match &member.shape {
-                    ShapeDesc::Mesh { file, smooth, data } => {
-                        let data = data
-                            .as_ref()
-                            .ok_or_else(|| err(path(primitive), format!("the mesh `{file}` was not read in")))?;
-                        let t = if member.transform.is_empty() {
-                            None
-                        } else {
-                            Some(transform(&member.transform).map_err(|m| err(path(primitive), format!("mesh: {m}")))?)
-                        };
-                        let given = member.material.is_some().then_some(material);
-                        mesh_surface(data, *smooth, t.as_ref(), given, &mut materials)
-                            .map_err(|m| err(path(primitive), format!("mesh `{file}`: {m}")))?
-                    }
-                    ShapeDesc::Spheres { file, radius, data } => {
-                        let data = data
-                            .as_ref()
-                            .ok_or_else(|| err(path(primitive), format!("the point cloud `{file}` was not read in")))?;
-                        let s = sphere_set(data, *radius)
-                            .map_err(|m| err(path(primitive), format!("spheres `{file}`: {m}")))?;
-                        let s = if member.transform.is_empty() {
-                            s
-                        } else {
-                            let t = transform(&member.transform)
-                                .map_err(|m| err(path(primitive), format!("spheres: {m}")))?;
-                            Surface::Transformed(Box::new(Transformed::new(s, t)))
-                        };
-                        (s, material)
-                    }
-                    _ => {
-                        let s = surface(member)
-                            .map_err(|m| err(path(primitive), format!("{}: {m}", member.shape.type_name())))?;
-                        (s, material)
-                    }
-                };
-                let tag = SurfaceTag {
-                    object: i as u32,
-                    primitive: primitive as u32,
-                    material,
-                };
-                if surface.bounds().is_finite() {
-                    bounded.push((surface, tag));
-                } else {
-                    unbounded.push((surface, tag));
-                }
-            }
-        }
-
-        let bounds: Vec<_> = bounded.iter().map(|(s, _)| s.bounds()).collect();
-        let (bvh, order) = Bvh::build(&bounds);
-        let mut slots: Vec<Option<(Surface, SurfaceTag)>> = bounded.into_iter().map(Some).collect();
-        let (surfaces, tags) = order
-            .iter()
-            .map(|&i| slots[i as usize].take().expect("BVH order is a permutation"))
-            .unzip();
+        let (bounded, unbounded) = builder.objects(&desc.objects, "objects", Some(&mut lights))?;
+        let materials = builder.materials;
+        let geometry = Group::new(bounded, unbounded);
         let has_transmissive = materials.iter().any(|m| m.transmit > 0.0);
         Ok(Scene {
             camera,
@@ -263,20 +150,219 @@ impl Scene {
             },
             materials,
             lights,
-            surfaces,
-            tags,
-            bvh,
-            unbounded,
+            geometry,
             has_transmissive,
             object_types,
         })
     }
 }
 
-impl Scene {
-    /// Number of threads in the rayon pool the scene's BVH was built in.
-    pub fn build_threads(&self) -> usize {
-        self.bvh.build_threads()
+/// Lists of surfaces to put in a [`Group`]: (bounded, unbounded).
+type Surfaces = (Vec<(Surface, SurfaceTag)>, Vec<(Surface, SurfaceTag)>);
+
+/// What building objects needs: the materials (which meshes extend) and
+/// the definitions, each built once, when an instance first names it.
+struct Builder<'a> {
+    desc: &'a SceneDescription,
+    materials: Vec<Material>,
+    by_name: HashMap<&'a str, u32>,
+    defines: HashMap<&'a str, Arc<Group>>,
+    /// Definitions being built, outermost first (to refuse recursion).
+    building: Vec<&'a str>,
+}
+
+impl<'a> Builder<'a> {
+    /// The surfaces of `objects`, whose paths start with `prefix`
+    /// (`objects`, or `define.NAME.objects`). The lights of included scenes
+    /// go to `lights`; a definition (`lights` = `None`) places geometry only.
+    ///
+    /// In the scene, a surface's tag is its object's index and, for an
+    /// included scene, its member's; in a definition, the primitive number
+    /// runs on over the whole definition (a mesh counts its triangles), so
+    /// that an instance's `prim` names one primitive of its definition.
+    fn objects(
+        &mut self,
+        objects: &'a [ObjectDesc],
+        prefix: &str,
+        mut lights: Option<&mut Vec<Light>>,
+    ) -> Result<Surfaces, BuildError> {
+        let running = lights.is_none();
+        let mut next_primitive = 0u32;
+        let mut bounded: Vec<(Surface, SurfaceTag)> = Vec::with_capacity(objects.len());
+        let mut unbounded = Vec::new();
+        for (i, obj) in objects.iter().enumerate() {
+            // An included scene is one object whose members are its primitives.
+            // Members are borrowed; only an included scene's members are
+            // copied, to append the including object's transform.
+            let members: Vec<Cow<ObjectDesc>> = match &obj.shape {
+                ShapeDesc::Group {
+                    objects,
+                    lights: group_lights,
+                } => {
+                    let t =
+                        transform(&obj.transform).map_err(|m| err(format!("{prefix}[{i}]"), format!("scene: {m}")))?;
+                    if let Some(lights) = lights.as_deref_mut() {
+                        for (k, l) in group_lights.iter().enumerate() {
+                            let placed = light(l).map_err(|m| err(format!("{prefix}[{i}].lights[{k}]"), m))?;
+                            lights.push(placed_light(placed, &t));
+                        }
+                    }
+                    objects
+                        .iter()
+                        .map(|o| {
+                            let mut o = o.clone();
+                            o.transform.extend(obj.transform.iter().cloned());
+                            Cow::Owned(o)
+                        })
+                        .collect()
+                }
+                ShapeDesc::Scene { file } => {
+                    return Err(err(
+                        format!("{prefix}[{i}]"),
+                        format!("the scene `{file}` was not read in"),
+                    ));
+                }
+                _ => vec![Cow::Borrowed(obj)],
+            };
+            let is_group = matches!(obj.shape, ShapeDesc::Group { .. });
+            // The error path, built only when there is an error.
+            let path = |j: usize| {
+                if is_group {
+                    format!("{prefix}[{i}] (scene member {j})")
+                } else {
+                    format!("{prefix}[{i}]")
+                }
+            };
+            for (primitive, member) in members.iter().enumerate() {
+                let (surface, material) = self.member(member, &|| path(primitive))?;
+                let tag = SurfaceTag {
+                    object: i as u32,
+                    primitive: if running { next_primitive } else { primitive as u32 },
+                    material,
+                };
+                next_primitive = next_primitive.saturating_add(primitive_count(&surface));
+                if surface.bounds().is_finite() {
+                    bounded.push((surface, tag));
+                } else {
+                    unbounded.push((surface, tag));
+                }
+            }
+        }
+        Ok((bounded, unbounded))
+    }
+
+    /// One object's surface and material index.
+    fn member(&mut self, member: &ObjectDesc, path: &dyn Fn() -> String) -> Result<(Surface, u32), BuildError> {
+        let material = match member.material.as_deref() {
+            None | Some("default") => 0,
+            Some(name) => *self.by_name.get(name).ok_or_else(|| {
+                let known: Vec<&str> = self.desc.materials.keys().map(String::as_str).collect();
+                err(
+                    format!("{}.material", path()),
+                    format!(
+                        "unknown material `{name}` (defined: {})",
+                        if known.is_empty() {
+                            "none".to_string()
+                        } else {
+                            known.join(", ")
+                        }
+                    ),
+                )
+            })?,
+        };
+        let placed = |what: &str| -> Result<Option<Transform>, BuildError> {
+            if member.transform.is_empty() {
+                return Ok(None);
+            }
+            transform(&member.transform)
+                .map(Some)
+                .map_err(|m| err(path(), format!("{what}: {m}")))
+        };
+        Ok(match &member.shape {
+            ShapeDesc::Mesh { file, smooth, data } => {
+                let data = data
+                    .as_ref()
+                    .ok_or_else(|| err(path(), format!("the mesh `{file}` was not read in")))?;
+                let t = placed("mesh")?;
+                let given = member.material.is_some().then_some(material);
+                mesh_surface(data, *smooth, t.as_ref(), given, &mut self.materials)
+                    .map_err(|m| err(path(), format!("mesh `{file}`: {m}")))?
+            }
+            ShapeDesc::Spheres { file, radius, data } => {
+                let data = data
+                    .as_ref()
+                    .ok_or_else(|| err(path(), format!("the point cloud `{file}` was not read in")))?;
+                let s = sphere_set(data, *radius).map_err(|m| err(path(), format!("spheres `{file}`: {m}")))?;
+                (placed_surface(s, placed("spheres")?), material)
+            }
+            ShapeDesc::Instance { of } => {
+                let group = self.define(of, &|| format!("{}.of", path()))?;
+                let t = placed("instance")?.unwrap_or(Transform::IDENTITY);
+                (Surface::Instance(Box::new(Instance::new(group, t))), material)
+            }
+            _ => {
+                let s = surface(member).map_err(|m| err(path(), format!("{}: {m}", member.shape.type_name())))?;
+                (s, material)
+            }
+        })
+    }
+
+    /// The group of `[define.NAME]`, built the first time it is named.
+    fn define(&mut self, name: &str, path: &dyn Fn() -> String) -> Result<Arc<Group>, BuildError> {
+        if let Some(g) = self.defines.get(name) {
+            return Ok(g.clone());
+        }
+        let Some((key, def)) = self.desc.defines.get_key_value(name) else {
+            let known: Vec<&str> = self.desc.defines.keys().map(String::as_str).collect();
+            return Err(err(
+                path(),
+                format!(
+                    "no definition `{name}` under [define] (defined: {})",
+                    if known.is_empty() {
+                        "none".to_string()
+                    } else {
+                        known.join(", ")
+                    }
+                ),
+            ));
+        };
+        if self.building.contains(&key.as_str()) {
+            let chain: Vec<&str> = self.building.iter().copied().chain([key.as_str()]).collect();
+            return Err(err(
+                path(),
+                format!("the definitions are recursive: {}", chain.join(" → ")),
+            ));
+        }
+        if def.objects.is_empty() {
+            return Err(err(format!("define.{key}"), "a definition needs at least one object"));
+        }
+        self.building.push(key);
+        let built = self.objects(&def.objects, &format!("define.{key}.objects"), None);
+        self.building.pop();
+        let (bounded, unbounded) = built?;
+        let group = Arc::new(Group::new(bounded, unbounded));
+        self.defines.insert(key, group.clone());
+        Ok(group)
+    }
+}
+
+/// How many primitives a surface numbers (a mesh's triangles, a point
+/// cloud's spheres; one for a single surface), saturating.
+fn primitive_count(s: &Surface) -> u32 {
+    let n = match s {
+        Surface::Mesh(m) => m.triangle_count(),
+        Surface::Spheres(set) => set.len(),
+        Surface::Transformed(t) => return primitive_count(&t.inner),
+        _ => 1,
+    };
+    u32::try_from(n).unwrap_or(u32::MAX)
+}
+
+/// `s` under `t`, when there is one.
+fn placed_surface(s: Surface, t: Option<Transform>) -> Surface {
+    match t {
+        Some(t) => Surface::Transformed(Box::new(Transformed::new(s, t))),
+        None => s,
     }
 }
 
@@ -440,9 +526,19 @@ fn surface(obj: &ObjectDesc) -> Result<Surface, String> {
             *apex_radius,
             *capped,
         ))),
-        ShapeDesc::Scene { .. } | ShapeDesc::Group { .. } | ShapeDesc::Mesh { .. } | ShapeDesc::Spheres { .. } => {
+        ShapeDesc::Scene { .. }
+        | ShapeDesc::Group { .. }
+        | ShapeDesc::Mesh { .. }
+        | ShapeDesc::Spheres { .. }
+        | ShapeDesc::Instance { .. } => {
             return Err("cannot be a single surface (it is expanded by the scene builder)".into());
         }
+        // TEMPORARY until the shapes land (this session).
+        ShapeDesc::Quadric { .. }
+        | ShapeDesc::Torus { .. }
+        | ShapeDesc::Superquadric { .. }
+        | ShapeDesc::BezierPatch { .. }
+        | ShapeDesc::Implicit { .. } => return Err("is not built yet".into()),
         ShapeDesc::Ellipsoid { center, radii } => {
             let m = DMat4::from_translation(v3(*center)) * DMat4::from_scale(v3(*radii));
             let t = Transform::from_matrix(m).ok_or("radii must be positive")?;

@@ -34,24 +34,23 @@ pub struct SceneDescription {
     /// The objects, in order; an object's index is its `id` in AOVs.
     #[serde(default)]
     pub objects: Vec<ObjectDesc>,
-    /// Reusable geometry for `instance` objects (not built yet; refused).
+    /// Reusable geometry for `instance` objects, by name.
     #[serde(default, rename = "define")]
-    pub defines: BTreeMap<String, IgnoredTable>,
+    pub defines: BTreeMap<String, DefineDesc>,
+}
+
+/// A named piece of geometry that `instance` objects place (`[define.NAME]`).
+#[derive(Clone, Debug, Default, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct DefineDesc {
+    /// Its objects, in their own space; an object's index is its number
+    /// within the definition.
+    #[serde(default)]
+    pub objects: Vec<ObjectDesc>,
 }
 
 fn one() -> u32 {
     1
-}
-
-/// A table that is read and kept only to be refused with a clear message.
-#[derive(Clone, Debug, Default, PartialEq)]
-pub struct IgnoredTable;
-
-impl<'de> Deserialize<'de> for IgnoredTable {
-    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
-        IgnoredAny::deserialize(d)?;
-        Ok(IgnoredTable)
-    }
 }
 
 /// Three finite numbers: a point, direction or colour.
@@ -548,6 +547,52 @@ pub enum ShapeDesc {
         /// The file's points, once read.
         data: Option<std::sync::Arc<crate::formats::ply::PlyPoints>>,
     },
+    /// General quadric Ax²+By²+Cz²+Dxy+Exz+Fyz+Gx+Hy+Iz+J = 0 clipped to a box.
+    Quadric {
+        /// [A, B, C, D, E, F, G, H, I, J].
+        coefficients: [f64; 10],
+        /// The clip box's smallest corner (object space).
+        min: V3,
+        /// The clip box's largest corner.
+        max: V3,
+    },
+    /// Torus about +Y, centred at the origin.
+    Torus {
+        /// Radius of the ring (> 0).
+        major_radius: f64,
+        /// Radius of the tube (> 0).
+        minor_radius: f64,
+    },
+    /// Barr's superellipsoid with +Y as its polar axis.
+    Superquadric {
+        /// Semi-axes a, b, c (> 0).
+        radii: V3,
+        /// [e1, e2] (> 0).
+        exponents: [f64; 2],
+    },
+    /// Bicubic Bézier patches: 16 control points given inline, or a patch
+    /// file that the reader fills into `patches`.
+    BezierPatch {
+        /// The patch file, if the patches come from one.
+        file: Option<String>,
+        /// The patches, 16 control points each, row-major (read from `file`,
+        /// or the object's `points`).
+        patches: Option<std::sync::Arc<Vec<[V3; 16]>>>,
+    },
+    /// The surface f(x, y, z) = 0 inside a box.
+    Implicit {
+        /// The expression f.
+        function: String,
+        /// The box's smallest corner (object space).
+        min: V3,
+        /// The box's largest corner.
+        max: V3,
+    },
+    /// The geometry of `[define.NAME]`, placed by this object's transform.
+    Instance {
+        /// The definition's name.
+        of: String,
+    },
     /// Objects and lights of an included scene, placed together by the
     /// including object's transform; member `i` is primitive `i` of the object.
     Group {
@@ -573,19 +618,15 @@ impl ShapeDesc {
             ShapeDesc::Scene { .. } | ShapeDesc::Group { .. } => "scene",
             ShapeDesc::Mesh { .. } => "mesh",
             ShapeDesc::Spheres { .. } => "spheres",
+            ShapeDesc::Quadric { .. } => "quadric",
+            ShapeDesc::Torus { .. } => "torus",
+            ShapeDesc::Superquadric { .. } => "superquadric",
+            ShapeDesc::BezierPatch { .. } => "bezier_patch",
+            ShapeDesc::Implicit { .. } => "implicit",
+            ShapeDesc::Instance { .. } => "instance",
         }
     }
 }
-
-/// Object types of the format that this version does not build yet.
-pub const NOT_YET_SUPPORTED: &[&str] = &[
-    "quadric",
-    "torus",
-    "superquadric",
-    "bezier_patch",
-    "implicit",
-    "instance",
-];
 
 // ---- Native (TOML/JSON) object schema -------------------------------------
 //
@@ -611,6 +652,9 @@ enum Kind {
     Uvs,
     Text,
     Transform,
+    Coefficients,
+    Exponents,
+    Bounds,
 }
 
 /// The value of one object key.
@@ -622,6 +666,8 @@ enum Value {
     Uvs(Vec<[f64; 2]>),
     Text(String),
     Transform(Vec<TransformStep>),
+    Numbers(Vec<f64>),
+    Bounds(V3, V3),
 }
 
 /// Object keys and how each is read.
@@ -646,6 +692,14 @@ const OBJECT_KEYS: &[(&str, Kind)] = &[
     ("material", Kind::Text),
     ("transform", Kind::Transform),
     ("file", Kind::Text),
+    ("coefficients", Kind::Coefficients),
+    ("bounds", Kind::Bounds),
+    ("major_radius", Kind::Positive),
+    ("minor_radius", Kind::Positive),
+    ("exponents", Kind::Exponents),
+    ("points", Kind::Points),
+    ("function", Kind::Text),
+    ("of", Kind::Text),
 ];
 
 /// Object types built by this version: (name, required keys, optional keys).
@@ -661,6 +715,12 @@ const OBJECT_TYPES: &[(&str, &[&str], &[&str])] = &[
     ("scene", &["file"], &[]),
     ("mesh", &["file"], &["smooth"]),
     ("spheres", &["file"], &["radius"]),
+    ("quadric", &["coefficients", "bounds"], &[]),
+    ("torus", &["major_radius", "minor_radius"], &[]),
+    ("superquadric", &["radii", "exponents"], &[]),
+    ("bezier_patch", &[], &["points", "file"]),
+    ("implicit", &["function", "bounds"], &[]),
+    ("instance", &["of"], &[]),
 ];
 
 /// Keys every object type accepts.
@@ -689,6 +749,13 @@ impl<'de> de::DeserializeSeed<'de> for ValueSeed {
             Kind::Uvs => uv_list(d).map(Value::Uvs),
             Kind::Text => String::deserialize(d).map(Value::Text),
             Kind::Transform => Vec::<TransformStep>::deserialize(d).map(Value::Transform),
+            Kind::Coefficients => d
+                .deserialize_seq(FixedNumbers::<10>("the coefficients [A, B, C, D, E, F, G, H, I, J]"))
+                .map(|c| Value::Numbers(c.to_vec())),
+            Kind::Exponents => exponents(d).map(|e| Value::Numbers(e.to_vec())),
+            Kind::Bounds => BoundsDesc::deserialize(d)
+                .and_then(BoundsDesc::checked)
+                .map(|b| Value::Bounds(b.min, b.max)),
         };
         r.map_err(|e| de::Error::custom(format!("`{}`: {e}", self.key)))
     }
@@ -717,11 +784,6 @@ impl<'de> de::DeserializeSeed<'de> for TypeSeed {
         let name = String::deserialize(d)?;
         if let Some(i) = OBJECT_TYPES.iter().position(|(n, _, _)| *n == name) {
             return Ok(i);
-        }
-        if NOT_YET_SUPPORTED.contains(&name.as_str()) {
-            return Err(de::Error::custom(format!(
-                "object type `{name}` is part of the scene format but is not supported by this version of raycaster yet"
-            )));
         }
         let known: Vec<&str> = OBJECT_TYPES.iter().map(|(n, _, _)| *n).collect();
         Err(de::Error::custom(format!(
@@ -824,6 +886,9 @@ fn build_object<E: de::Error>(t: usize, values: Vec<(&'static str, Value)>) -> R
     let mut numbers: BTreeMap<&str, f64> = BTreeMap::new();
     let mut lists: BTreeMap<&str, Vec<V3>> = BTreeMap::new();
     let mut uvs = None;
+    let mut numbers_list = None;
+    let mut bounds = None;
+    let mut texts: BTreeMap<&str, String> = BTreeMap::new();
     let mut capped = true;
     let mut smooth = true;
     for (key, value) in values {
@@ -841,8 +906,13 @@ fn build_object<E: de::Error>(t: usize, values: Vec<(&'static str, Value)>) -> R
             }
             Value::Uvs(u) => uvs = Some(u),
             Value::Text(s) if key == "file" => file = Some(s),
-            Value::Text(s) => material = Some(s),
+            Value::Text(s) if key == "material" => material = Some(s),
+            Value::Text(s) => {
+                texts.insert(key, s);
+            }
             Value::Transform(steps) => transform = steps,
+            Value::Numbers(x) => numbers_list = Some(x),
+            Value::Bounds(lo, hi) => bounds = Some((lo, hi)),
         }
     }
     let v = |k: &str| v3s[k];
@@ -939,6 +1009,64 @@ fn build_object<E: de::Error>(t: usize, values: Vec<(&'static str, Value)>) -> R
             radius: numbers.get("radius").copied(),
             data: None,
         },
+        "quadric" => {
+            let (min, max) = bounds.unwrap_or_default();
+            let c = numbers_list.unwrap_or_default();
+            ShapeDesc::Quadric {
+                coefficients: c.try_into().map_err(|_| E::custom("a quadric needs 10 coefficients"))?,
+                min,
+                max,
+            }
+        }
+        "torus" => ShapeDesc::Torus {
+            major_radius: n("major_radius"),
+            minor_radius: n("minor_radius"),
+        },
+        "superquadric" => {
+            let e = numbers_list.unwrap_or_default();
+            ShapeDesc::Superquadric {
+                radii: v("radii"),
+                exponents: e
+                    .try_into()
+                    .map_err(|_| E::custom("a superquadric needs 2 exponents"))?,
+            }
+        }
+        "bezier_patch" => {
+            let points = lists.remove("points");
+            match (points, file) {
+                (Some(_), Some(_)) => {
+                    return Err(E::custom("a bezier_patch takes `points` or `file`, not both"));
+                }
+                (None, None) => return Err(E::custom("a bezier_patch needs `points` (16 control points) or `file`")),
+                (Some(points), None) => {
+                    let count = points.len();
+                    let points: [V3; 16] = points.try_into().map_err(|_| {
+                        E::custom(format!(
+                            "`points`: a bezier_patch needs 16 control points (4 × 4, row by row), got {count}"
+                        ))
+                    })?;
+                    ShapeDesc::BezierPatch {
+                        file: None,
+                        patches: Some(std::sync::Arc::new(vec![points])),
+                    }
+                }
+                (None, Some(file)) => ShapeDesc::BezierPatch {
+                    file: Some(file),
+                    patches: None,
+                },
+            }
+        }
+        "implicit" => {
+            let (min, max) = bounds.unwrap_or_default();
+            ShapeDesc::Implicit {
+                function: texts.remove("function").unwrap_or_default(),
+                min,
+                max,
+            }
+        }
+        "instance" => ShapeDesc::Instance {
+            of: texts.remove("of").unwrap_or_default(),
+        },
         other => unreachable!("OBJECT_TYPES lists `{other}` but build_object does not build it"),
     };
     Ok(ObjectDesc {
@@ -1034,6 +1162,39 @@ fn positive_vec3<'de, D: Deserializer<'de>>(d: D) -> Result<V3, D::Error> {
         return Err(de::Error::custom(format!("expected three positive numbers, got {v:?}")));
     }
     Ok(v)
+}
+
+/// `exponents = [e1, e2]`, both positive.
+fn exponents<'de, D: Deserializer<'de>>(d: D) -> Result<[f64; 2], D::Error> {
+    let e = d.deserialize_seq(FixedNumbers::<2>("the exponents [e1, e2]"))?;
+    if e.iter().any(|&x| x <= 0.0) {
+        return Err(de::Error::custom(format!(
+            "superquadric exponents must be positive, got {e:?}"
+        )));
+    }
+    Ok(e)
+}
+
+/// `bounds = { min = [..], max = [..] }`.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct BoundsDesc {
+    #[serde(deserialize_with = "vec3")]
+    min: V3,
+    #[serde(deserialize_with = "vec3")]
+    max: V3,
+}
+
+impl BoundsDesc {
+    fn checked<E: de::Error>(self) -> Result<Self, E> {
+        if (0..3).any(|i| self.min[i] >= self.max[i]) {
+            return Err(E::custom(format!(
+                "bounds need min < max on every axis, got min {:?} and max {:?}",
+                self.min, self.max
+            )));
+        }
+        Ok(self)
+    }
 }
 
 fn colour<'de, D: Deserializer<'de>>(d: D) -> Result<V3, D::Error> {

@@ -4,17 +4,21 @@
 
 pub mod build;
 pub mod description;
+pub mod group;
+pub mod instance;
 pub mod mesh_build;
 
 pub use build::BuildError;
 pub use description::SceneDescription;
+pub use group::Group;
+pub use instance::Instance;
 
-use crate::accel::Bvh;
 use crate::camera::Camera;
 use crate::geometry::{Aabb, Hit, Ray};
 use crate::math::Color;
 use crate::shading::{Light, Material};
-use crate::shapes::{Candidate, Shape, Surface};
+#[cfg(doc)]
+use crate::shapes::Candidate;
 
 /// Which object, primitive and material a surface belongs to.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -57,12 +61,8 @@ pub struct Scene {
     pub materials: Vec<Material>,
     /// Lights.
     pub lights: Vec<Light>,
-    /// Bounded surfaces in BVH order.
-    surfaces: Vec<Surface>,
-    tags: Vec<SurfaceTag>,
-    bvh: Bvh,
-    /// Infinite surfaces (planes), tested by every ray.
-    unbounded: Vec<(Surface, SurfaceTag)>,
+    /// The surfaces and their BVH.
+    geometry: Group,
     /// Whether any material transmits light (shadow rays must then look
     /// past the first blocker).
     has_transmissive: bool,
@@ -78,144 +78,28 @@ impl Scene {
     /// for the winner.
     #[inline]
     pub fn intersect(&self, ray: &Ray) -> Option<(Hit, u32)> {
-        let (best, candidate) = self.closest(ray)?;
-        let (surface, tag) = self.entry(best);
-        let mut h = surface.hit_from(ray, &candidate)?;
-        h.closed = surface.is_closed();
-        h.object = tag.object;
-        h.primitive = tag.primitive + candidate.primitive;
-        let material = match surface {
-            Surface::Mesh(m) => m.material(&candidate).unwrap_or(tag.material),
-            _ => tag.material,
-        };
-        Some((h, material))
-    }
-
-    /// The surface of the closest hit along `ray` (an index into `surfaces`,
-    /// or `usize::MAX - i` for `unbounded[i]`) and its candidate.
-    #[inline]
-    fn closest(&self, ray: &Ray) -> Option<(usize, Candidate)> {
-        let mut r = *ray;
-        let mut best: Option<(usize, Candidate)> = None;
-        for (i, (s, _)) in self.unbounded.iter().enumerate() {
-            if let Some(c) = s.intersect_candidate(&r) {
-                r.t_max = c.t;
-                best = Some((usize::MAX - i, c));
-            }
-        }
-        let surfaces = &self.surfaces;
-        self.bvh
-            .traverse(&mut r, false, |i, r| match surfaces[i].intersect_candidate(r) {
-                Some(c) => {
-                    r.t_max = c.t;
-                    best = Some((i, c));
-                    true
-                }
-                None => false,
-            });
-        best
-    }
-
-    /// The surface and tag that [`Scene::closest`] names.
-    #[inline]
-    fn entry(&self, best: usize) -> (&Surface, SurfaceTag) {
-        if best < self.surfaces.len() {
-            (&self.surfaces[best], self.tags[best])
-        } else {
-            let (s, tag) = &self.unbounded[usize::MAX - best];
-            (s, *tag)
-        }
+        let (member, candidate) = self.geometry.closest(ray)?;
+        self.geometry.hit(ray, member, &candidate)
     }
 
     /// Whether anything lies along `ray` within its interval.
     #[inline]
     pub fn occluded(&self, ray: &Ray) -> bool {
-        if self.unbounded.iter().any(|(s, _)| s.occluded(ray)) {
-            return true;
-        }
-        let surfaces = &self.surfaces;
-        let mut r = *ray;
-        self.bvh.traverse(&mut r, true, |i, r| surfaces[i].occluded(r))
+        self.geometry.occluded(ray)
     }
 
     /// Like [`Scene::occluded`], trying first the surface that blocked the
-    /// previous shadow ray towards the same light (`last`, updated here):
-    /// neighbouring pixels are usually shadowed by the same object
-    /// (Haines and Greenberg's light buffer idea in its simplest form).
+    /// previous shadow ray towards the same light (`last`, updated here).
     #[inline]
     pub fn occluded_cached(&self, ray: &Ray, last: &mut u32) -> bool {
-        let surfaces = &self.surfaces;
-        if let Some(s) = surfaces.get(*last as usize) {
-            if s.occluded(ray) {
-                return true;
-            }
-        }
-        if self.unbounded.iter().any(|(s, _)| s.occluded(ray)) {
-            return true;
-        }
-        let mut r = *ray;
-        self.bvh.traverse(&mut r, true, |i, r| {
-            let hit = surfaces[i].occluded(r);
-            if hit {
-                *last = i as u32;
-            }
-            hit
-        })
+        self.geometry.occluded_cached(ray, last)
     }
 
-    /// Fraction of light that passes along the segment `ray`: 0 when an
-    /// opaque surface blocks it, else the product of `transmit` over every
-    /// interface it crosses (twice through a sphere: each surface is asked
-    /// for its [`Shape::crossings`]), the same rule as for camera rays. One
-    /// walk, in any order, stopping at the first opaque surface. `last` is
-    /// the opaque surface that blocked the previous such ray (tried first,
-    /// and updated here), as in [`Scene::occluded_cached`].
+    /// Fraction of light that passes along the segment `ray` (see
+    /// [`Group::transmittance`]); `last` caches the previous opaque blocker.
     #[inline]
     pub fn transmittance(&self, ray: &Ray, last: &mut u32) -> f64 {
-        let materials = &self.materials;
-        let (surfaces, tags) = (&self.surfaces, &self.tags);
-        if let Some(s) = surfaces.get(*last as usize) {
-            if s.occluded(ray) {
-                return 0.0;
-            }
-        }
-        let mut through = 1.0;
-        for (s, tag) in &self.unbounded {
-            if s.occluded(ray) {
-                through *= materials[tag.material as usize].transmit.min(1.0);
-            }
-        }
-        if through == 0.0 {
-            return 0.0;
-        }
-        let mut r = *ray;
-        let blocked = self.bvh.traverse(&mut r, true, |i, r| {
-            if let Surface::Mesh(mesh) = &surfaces[i] {
-                if mesh.has_triangle_materials() {
-                    // Each triangle's own material; never cached, since the
-                    // mesh may be opaque in one place and clear in another.
-                    through *= mesh.transmittance(r, |k| materials[k as usize].transmit.min(1.0));
-                    return through == 0.0;
-                }
-            }
-            let t = materials[tags[i].material as usize].transmit.min(1.0);
-            if t == 0.0 {
-                let blocks = surfaces[i].occluded(r);
-                if blocks {
-                    // Only opaque surfaces are remembered: a cached
-                    // transparent one would wrongly block the next ray.
-                    *last = i as u32;
-                }
-                return blocks;
-            }
-            through *= t.powi(surfaces[i].crossings(r) as i32);
-            false
-        });
-        if blocked {
-            0.0
-        } else {
-            through
-        }
+        self.geometry.transmittance(ray, &self.materials, 0, last)
     }
 
     /// Whether any material transmits light.
@@ -225,21 +109,26 @@ impl Scene {
 
     /// Number of surfaces (primitives) in the scene.
     pub fn surface_count(&self) -> usize {
-        self.surfaces.len() + self.unbounded.len()
+        self.geometry.surface_count()
     }
 
     /// Number of BVH nodes.
     pub fn bvh_node_count(&self) -> usize {
-        self.bvh.node_count()
+        self.geometry.bvh_node_count()
     }
 
     /// Bounds of the bounded surfaces (planes excluded).
     pub fn bounds(&self) -> Aabb {
-        self.bvh.bounds()
+        self.geometry.bounded_bounds()
     }
 
     /// Number of unbounded surfaces (planes).
     pub fn unbounded_count(&self) -> usize {
-        self.unbounded.len()
+        self.geometry.unbounded_count()
+    }
+
+    /// Number of threads in the rayon pool the scene's BVH was built in.
+    pub fn build_threads(&self) -> usize {
+        self.geometry.build_threads()
     }
 }

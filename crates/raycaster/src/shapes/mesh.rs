@@ -347,6 +347,7 @@ impl Shape for Mesh {
                         primitive: self.ids[k],
                         slot: k as u32,
                         barycentrics: [b1, b2],
+                        member: 0,
                     });
                     true
                 }

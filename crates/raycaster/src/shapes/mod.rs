@@ -28,6 +28,7 @@ pub use transformed::Transformed;
 pub use triangle::{Triangle, VertexAttributes};
 
 use crate::geometry::{Aabb, Hit, Ray};
+use crate::scene::Instance;
 use std::sync::Arc;
 
 /// What the BVH walk keeps of the closest hit so far: its distance and what
@@ -45,6 +46,8 @@ pub struct Candidate {
     pub slot: u32,
     /// Barycentrics of vertices 1 and 2 (triangles), else unused.
     pub barycentrics: [f64; 2],
+    /// For an instance: which surface of its definition was hit.
+    pub member: u32,
 }
 
 impl Candidate {
@@ -56,6 +59,7 @@ impl Candidate {
             primitive: 0,
             slot: 0,
             barycentrics: [0.0; 2],
+            member: 0,
         }
     }
 }
@@ -146,6 +150,8 @@ pub enum Surface {
     Mesh(Arc<Mesh>),
     /// See [`SphereSet`] (shared, as a mesh).
     Spheres(Arc<SphereSet>),
+    /// See [`Instance`] (boxed: it carries two matrices; its definition is shared).
+    Instance(Box<Instance>),
 }
 
 impl Shape for Surface {
@@ -162,6 +168,7 @@ impl Shape for Surface {
             Surface::Transformed(s) => s.intersect(ray),
             Surface::Mesh(s) => s.intersect(ray),
             Surface::Spheres(s) => s.intersect(ray),
+            Surface::Instance(s) => s.intersect(ray),
         }
     }
 
@@ -178,6 +185,7 @@ impl Shape for Surface {
             Surface::Transformed(s) => s.intersect_t(ray),
             Surface::Mesh(s) => s.intersect_t(ray),
             Surface::Spheres(s) => s.intersect_t(ray),
+            Surface::Instance(s) => s.intersect_t(ray),
         }
     }
 
@@ -194,6 +202,7 @@ impl Shape for Surface {
             Surface::Transformed(s) => s.occluded(ray),
             Surface::Mesh(s) => s.occluded(ray),
             Surface::Spheres(s) => s.occluded(ray),
+            Surface::Instance(s) => s.occluded(ray),
         }
     }
 
@@ -204,6 +213,7 @@ impl Shape for Surface {
             Surface::Mesh(s) => return s.intersect_candidate(ray),
             Surface::Spheres(s) => return s.intersect_candidate(ray),
             Surface::Transformed(s) => return s.intersect_candidate(ray),
+            Surface::Instance(s) => return s.intersect_candidate(ray),
             Surface::Sphere(s) => s.intersect_t(ray),
             Surface::Plane(s) => s.intersect_t(ray),
             Surface::Triangle(s) => s.intersect_t(ray),
@@ -221,6 +231,7 @@ impl Shape for Surface {
             Surface::Mesh(s) => s.hit_from(ray, candidate),
             Surface::Spheres(s) => s.hit_from(ray, candidate),
             Surface::Transformed(s) => s.hit_from(ray, candidate),
+            Surface::Instance(s) => s.hit_from(ray, candidate),
             _ => self.intersect(ray),
         }
     }
@@ -238,6 +249,7 @@ impl Shape for Surface {
             Surface::Transformed(s) => s.crossings(ray),
             Surface::Mesh(s) => s.crossings(ray),
             Surface::Spheres(s) => s.crossings(ray),
+            Surface::Instance(s) => s.crossings(ray),
         }
     }
 
@@ -248,6 +260,7 @@ impl Shape for Surface {
             Surface::Cylinder(s) => s.is_closed(),
             Surface::Cone(s) => s.is_closed(),
             Surface::Transformed(s) => s.is_closed(),
+            Surface::Instance(s) => s.is_closed(),
             Surface::Plane(_) | Surface::Triangle(_) | Surface::Polygon(_) => false,
         }
     }
@@ -264,6 +277,7 @@ impl Shape for Surface {
             Surface::Transformed(s) => s.bounds(),
             Surface::Mesh(s) => s.bounds(),
             Surface::Spheres(s) => s.bounds(),
+            Surface::Instance(s) => s.bounds(),
         }
     }
 }

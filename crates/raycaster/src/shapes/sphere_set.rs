@@ -79,6 +79,7 @@ impl Shape for SphereSet {
                         primitive: self.ids[k],
                         slot: k as u32,
                         barycentrics: [0.0; 2],
+                        member: 0,
                     });
                     true
                 }

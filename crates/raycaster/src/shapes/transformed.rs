@@ -24,45 +24,58 @@ pub struct Transformed {
 impl Transformed {
     /// Places `inner` in the world with `transform`.
     pub fn new(inner: Surface, transform: Transform) -> Self {
-        let b = inner.bounds();
-        let bounds = if b.is_finite() {
-            let corners = (0..8).map(|i| {
-                let pick = |bit: usize, axis: usize| if i & bit != 0 { b.max[axis] } else { b.min[axis] };
-                transform.point_to_world(Vec3::new(pick(1, 0), pick(2, 1), pick(4, 2)))
-            });
-            Aabb::from_points(corners)
-        } else {
-            Aabb::new(Vec3::splat(f64::NEG_INFINITY), Vec3::splat(f64::INFINITY))
-        };
         Self {
+            bounds: world_bounds(&transform, inner.bounds()),
             inner: Box::new(inner),
             gain: transform.error_gain(),
             transform,
-            bounds,
         }
     }
 
     #[inline]
     fn to_object(&self, ray: &Ray) -> Ray {
-        Ray {
-            origin: self.transform.point_to_object(ray.origin),
-            dir: self.transform.vector_to_object(ray.dir),
-            ..*ray
-        }
+        ray_to_object(&self.transform, ray)
+    }
+
+    #[inline]
+    fn to_world(&self, hit: Hit) -> Hit {
+        hit_to_world(&self.transform, self.gain, hit)
     }
 }
 
-impl Transformed {
-    /// An object-space hit brought back to world space: the point through
-    /// the transform, the normals through its inverse transpose.
-    fn to_world(&self, mut hit: Hit) -> Hit {
-        let t = &self.transform;
-        hit.point = t.point_to_world(hit.point);
-        hit.point_error = hit.point_error * self.gain + ERROR_SCALE * max_abs(hit.point);
-        hit.geometric_normal = t.normal_to_world(hit.geometric_normal).normalize();
-        hit.shading_normal = t.normal_to_world(hit.shading_normal).normalize();
-        hit
+/// The world box around object-space box `b` under `t` (infinite stays infinite).
+pub(crate) fn world_bounds(t: &Transform, b: Aabb) -> Aabb {
+    if !b.is_finite() {
+        return Aabb::new(Vec3::splat(f64::NEG_INFINITY), Vec3::splat(f64::INFINITY));
     }
+    let corners = (0..8).map(|i| {
+        let pick = |bit: usize, axis: usize| if i & bit != 0 { b.max[axis] } else { b.min[axis] };
+        t.point_to_world(Vec3::new(pick(1, 0), pick(2, 1), pick(4, 2)))
+    });
+    Aabb::from_points(corners)
+}
+
+/// `ray` in object space; the direction is not renormalised, so `t` means
+/// the same in both spaces.
+#[inline]
+pub(crate) fn ray_to_object(t: &Transform, ray: &Ray) -> Ray {
+    Ray {
+        origin: t.point_to_object(ray.origin),
+        dir: t.vector_to_object(ray.dir),
+        ..*ray
+    }
+}
+
+/// An object-space hit brought back to world space: the point through the
+/// transform, the normals through its inverse transpose, the error bound
+/// grown by the transform's `gain` plus the rounding of the mapping.
+#[inline]
+pub(crate) fn hit_to_world(t: &Transform, gain: f64, mut hit: Hit) -> Hit {
+    hit.point = t.point_to_world(hit.point);
+    hit.point_error = hit.point_error * gain + ERROR_SCALE * max_abs(hit.point);
+    hit.geometric_normal = t.normal_to_world(hit.geometric_normal).normalize();
+    hit.shading_normal = t.normal_to_world(hit.shading_normal).normalize();
+    hit
 }
 
 impl Shape for Transformed {

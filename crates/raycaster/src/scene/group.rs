@@ -1,0 +1,254 @@
+//! A group: surfaces in flat arrays with their BVH and tags. The scene's
+//! own geometry is one; each `[define]` is another, shared by its
+//! instances (the lower level of a two-level BVH).
+
+use super::SurfaceTag;
+use crate::accel::Bvh;
+use crate::geometry::{Aabb, Hit, Ray};
+use crate::shading::Material;
+use crate::shapes::{Candidate, Shape, Surface};
+
+/// Surfaces with their BVH (bounded ones) or tested by every ray (planes).
+#[derive(Debug, Default)]
+pub struct Group {
+    /// Bounded surfaces in BVH order.
+    surfaces: Vec<Surface>,
+    tags: Vec<SurfaceTag>,
+    bvh: Bvh,
+    /// Infinite surfaces (planes), tested by every ray.
+    unbounded: Vec<(Surface, SurfaceTag)>,
+}
+
+/// Which surface of a group a candidate belongs to: an index into the
+/// bounded surfaces, or `u32::MAX - i` for unbounded surface `i`.
+pub type Member = u32;
+
+impl Group {
+    /// Builds the BVH over the bounded surfaces (in the current rayon pool)
+    /// and keeps them in its order.
+    pub fn new(bounded: Vec<(Surface, SurfaceTag)>, unbounded: Vec<(Surface, SurfaceTag)>) -> Group {
+        let (bvh, order) = Bvh::build_with(bounded.len(), |i| bounded[i].0.bounds());
+        let mut slots: Vec<Option<(Surface, SurfaceTag)>> = bounded.into_iter().map(Some).collect();
+        let (surfaces, tags) = order
+            .iter()
+            .map(|&i| slots[i as usize].take().expect("BVH order is a permutation"))
+            .unzip();
+        Group {
+            surfaces,
+            tags,
+            bvh,
+            unbounded,
+        }
+    }
+
+    /// The surface of the closest hit along `ray` and its candidate.
+    #[inline]
+    pub fn closest(&self, ray: &Ray) -> Option<(Member, Candidate)> {
+        let mut r = *ray;
+        let mut best: Option<(Member, Candidate)> = None;
+        for (i, (s, _)) in self.unbounded.iter().enumerate() {
+            if let Some(c) = s.intersect_candidate(&r) {
+                r.t_max = c.t;
+                best = Some((u32::MAX - i as u32, c));
+            }
+        }
+        let surfaces = &self.surfaces;
+        self.bvh
+            .traverse(&mut r, false, |i, r| match surfaces[i].intersect_candidate(r) {
+                Some(c) => {
+                    r.t_max = c.t;
+                    best = Some((i as u32, c));
+                    true
+                }
+                None => false,
+            });
+        best
+    }
+
+    /// The surface and tag that [`Group::closest`] names.
+    #[inline]
+    pub fn entry(&self, member: Member) -> (&Surface, SurfaceTag) {
+        match self.surfaces.get(member as usize) {
+            Some(s) => (s, self.tags[member as usize]),
+            None => {
+                let (s, tag) = &self.unbounded[(u32::MAX - member) as usize];
+                (s, *tag)
+            }
+        }
+    }
+
+    /// The full hit for a candidate of [`Group::closest`] (same ray), with
+    /// its object, primitive, closedness and material. Material 0 (the
+    /// default) means "none given", which an instance's own material fills.
+    #[inline]
+    pub fn hit(&self, ray: &Ray, member: Member, candidate: &Candidate) -> Option<(Hit, u32)> {
+        let (surface, tag) = self.entry(member);
+        let (mut h, material) = match surface {
+            Surface::Instance(instance) => {
+                let (h, m) = instance.hit(ray, candidate)?;
+                (h, if m == 0 { tag.material } else { m })
+            }
+            Surface::Mesh(mesh) => {
+                let mut h = surface.hit_from(ray, candidate)?;
+                h.closed = mesh.closed();
+                (h, mesh.material(candidate).unwrap_or(tag.material))
+            }
+            _ => {
+                let mut h = surface.hit_from(ray, candidate)?;
+                h.closed = surface.is_closed();
+                (h, tag.material)
+            }
+        };
+        h.object = tag.object;
+        h.primitive = tag.primitive + candidate.primitive;
+        Some((h, material))
+    }
+
+    /// Whether anything lies along `ray` within its interval.
+    #[inline]
+    pub fn occluded(&self, ray: &Ray) -> bool {
+        if self.unbounded.iter().any(|(s, _)| s.occluded(ray)) {
+            return true;
+        }
+        let surfaces = &self.surfaces;
+        let mut r = *ray;
+        self.bvh.traverse(&mut r, true, |i, r| surfaces[i].occluded(r))
+    }
+
+    /// Like [`Group::occluded`], trying first the surface that blocked the
+    /// previous shadow ray towards the same light (`last`, updated here):
+    /// neighbouring pixels are usually shadowed by the same object
+    /// (Haines and Greenberg's light buffer idea in its simplest form).
+    #[inline]
+    pub fn occluded_cached(&self, ray: &Ray, last: &mut u32) -> bool {
+        let surfaces = &self.surfaces;
+        if let Some(s) = surfaces.get(*last as usize) {
+            if s.occluded(ray) {
+                return true;
+            }
+        }
+        if self.unbounded.iter().any(|(s, _)| s.occluded(ray)) {
+            return true;
+        }
+        let mut r = *ray;
+        self.bvh.traverse(&mut r, true, |i, r| {
+            let hit = surfaces[i].occluded(r);
+            if hit {
+                *last = i as u32;
+            }
+            hit
+        })
+    }
+
+    /// Fraction of light that passes along the segment `ray`: 0 when an
+    /// opaque surface blocks it, else the product of `transmit` over every
+    /// interface it crosses (twice through a sphere: each surface is asked
+    /// for its [`Shape::crossings`]), the same rule as for camera rays. One
+    /// walk, in any order, stopping at the first opaque surface. Members
+    /// with the default material take `fallback` (an instance's material).
+    /// `last` is the opaque surface that blocked the previous such ray
+    /// (tried first, and updated here), as in [`Group::occluded_cached`].
+    #[inline]
+    pub fn transmittance(&self, ray: &Ray, materials: &[Material], fallback: u32, last: &mut u32) -> f64 {
+        let (surfaces, tags) = (&self.surfaces, &self.tags);
+        let transmit = |m: u32| {
+            let m = if m == 0 { fallback } else { m };
+            materials[m as usize].transmit.min(1.0)
+        };
+        if let Some(s) = surfaces.get(*last as usize) {
+            if s.occluded(ray) {
+                return 0.0;
+            }
+        }
+        let mut through = 1.0;
+        for (s, tag) in &self.unbounded {
+            through *= match s {
+                Surface::Instance(instance) => {
+                    instance.transmittance(ray, materials, effective(tag.material, fallback))
+                }
+                _ if s.occluded(ray) => transmit(tag.material),
+                _ => 1.0,
+            };
+        }
+        if through == 0.0 {
+            return 0.0;
+        }
+        let mut r = *ray;
+        let blocked = self.bvh.traverse(&mut r, true, |i, r| {
+            match &surfaces[i] {
+                Surface::Instance(instance) => {
+                    through *= instance.transmittance(r, materials, effective(tags[i].material, fallback));
+                    return through == 0.0;
+                }
+                Surface::Mesh(mesh) if mesh.has_triangle_materials() => {
+                    // Each triangle's own material; never cached, since the
+                    // mesh may be opaque in one place and clear in another.
+                    through *= mesh.transmittance(r, |k| materials[k as usize].transmit.min(1.0));
+                    return through == 0.0;
+                }
+                _ => {}
+            }
+            let t = transmit(tags[i].material);
+            if t == 0.0 {
+                let blocks = surfaces[i].occluded(r);
+                if blocks {
+                    // Only opaque surfaces are remembered: a cached
+                    // transparent one would wrongly block the next ray.
+                    *last = i as u32;
+                }
+                return blocks;
+            }
+            through *= t.powi(surfaces[i].crossings(r) as i32);
+            false
+        });
+        if blocked {
+            0.0
+        } else {
+            through
+        }
+    }
+
+    /// Number of surfaces, bounded and unbounded.
+    pub fn surface_count(&self) -> usize {
+        self.surfaces.len() + self.unbounded.len()
+    }
+
+    /// Number of unbounded surfaces (planes).
+    pub fn unbounded_count(&self) -> usize {
+        self.unbounded.len()
+    }
+
+    /// Number of BVH nodes.
+    pub fn bvh_node_count(&self) -> usize {
+        self.bvh.node_count()
+    }
+
+    /// Threads of the pool the BVH was built in.
+    pub fn build_threads(&self) -> usize {
+        self.bvh.build_threads()
+    }
+
+    /// Bounds of the bounded surfaces; infinite when there is an unbounded one.
+    pub fn bounds(&self) -> Aabb {
+        if self.unbounded.is_empty() {
+            self.bvh.bounds()
+        } else {
+            Aabb::new(glam::DVec3::splat(f64::NEG_INFINITY), glam::DVec3::splat(f64::INFINITY))
+        }
+    }
+
+    /// Bounds of the bounded surfaces only.
+    pub fn bounded_bounds(&self) -> Aabb {
+        self.bvh.bounds()
+    }
+}
+
+/// A member's material, or the enclosing instance's when it has none.
+#[inline]
+fn effective(material: u32, fallback: u32) -> u32 {
+    if material == 0 {
+        fallback
+    } else {
+        material
+    }
+}
