@@ -133,7 +133,7 @@ impl Scene {
             building: Vec::new(),
         };
         let mut lights = lights;
-        let (bounded, unbounded) = builder.objects(&desc.objects, "objects", Some(&mut lights))?;
+        let ((bounded, unbounded), _) = builder.objects(&desc.objects, "objects", Some(&mut lights))?;
         let materials = builder.materials;
         let geometry = Group::new(bounded, unbounded);
         let has_transmissive = materials.iter().any(|m| m.transmit > 0.0);
@@ -185,7 +185,7 @@ impl<'a> Builder<'a> {
         objects: &'a [ObjectDesc],
         prefix: &str,
         mut lights: Option<&mut Vec<Light>>,
-    ) -> Result<Surfaces, BuildError> {
+    ) -> Result<(Surfaces, u32), BuildError> {
         let running = lights.is_none();
         let mut next_primitive = 0u32;
         let mut bounded: Vec<(Surface, SurfaceTag)> = Vec::with_capacity(objects.len());
@@ -248,7 +248,7 @@ impl<'a> Builder<'a> {
                 }
             }
         }
-        Ok((bounded, unbounded))
+        Ok(((bounded, unbounded), next_primitive))
     }
 
     /// One object's surface and material index.
@@ -339,8 +339,8 @@ impl<'a> Builder<'a> {
         self.building.push(key);
         let built = self.objects(&def.objects, &format!("define.{key}.objects"), None);
         self.building.pop();
-        let (bounded, unbounded) = built?;
-        let group = Arc::new(Group::new(bounded, unbounded));
+        let ((bounded, unbounded), count) = built?;
+        let group = Arc::new(Group::new(bounded, unbounded).with_primitive_count(count));
         self.defines.insert(key, group.clone());
         Ok(group)
     }
@@ -353,6 +353,7 @@ fn primitive_count(s: &Surface) -> u32 {
         Surface::Mesh(m) => m.triangle_count(),
         Surface::Spheres(set) => set.len(),
         Surface::Transformed(t) => return primitive_count(&t.inner),
+        Surface::Instance(i) => return i.group().primitive_count(),
         _ => 1,
     };
     u32::try_from(n).unwrap_or(u32::MAX)

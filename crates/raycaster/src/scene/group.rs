@@ -17,6 +17,8 @@ pub struct Group {
     bvh: Bvh,
     /// Infinite surfaces (planes), tested by every ray.
     unbounded: Vec<(Surface, SurfaceTag)>,
+    /// How many primitives the group numbers (see [`Group::with_primitive_count`]).
+    primitive_count: u32,
 }
 
 /// Which surface of a group a candidate belongs to: an index into the
@@ -38,7 +40,21 @@ impl Group {
             tags,
             bvh,
             unbounded,
+            primitive_count: 0,
         }
+    }
+
+    /// The same group, numbering `n` primitives (a definition's triangles,
+    /// spheres, ... in order: what an instance of it counts for in the
+    /// definition around it).
+    pub fn with_primitive_count(mut self, n: u32) -> Group {
+        self.primitive_count = n;
+        self
+    }
+
+    /// How many primitives the group numbers.
+    pub fn primitive_count(&self) -> u32 {
+        self.primitive_count
     }
 
     /// The surface of the closest hit along `ray` and its candidate.

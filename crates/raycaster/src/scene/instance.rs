@@ -57,6 +57,11 @@ impl Instance {
         Some((hit_to_world(&self.transform, self.gain, h), material))
     }
 
+    /// The definition.
+    pub fn group(&self) -> &Group {
+        &self.group
+    }
+
     /// Fraction of light passing along `ray` through this instance's
     /// surfaces; members without a material take `fallback`.
     pub fn transmittance(&self, ray: &Ray, materials: &[Material], fallback: u32) -> f64 {
