@@ -1,4 +1,31 @@
 //! Polynomial root solvers used by the closed-form intersection routines.
+//!
+//! Quadratics have a closed form ([`solve_quadratic`]). Cubics and quartics
+//! ([`solve_cubic`], [`solve_quartic`], and [`cubic_roots_in`] /
+//! [`quartic_roots_in`] for roots in a given interval) use *bracketed
+//! Newton on monotone pieces*: the derivative's real roots (found the same
+//! way, one degree down, ending at the closed-form quadratic) split the
+//! interval into pieces on which the polynomial is monotone, so each piece
+//! holds at most one root. A piece whose ends have opposite signs holds
+//! exactly one, found by Newton's method kept inside the bracket (a step
+//! that would leave it, or would not shrink fast enough, is replaced by
+//! bisection, as in Numerical Recipes' `rtsafe`), so it converges to the
+//! last ulps and never escapes or diverges.
+//!
+//! Guarantees: a sign change of the polynomial between two points of the
+//! interval whose values exceed the rounding-error bound of Horner's rule
+//! (`4n·ε·Σ|cᵢ||t|ⁱ`) is never missed: there is a root of the computed
+//! polynomial in between and it is reported, accurate to a few ulps for a
+//! simple root. A double root (a tangent ray) is the value at a critical
+//! point: when the polynomial there is within the rounding bound of zero
+//! and does not change sign across it, that point is reported twice (with
+//! its multiplicity, like [`solve_quadratic`]'s `(3, 3)`); it is then found
+//! to the accuracy of the critical point (a few ulps), not only to √ε. A
+//! pair of roots closer together than the rounding noise can resolve is
+//! reported as such a double root, or missed when the computed values at
+//! the critical point between them stay clear of zero on the wrong side;
+//! either way their distance from tangency is below rounding. Roots of
+//! odd multiplicity ≥ 3 are reported once. No allocation: fixed arrays.
 
 /// Real roots of `a t² + b t + c = 0`, smaller first.
 ///
@@ -30,6 +57,289 @@ pub fn solve_quadratic(a: f64, b: f64, c: f64) -> Option<(f64, f64)> {
     Some(if t0 <= t1 { (t0, t1) } else { (t1, t0) })
 }
 
+/// Real roots of `c[0] t³ + c[1] t² + c[2] t + c[3] = 0`, ascending, with
+/// the count (see the module doc for the method and its guarantees). A zero
+/// leading coefficient solves the quadratic (or linear) equation instead.
+pub fn solve_cubic(c: [f64; 4]) -> ([f64; 3], usize) {
+    match root_bound(&c) {
+        Some(b) => cubic_roots_in(c, -b, b),
+        None => {
+            let mut out = [0.0; 3];
+            let n = quadratic_roots_in(c[1], c[2], c[3], f64::NEG_INFINITY, f64::INFINITY, &mut out);
+            (out, n)
+        }
+    }
+}
+
+/// Real roots of `c[0] t⁴ + c[1] t³ + c[2] t² + c[3] t + c[4] = 0`,
+/// ascending, with the count (double roots twice; see the module doc). A
+/// zero leading coefficient solves the cubic instead; so does a leading
+/// coefficient so small that the bound on the roots overflows (the root it
+/// adds lies beyond the range of `f64`).
+pub fn solve_quartic(c: [f64; 5]) -> ([f64; 4], usize) {
+    match root_bound(&c) {
+        Some(b) => quartic_roots_in(c, -b, b),
+        None => {
+            let (r, n) = solve_cubic([c[1], c[2], c[3], c[4]]);
+            (widen(r), n)
+        }
+    }
+}
+
+/// Real roots in `[lo, hi]` of the cubic `c` (as [`solve_cubic`]),
+/// ascending. An empty interval (`lo > hi`, or NaN) has none.
+pub fn cubic_roots_in(c: [f64; 4], lo: f64, hi: f64) -> ([f64; 3], usize) {
+    let mut out = [0.0; 3];
+    if !(lo <= hi) {
+        return (out, 0);
+    }
+    let c = normalized(c);
+    if c[0] == 0.0 {
+        let n = quadratic_roots_in(c[1], c[2], c[3], lo, hi, &mut out);
+        return (out, n);
+    }
+    // Critical points: the derivative's roots, in closed form.
+    let mut crit = [0.0; 2];
+    let mut m = 0;
+    if let Some((a, b)) = solve_quadratic(3.0 * c[0], 2.0 * c[1], c[2]) {
+        for x in [a, b] {
+            if x > lo && x < hi && (m == 0 || x > crit[m - 1]) {
+                crit[m] = x;
+                m += 1;
+            }
+        }
+    }
+    let n = roots_on_monotone_pieces(&c, &crit[..m], lo, hi, &mut out);
+    (out, n)
+}
+
+/// Real roots in `[lo, hi]` of the quartic `c` (as [`solve_quartic`]),
+/// ascending, double roots twice. An empty interval has none. Bounded
+/// intervals are what the intersection routines pass: only the roots in
+/// the ray's clipped interval are searched for.
+pub fn quartic_roots_in(c: [f64; 5], lo: f64, hi: f64) -> ([f64; 4], usize) {
+    let mut out = [0.0; 4];
+    if !(lo <= hi) {
+        return (out, 0);
+    }
+    let c = normalized(c);
+    if c[0] == 0.0 {
+        let (r, n) = cubic_roots_in([c[1], c[2], c[3], c[4]], lo, hi);
+        return (widen(r), n);
+    }
+    let derivative = [4.0 * c[0], 3.0 * c[1], 2.0 * c[2], c[3]];
+    let (all, k) = cubic_roots_in(derivative, lo, hi);
+    // Strictly inside and distinct (the cubic reports double roots twice).
+    let mut crit = [0.0; 3];
+    let mut m = 0;
+    for &x in &all[..k] {
+        if x > lo && x < hi && (m == 0 || x > crit[m - 1]) {
+            crit[m] = x;
+            m += 1;
+        }
+    }
+    let n = roots_on_monotone_pieces(&c, &crit[..m], lo, hi, &mut out);
+    (out, n)
+}
+
+/// A bound `B` with every root in `(−B, B)` (Fujiwara's, widened by 1 %),
+/// or `None` when the leading coefficient is zero or too small for `B` to
+/// be finite. For `c[0] tⁿ = 0` (every other coefficient zero) it is 1.
+fn root_bound(c: &[f64]) -> Option<f64> {
+    let n = c.len() - 1;
+    let lead = c[0];
+    if lead == 0.0 {
+        return None;
+    }
+    let mut b = 0.0f64;
+    for (k, &ck) in c.iter().enumerate().skip(1) {
+        let ratio = (ck / lead).abs() / if k == n { 2.0 } else { 1.0 };
+        b = b.max(ratio.powf(1.0 / k as f64));
+    }
+    let b = 2.02 * b;
+    if !b.is_finite() {
+        return None;
+    }
+    Some(if b > 0.0 { b } else { 1.0 })
+}
+
+/// The coefficients scaled by a power of two (exactly, so the roots do not
+/// change) to make the largest about 1: the squares and products of the
+/// derivative's quadratic then neither overflow nor underflow.
+fn normalized<const N: usize>(c: [f64; N]) -> [f64; N] {
+    let largest = c.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+    if largest == 0.0 || !largest.is_finite() {
+        return c;
+    }
+    let exponent = (largest.log2().floor() as i32).clamp(-1020, 1020);
+    let scale = 2f64.powi(-exponent);
+    c.map(|x| x * scale)
+}
+
+/// Three roots as four (the last slot unused).
+fn widen(r: [f64; 3]) -> [f64; 4] {
+    [r[0], r[1], r[2], 0.0]
+}
+
+/// Roots of `a t² + b t + c` in `[lo, hi]` into `out`, ascending; the
+/// linear equation when `a == 0`. Returns the count.
+fn quadratic_roots_in(a: f64, b: f64, c: f64, lo: f64, hi: f64, out: &mut [f64]) -> usize {
+    let mut n = 0;
+    let mut keep = |x: f64| {
+        if x >= lo && x <= hi {
+            out[n] = x;
+            n += 1;
+        }
+    };
+    if a == 0.0 {
+        if b != 0.0 {
+            keep(-c / b);
+        }
+    } else if let Some((x0, x1)) = solve_quadratic(a, b, c) {
+        keep(x0);
+        keep(x1);
+    }
+    n
+}
+
+/// Value, derivative and a bound on the rounding error of the value, of the
+/// polynomial `c` (highest degree first) at `t`, by Horner's rule. The bound
+/// is `4n·ε·Σ|cᵢ||t|ⁱ`, twice the textbook `γ₂ₙ` bound (Higham, "Accuracy
+/// and Stability of Numerical Algorithms", §5.1), which leaves room for
+/// coefficients that are themselves a few roundings off.
+#[inline]
+pub(crate) fn horner(c: &[f64], t: f64) -> (f64, f64, f64) {
+    let (mut p, mut dp, mut size) = (c[0], 0.0, c[0].abs());
+    let at = t.abs();
+    for &ck in &c[1..] {
+        dp = dp * t + p;
+        p = p * t + ck;
+        size = size * at + ck.abs();
+    }
+    let n = (c.len() - 1) as f64;
+    (p, dp, 4.0 * n * f64::EPSILON * size)
+}
+
+/// The sign of `c` at `t`: ±1, or 0 when the value is within its rounding
+/// bound of zero.
+#[inline]
+fn sign_at(c: &[f64], t: f64) -> i8 {
+    let (p, _, bound) = horner(c, t);
+    if p.abs() <= bound || !p.is_finite() {
+        0
+    } else if p > 0.0 {
+        1
+    } else {
+        -1
+    }
+}
+
+/// The roots of `c` in `[lo, hi]`, given its critical points in `(lo, hi)`
+/// (sorted, distinct), into `out` (ascending); returns the count.
+///
+/// Between consecutive knots (`lo`, the critical points, `hi`) the
+/// polynomial is monotone: a piece whose ends have opposite signs holds one
+/// root, found by [`bracketed_newton`]; a knot whose value is zero within
+/// rounding is a root itself, counted twice at a critical point where the
+/// sign does not change across it (a double root).
+fn roots_on_monotone_pieces(c: &[f64], crit: &[f64], lo: f64, hi: f64, out: &mut [f64]) -> usize {
+    let mut knots = [0.0; 5];
+    let mut signs = [0i8; 5];
+    let mut k = 0;
+    let mut add = |x: f64, knots: &mut [f64; 5], signs: &mut [i8; 5]| {
+        knots[k] = x;
+        signs[k] = sign_at(c, x);
+        k += 1;
+    };
+    add(lo, &mut knots, &mut signs);
+    for &x in crit {
+        add(x, &mut knots, &mut signs);
+    }
+    if hi > lo {
+        add(hi, &mut knots, &mut signs);
+    }
+    let mut n = 0;
+    let mut push = |x: f64, n: &mut usize| {
+        if *n < out.len() {
+            out[*n] = x;
+            *n += 1;
+        }
+    };
+    for i in 0..k {
+        if signs[i] == 0 {
+            push(knots[i], &mut n);
+            let interior = i > 0 && i + 1 < k;
+            if interior && signs[i - 1] != 0 && signs[i - 1] == signs[i + 1] {
+                push(knots[i], &mut n);
+            }
+        } else if i + 1 < k && signs[i + 1] == -signs[i] {
+            push(bracketed_newton(c, knots[i], knots[i + 1], signs[i]), &mut n);
+        }
+    }
+    n
+}
+
+/// Most iterations of [`bracketed_newton`]. Its bisection ([`split`]), done
+/// at least every third step, first halves the exponent range (at most 11
+/// splits for any `f64` bracket), then the mantissa (at most 53 more), so
+/// 3 × 64 steps reach the last ulp; Newton steps converge quadratically
+/// once close, in a handful of steps.
+const MAX_ITERATIONS: usize = 200;
+
+/// A point strictly inside `(a, b)` (a < b) that halves the bracket: 0 when
+/// it straddles zero, the geometric mean when the ends differ by more than
+/// a factor 4 (so a bracket such as [1e-300, 1e150] shrinks by exponents,
+/// not by 500 halvings), else the midpoint.
+#[inline]
+fn split(a: f64, b: f64) -> f64 {
+    if a < 0.0 && b > 0.0 {
+        return 0.0;
+    }
+    // Both ends on one side of zero (one may be zero): magnitudes and side.
+    let (near, far, side) = if b <= 0.0 { (-b, -a, -1.0) } else { (a, b, 1.0) };
+    let near = near.max(f64::MIN_POSITIVE);
+    if far > 4.0 * near {
+        side * (near.sqrt() * far.sqrt())
+    } else {
+        0.5 * (a + b)
+    }
+}
+
+/// The root of `c` in `(a, b)`, where `c` has sign `sign_a` (±1) at `a` and
+/// the opposite sign at `b`: Newton's method kept inside the shrinking
+/// bracket, with a bisection whenever a Newton step would leave it or would
+/// not at least halve the previous step (so the bracket shrinks at least
+/// geometrically), and a bisection every third step in any case. Stops when
+/// the step falls below an ulp or the bracket cannot shrink further.
+fn bracketed_newton(c: &[f64], mut a: f64, mut b: f64, sign_a: i8) -> f64 {
+    let rising = sign_a < 0;
+    let mut x = split(a, b);
+    let mut last_step = b - a;
+    for i in 0..MAX_ITERATIONS {
+        let (p, dp, _) = horner(c, x);
+        if p == 0.0 {
+            return x;
+        }
+        // Keep the root between a (sign_a side) and b.
+        if (p > 0.0) == rising {
+            b = x;
+        } else {
+            a = x;
+        }
+        let newton = x - p / dp;
+        // Every third step splits regardless: far from a root Newton may
+        // creep (halving x each step on t⁴), and the split bounds the count.
+        let step_ok = i % 3 != 2 && newton > a && newton < b && (2.0 * (newton - x)).abs() <= last_step.abs();
+        let next = if step_ok { newton } else { split(a, b) };
+        last_step = next - x;
+        if next == x || next <= a || next >= b {
+            return x;
+        }
+        x = next;
+    }
+    x
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -55,5 +365,156 @@ mod tests {
         // (t - 3)² = t² - 6t + 9
         let (t0, t1) = solve_quadratic(1.0, -6.0, 9.0).unwrap();
         assert_eq!((t0, t1), (3.0, 3.0));
+    }
+
+    /// Coefficients (highest first) of the monic polynomial with these roots.
+    fn from_roots<const N: usize>(roots: [f64; N]) -> Vec<f64> {
+        let mut c = vec![1.0];
+        for r in roots {
+            let mut next = vec![0.0; c.len() + 1];
+            for (i, &ci) in c.iter().enumerate() {
+                next[i] += ci;
+                next[i + 1] -= ci * r;
+            }
+            c = next;
+        }
+        c
+    }
+
+    fn quartic(roots: [f64; 4]) -> [f64; 5] {
+        from_roots(roots).try_into().unwrap()
+    }
+
+    fn assert_roots(found: &[f64], expected: &[f64], rel: f64) {
+        assert_eq!(found.len(), expected.len(), "{found:?} vs {expected:?}");
+        for (f, e) in found.iter().zip(expected) {
+            assert!((f - e).abs() <= rel * e.abs().max(1.0), "{found:?} vs {expected:?}");
+        }
+    }
+
+    #[test]
+    fn cubic_known_roots() {
+        let (r, n) = solve_cubic([1.0, -6.0, 11.0, -6.0]);
+        assert_roots(&r[..n], &[1.0, 2.0, 3.0], 1e-14);
+        // t³ − 1: one real root.
+        let (r, n) = solve_cubic([1.0, 0.0, 0.0, -1.0]);
+        assert_roots(&r[..n], &[1.0], 1e-15);
+        // (t − 2)³: a triple root, once, to ∛ε.
+        let (r, n) = solve_cubic([1.0, -6.0, 12.0, -8.0]);
+        assert!(n >= 1 && r[..n].iter().all(|x| (x - 2.0).abs() < 1e-4), "{:?}", &r[..n]);
+        // Leading zero: the quadratic 2t² − 8.
+        let (r, n) = solve_cubic([0.0, 2.0, 0.0, -8.0]);
+        assert_roots(&r[..n], &[-2.0, 2.0], 1e-15);
+        // Negative leading coefficient, scaled: −1e-7 (t+1)(t−1)(t−5).
+        let c: Vec<f64> = from_roots([-1.0, 1.0, 5.0]).iter().map(|x| -1e-7 * x).collect();
+        let (r, n) = solve_cubic(c.try_into().unwrap());
+        assert_roots(&r[..n], &[-1.0, 1.0, 5.0], 1e-13);
+    }
+
+    #[test]
+    fn quartic_simple_and_no_roots() {
+        let (r, n) = solve_quartic(quartic([1.0, 2.0, 3.0, 4.0]));
+        assert_roots(&r[..n], &[1.0, 2.0, 3.0, 4.0], 1e-13);
+        // (t² + 1)(t² + 4)
+        assert_eq!(solve_quartic([1.0, 0.0, 5.0, 0.0, 4.0]).1, 0);
+        // (t² + 1)(t − 2)(t + 3): two of four real.
+        let (r, n) = solve_quartic([1.0, 1.0, -5.0, 1.0, -6.0]);
+        assert_roots(&r[..n], &[-3.0, 2.0], 1e-14);
+        // Leading zero: the cubic.
+        let (r, n) = solve_quartic([0.0, 1.0, -6.0, 11.0, -6.0]);
+        assert_roots(&r[..n], &[1.0, 2.0, 3.0], 1e-14);
+    }
+
+    #[test]
+    fn quartic_close_roots_are_separated() {
+        let (r, n) = solve_quartic(quartic([1.0, 1.0 + 1e-6, 3.0, -2.0]));
+        // The coefficients' own rounding moves the close pair by ~1e-10.
+        assert_roots(&r[..n], &[-2.0, 1.0, 1.0 + 1e-6, 3.0], 1e-9);
+        assert!(r[2] > r[1]);
+    }
+
+    #[test]
+    fn quartic_double_root_reported_twice() {
+        // (t − 1)²(t − 3)(t + 2), exact in binary.
+        let (r, n) = solve_quartic(quartic([1.0, 1.0, 3.0, -2.0]));
+        assert_roots(&r[..n], &[-2.0, 1.0, 1.0, 3.0], 1e-14);
+        // (t − 0.1)²(t − 0.7)(t + 0.3): the double root is not exact in
+        // binary; it is found at the critical point, far better than √ε.
+        let (r, n) = solve_quartic(quartic([0.1, 0.1, 0.7, -0.3]));
+        assert_roots(&r[..n], &[-0.3, 0.1, 0.1, 0.7], 1e-12);
+        // Two double roots: (t − 2)²(t + 1)².
+        let (r, n) = solve_quartic(quartic([2.0, 2.0, -1.0, -1.0]));
+        assert_roots(&r[..n], &[-1.0, -1.0, 2.0, 2.0], 1e-14);
+    }
+
+    #[test]
+    fn quartic_roots_of_very_different_magnitudes() {
+        let roots = [1e-3, 1.0, 1e3, 1e6];
+        let (r, n) = solve_quartic(quartic(roots));
+        assert_eq!(n, 4);
+        for (f, e) in r.iter().zip(roots) {
+            assert!((f - e).abs() <= 1e-12 * e, "{r:?}");
+        }
+        // Scaled coefficients (a huge leading one) change nothing.
+        let c = quartic([-5e-4, 2e-4, 7.0, 3e5]).map(|x| x * 1e200);
+        let (r, n) = solve_quartic(c);
+        assert_roots(&r[..n], &[-5e-4, 2e-4, 7.0, 3e5], 1e-12);
+        // A tiny leading coefficient: t(1e-30 t³ + ... ) keeps the moderate roots.
+        let (r, n) = solve_quartic([1e-300, 0.0, 1.0, -3.0, 2.0]);
+        assert_roots(&r[..n], &[1.0, 2.0], 1e-14);
+    }
+
+    #[test]
+    fn quartic_roots_in_an_interval_only() {
+        let c = quartic([1.0, 2.0, 3.0, 4.0]);
+        let (r, n) = quartic_roots_in(c, 1.5, 3.5);
+        assert_roots(&r[..n], &[2.0, 3.0], 1e-14);
+        // Ends on roots count them; an empty interval has none.
+        let (r, n) = quartic_roots_in(c, 2.0, 3.0);
+        assert_roots(&r[..n], &[2.0, 3.0], 1e-14);
+        assert_eq!(quartic_roots_in(c, 3.0, 2.0).1, 0);
+        assert_eq!(quartic_roots_in(c, f64::NAN, 2.0).1, 0);
+        let (r, n) = quartic_roots_in(c, 2.5, 2.5);
+        assert_eq!((n, r[0]), (0, 0.0));
+    }
+
+    /// Every reported root has a residual within Horner's bound; every
+    /// sign change between dense samples (clear of the rounding bound) has
+    /// a reported root between them.
+    #[test]
+    fn random_quartics_miss_no_sign_change() {
+        let mut seed = 12345u64;
+        let mut rnd = || {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        for _ in 0..2000 {
+            let scale = 10f64.powf(rnd() * 8.0);
+            let c = [1.0, rnd() * 10.0, rnd() * 30.0, rnd() * 50.0, rnd() * 20.0].map(|x| x * scale);
+            let (r, n) = quartic_roots_in(c, -6.0, 6.0);
+            for &x in &r[..n] {
+                let (p, dp, bound) = horner(&c, x);
+                // A simple root within a few ulps of x; a double root within √bound.
+                let ok = p.abs() <= bound || (p / dp).abs() <= 8.0 * f64::EPSILON * x.abs().max(1.0);
+                assert!(ok, "{c:?}: root {x}, p {p}, bound {bound}");
+            }
+            let samples = 4000;
+            let at = |i: usize| -6.0 + 12.0 * i as f64 / samples as f64;
+            let mut prev = (at(0), horner(&c, at(0)));
+            for i in 1..=samples {
+                let x = at(i);
+                let h = horner(&c, x);
+                let clear = prev.1 .0.abs() > prev.1 .2 && h.0.abs() > h.2;
+                if clear && (prev.1 .0 > 0.0) != (h.0 > 0.0) {
+                    assert!(
+                        r[..n].iter().any(|&root| root >= prev.0 && root <= x),
+                        "{c:?}: sign change in [{}, {x}] missed: {:?}",
+                        prev.0,
+                        &r[..n]
+                    );
+                }
+                prev = (x, h);
+            }
+        }
     }
 }
