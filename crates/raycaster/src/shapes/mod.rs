@@ -6,13 +6,16 @@
 //! line in each of its `match`es.
 
 pub mod aabox;
+mod box_clip;
 pub mod cone;
 pub mod cylinder;
 pub mod mesh;
 pub mod plane;
 pub mod polygon;
+// pub mod quadric;
 pub mod sphere;
 pub mod sphere_set;
+pub mod torus;
 pub mod transformed;
 pub mod triangle;
 
@@ -22,8 +25,10 @@ pub use cylinder::Cylinder;
 pub use mesh::{Mesh, MeshError, MeshParts};
 pub use plane::Plane;
 pub use polygon::Polygon;
+// pub use quadric::Quadric;
 pub use sphere::Sphere;
 pub use sphere_set::SphereSet;
+pub use torus::Torus;
 pub use transformed::Transformed;
 pub use triangle::{Triangle, VertexAttributes};
 

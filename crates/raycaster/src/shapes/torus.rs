@@ -1,0 +1,547 @@
+//! Torus: the points at distance `minor_radius` (r) from the circle of
+//! radius `major_radius` (R) in the XZ plane about the origin (Y is the
+//! axis of revolution), the zero set of
+//! `f(p) = (|p|² + R² − r²)² − 4R²(x² + z²)`, solid where `f < 0`.
+//!
+//! Method: the ray is clipped to the bounding box first (most rays stop
+//! there); its origin is moved to where the clipped interval starts (the
+//! box entry or `t_min`), its direction normalised and lengths divided by
+//! `R + r`, so the quartic's coefficients are of order 1 whatever the
+//! torus's size, its distance from the ray origin or the direction's
+//! length. `f(origin)`, the constant coefficient, is evaluated factored as
+//! `(d₁² − r²)(d₂² − r²)`, `d₁, d₂` the distances to the nearest and
+//! farthest points of the core circle, each factor as `(d − r)(d + r)`, so
+//! a ray starting on the surface keeps its digits. The quartic is solved
+//! only on the clipped interval by [`quartic_roots_in`] (bracketed Newton
+//! on the pieces between the derivative's roots, see `math::roots`), which
+//! already polishes each root to the last ulps on this shifted quartic.
+//!
+//! Guarantees (from the solver): every simple crossing whose quartic
+//! values on either side clear Horner's rounding bound (about 16ε in
+//! these units, i.e. a ray more than a few ulps of `R + r` inside the
+//! tube) is found; a tangent ray (double root, e.g. grazing the outer
+//! equator or along the top circle) is found at the critical point of the
+//! quartic, accurate to a few ulps, and counted twice by `crossings`; a
+//! ray that misses the tube by more than about ε·(R + r) misses. The
+//! sphere-tracing fallback is not used. A spindle torus (r > R) is the
+//! whole zero set: the outer "apple" and the inner "lemon" surface (a
+//! cavity, `f > 0` inside it) meeting at the two apexes `(0, ±√(r² − R²),
+//! 0)`; a ray along the axis touches the apexes (double roots).
+//!
+//! The normal is the normalised gradient of `f` (outward from the solid),
+//! computed geometrically: on the ring (apple) part `(p − c)/|p − c|` with
+//! `c` the nearest core point, on the lemon part `−(p − c′)/|p − c′|` with
+//! `c′` the farthest, which is the gradient's direction there; at a
+//! spindle apex (zero gradient) it is `±Y`. The hit point is re-projected
+//! onto the tube, `c + r·(p − c)/|p − c|`, so its error is a few ulps of
+//! `R + r + |p|` independent of `t` and of the root's accuracy:
+//! `point_error = ERROR_SCALE · (R + r + max_abs(p))`.
+//!
+//! (u, v): `u = 0.5 + atan2(x, z)/2π` around Y (as on the sphere) and `v`
+//! the angle around the tube, `atan2(y, ρ − R)/2π` with ρ the distance from
+//! the axis (0 on the outer equator, 0.25 on the top circle), both in
+//! [0, 1).
+
+use super::box_clip::clipped_interval;
+use super::{Shape, MAX_CROSSINGS};
+use crate::geometry::{Aabb, Hit, Ray};
+use crate::math::roots::quartic_roots_in;
+use crate::math::{max_abs, Vec2, Vec3, ERROR_SCALE};
+use std::f64::consts::TAU;
+
+/// A torus about the Y axis, centred at the origin.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Torus {
+    /// R: radius of the core circle, > 0.
+    major: f64,
+    /// r: radius of the tube, > 0 (may exceed R: a spindle torus).
+    minor: f64,
+}
+
+impl Torus {
+    /// Centred at the origin, ring in the XZ plane (Y is the axis of revolution).
+    /// major_radius > 0 and minor_radius > 0 (the caller checks). minor > major
+    /// (spindle torus) is allowed and must render correctly.
+    pub fn new(major_radius: f64, minor_radius: f64) -> Torus {
+        debug_assert!(major_radius > 0.0 && minor_radius > 0.0);
+        Torus {
+            major: major_radius,
+            minor: minor_radius,
+        }
+    }
+
+    /// `R + r`: the unit of length of the solve.
+    #[inline]
+    fn size(&self) -> f64 {
+        self.major + self.minor
+    }
+
+    /// All roots in the ray's interval, as (t, local point), nearest first.
+    #[inline]
+    fn roots(&self, ray: &Ray) -> Option<(LocalRay, [f64; 4], usize)> {
+        let local = LocalRay::new(self, ray)?;
+        let (u, n) = quartic_roots_in(local.quartic(self), 0.0, local.u_end);
+        Some((local, u, n))
+    }
+
+    /// The nearest root in `(t_min, t_max)`: its `t` and the hit point.
+    #[inline]
+    fn closest(&self, ray: &Ray) -> Option<(f64, Vec3)> {
+        let (local, u, n) = self.roots(ray)?;
+        u[..n].iter().find_map(|&u| {
+            let t = local.t_at(u);
+            ray.accepts(t).then(|| (t, local.point_at(u) * self.size()))
+        })
+    }
+
+    /// The point `p` (near the surface) moved onto it, and the outward unit
+    /// normal there; `fallback` (a unit vector) where the normal is undefined.
+    fn project(&self, p: Vec3, fallback: Vec3) -> (Vec3, Vec3) {
+        let (big, small) = (self.major, self.minor);
+        let rho = p.x.hypot(p.z);
+        if rho == 0.0 {
+            // On the axis: a spindle torus's apex (zero gradient).
+            let height = ((small - big).max(0.0) * (small + big)).sqrt();
+            let side = if p.y < 0.0 { -1.0 } else { 1.0 };
+            return (Vec3::new(0.0, side * height, 0.0), Vec3::new(0.0, side, 0.0));
+        }
+        let radial = Vec3::new(p.x / rho, 0.0, p.z / rho);
+        let (to_near, to_far) = (p - big * radial, p + big * radial);
+        let (d_near, d_far) = (to_near.length(), to_far.length());
+        if (d_near - small).abs() <= (d_far - small).abs() {
+            if d_near == 0.0 {
+                return (p, fallback);
+            }
+            let n = to_near / d_near;
+            (big * radial + small * n, n)
+        } else {
+            // The lemon of a spindle torus: f's gradient points into it.
+            let n = to_far / d_far;
+            (small * n - big * radial, -n)
+        }
+    }
+
+    /// (u, v) of a point on the surface (see the module doc).
+    fn uv(&self, p: Vec3) -> Vec2 {
+        let u = 0.5 + p.x.atan2(p.z) / TAU;
+        let v = p.y.atan2(p.x.hypot(p.z) - self.major) / TAU;
+        Vec2::new(unit_interval(u), unit_interval(v))
+    }
+}
+
+/// `x` wrapped into [0, 1).
+#[inline]
+fn unit_interval(x: f64) -> f64 {
+    let w = x - x.floor();
+    if w >= 1.0 {
+        0.0
+    } else {
+        w
+    }
+}
+
+/// The ray in the solve's frame: origin moved to the start of the clipped
+/// interval, unit direction, lengths in units of `R + r`. Local parameters
+/// `u` map back as `t = t_start + u · t_per_u`.
+#[derive(Clone, Copy, Debug)]
+struct LocalRay {
+    /// Ray parameter of the local origin.
+    t_start: f64,
+    /// Ray parameter per unit of `u`: `(R + r) / |dir|`.
+    t_per_u: f64,
+    /// Local origin over `R + r`.
+    origin: Vec3,
+    /// Unit direction.
+    dir: Vec3,
+    /// `u` at the end of the clipped interval.
+    u_end: f64,
+}
+
+impl LocalRay {
+    #[inline]
+    fn new(torus: &Torus, ray: &Ray) -> Option<Self> {
+        let len = ray.dir.length();
+        if !(len > 0.0 && len.is_finite()) {
+            return None;
+        }
+        let (lo, hi) = clipped_interval(&torus.bounds(), ray)?;
+        let size = torus.size();
+        Some(Self {
+            t_start: lo,
+            t_per_u: size / len,
+            origin: ray.at(lo) / size,
+            dir: ray.dir / len,
+            u_end: (hi - lo) * len / size,
+        })
+    }
+
+    #[inline]
+    fn t_at(&self, u: f64) -> f64 {
+        self.t_start + u * self.t_per_u
+    }
+
+    /// The local point at `u`, in units of `R + r`.
+    #[inline]
+    fn point_at(&self, u: f64) -> Vec3 {
+        self.origin + u * self.dir
+    }
+
+    /// Coefficients (highest first) of `f(origin + u·dir)` in these units.
+    ///
+    /// With `A(u) = |p|² + R² − r² = |d|²u² + 2k u + e` (`k = o·d`,
+    /// `e = |o|² + R² − r²`) and `ρ²(u) = x² + z²`, `f = A² − 4R²ρ²`.
+    #[inline]
+    fn quartic(&self, torus: &Torus) -> [f64; 5] {
+        let size = torus.size();
+        let (big, small) = (torus.major / size, torus.minor / size);
+        let (o, d) = (self.origin, self.dir);
+        let (dd, k) = (d.dot(d), o.dot(d));
+        let e = o.dot(o) + (big - small) * (big + small);
+        let four_big2 = 4.0 * big * big;
+        let d_xz = d.x * d.x + d.z * d.z;
+        let od_xz = o.x * d.x + o.z * d.z;
+        // f(o) factored: (d₁ − r)(d₁ + r)(d₂ − r)(d₂ + r).
+        let rho = o.x.hypot(o.z);
+        let tube = |radial: f64| {
+            let dist = radial.hypot(o.y);
+            (dist - small) * (dist + small)
+        };
+        [
+            dd * dd,
+            4.0 * k * dd,
+            4.0 * k * k + 2.0 * e * dd - four_big2 * d_xz,
+            4.0 * k * e - 2.0 * four_big2 * od_xz,
+            tube(rho - big) * tube(rho + big),
+        ]
+    }
+}
+
+impl Shape for Torus {
+    #[inline]
+    fn intersect(&self, ray: &Ray) -> Option<Hit> {
+        let (t, near) = self.closest(ray)?;
+        let fallback = -ray.dir.normalize();
+        let (point, normal) = self.project(near, fallback);
+        let error = ERROR_SCALE * (self.size() + max_abs(point));
+        Some(Hit::new(t, point, error, normal, self.uv(point)))
+    }
+
+    #[inline]
+    fn intersect_t(&self, ray: &Ray) -> Option<f64> {
+        self.closest(ray).map(|c| c.0)
+    }
+
+    #[inline]
+    fn occluded(&self, ray: &Ray) -> bool {
+        self.closest(ray).is_some()
+    }
+
+    /// One solve: the roots in the interval (a tangent ray's double root
+    /// counts twice, keeping the parity of inside and outside).
+    fn crossings(&self, ray: &Ray) -> u32 {
+        let Some((local, u, n)) = self.roots(ray) else {
+            return 0;
+        };
+        let inside = u[..n].iter().filter(|&&u| ray.accepts(local.t_at(u))).count();
+        (inside as u32).min(MAX_CROSSINGS)
+    }
+
+    fn bounds(&self) -> Aabb {
+        let (s, r) = (self.size(), self.minor);
+        Aabb::new(Vec3::new(-s, -r, -s), Vec3::new(s, r, s))
+    }
+
+    fn is_closed(&self) -> bool {
+        true
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::math::roots::horner;
+    use crate::shapes::test_util::*;
+    use proptest::prelude::*;
+
+    fn ring() -> Torus {
+        Torus::new(2.0, 0.5)
+    }
+
+    /// `f` and its gradient, straight from the definition.
+    fn f(t: &Torus, p: Vec3) -> f64 {
+        let a = p.length_squared() + t.major * t.major - t.minor * t.minor;
+        a * a - 4.0 * t.major * t.major * (p.x * p.x + p.z * p.z)
+    }
+
+    fn gradient(t: &Torus, p: Vec3) -> Vec3 {
+        let a = p.length_squared() + t.major * t.major - t.minor * t.minor;
+        4.0 * a * p - 8.0 * t.major * t.major * Vec3::new(p.x, 0.0, p.z)
+    }
+
+    /// The hit lies on the surface (|f| small against |∇f|·(R + r)) and its
+    /// normal is the normalised gradient.
+    fn assert_on_surface(t: &Torus, h: &Hit) {
+        assert_valid_hit(h);
+        let g = gradient(t, h.point);
+        let scale = t.size();
+        assert!(f(t, h.point).abs() <= 1e-12 * g.length() * scale, "{h:?}: f = {}", f(t, h.point));
+        assert!(close(h.geometric_normal, g.normalize(), 1e-9), "{h:?} vs {g}");
+        assert!(h.uv.x >= 0.0 && h.uv.x < 1.0 && h.uv.y >= 0.0 && h.uv.y < 1.0);
+    }
+
+    #[test]
+    fn head_on_through_the_hole_crosses_four_times() {
+        let t = ring();
+        let from = Vec3::new(-10.0, 0.0, 0.0);
+        let h = t.intersect(&Ray::new(from, Vec3::X)).unwrap();
+        assert!((h.t - 7.5).abs() < 1e-13, "{}", h.t);
+        assert_eq!(h.geometric_normal, -Vec3::X);
+        assert_on_surface(&t, &h);
+        assert_eq!(t.crossings(&Ray::new(from, Vec3::X)), 4);
+        assert_eq!(t.crossings(&Ray::segment(from, Vec3::X, 10.0)), 2);
+        assert_eq!(t.crossings(&Ray::new(from, -Vec3::X)), 0);
+        // A scaled direction keeps the parameter's meaning.
+        let h2 = t.intersect(&Ray::new(from, 4.0 * Vec3::X)).unwrap();
+        assert!((h2.t - 7.5 / 4.0).abs() < 1e-13);
+        assert_eq!(t.crossings(&Ray::new(from, 0.25 * Vec3::X)), 4);
+        // The secondary ray from the hit, onward into the tube, meets the
+        // inner side of the tube, not the surface it starts on.
+        let inside = Ray::new(h.spawn_origin(Vec3::X), Vec3::X);
+        let next = t.intersect(&inside).unwrap();
+        assert!((next.point.x + 1.5).abs() < 1e-12, "{next:?}");
+        assert_eq!(next.geometric_normal, Vec3::X);
+    }
+
+    #[test]
+    fn axis_ray_misses_a_ring_torus_and_touches_a_spindle_torus() {
+        let down = Ray::new(Vec3::new(0.0, 10.0, 0.0), -Vec3::Y);
+        assert!(ring().intersect(&down).is_none());
+        assert_eq!(ring().crossings(&down), 0);
+        let spindle = Torus::new(1.0, 1.5);
+        let apex = 1.25f64.sqrt();
+        let h = spindle.intersect(&down).expect("the axis meets the apexes");
+        assert!((h.t - (10.0 - apex)).abs() < 1e-12, "{}", h.t);
+        assert_eq!(h.geometric_normal, Vec3::Y);
+        assert!(close(h.point, Vec3::new(0.0, apex, 0.0), 1e-15));
+        assert_valid_hit(&h);
+        // Touching both apexes, twice each.
+        assert_eq!(spindle.crossings(&down), 4);
+        // Just off the axis: the apple, then the lemon, close to the apex.
+        let off = Ray::new(Vec3::new(1e-3, 10.0, 0.0), -Vec3::Y);
+        let h = spindle.intersect(&off).unwrap();
+        assert!((h.point.y - apex).abs() < 1e-3);
+        assert_on_surface(&spindle, &h);
+        assert_eq!(spindle.crossings(&off), 4);
+    }
+
+    #[test]
+    fn spindle_torus_from_the_side_and_from_its_cavity() {
+        let spindle = Torus::new(1.0, 1.5);
+        let from = Vec3::new(-10.0, 0.0, 0.0);
+        let h = spindle.intersect(&Ray::new(from, Vec3::X)).unwrap();
+        assert!((h.t - 7.5).abs() < 1e-13);
+        assert_eq!(spindle.crossings(&Ray::new(from, Vec3::X)), 4);
+        // From the centre (inside the lemon, outside the solid): the lemon
+        // wall at x = −0.5, whose outward normal faces the cavity (+X).
+        let h = spindle.intersect(&Ray::new(Vec3::ZERO, -Vec3::X)).unwrap();
+        assert!((h.t - 0.5).abs() < 1e-14, "{}", h.t);
+        assert_eq!(h.geometric_normal, Vec3::X);
+        assert_on_surface(&spindle, &h);
+    }
+
+    /// A thin torus (R = 1, r = 1e-3) seen from 1e3 away, with rays across
+    /// it at offsets in steps far finer than r. Edge-on (in y = 0, along z
+    /// at offset x) a ray hits iff |x| ≤ R + r, crossing the tube four times
+    /// iff |x| < R − r (twice through the hole side) and twice otherwise;
+    /// face-on (along −y at offset x) iff |x| ∈ [R − r, R + r]; edge-on at
+    /// x = R and height y iff |y| ≤ r. No misses, no false hits, the
+    /// nearest hit at the right t.
+    #[test]
+    fn thin_torus_from_far_away_has_no_misses() {
+        let (big, small) = (1.0, 1e-3);
+        let t = Torus::new(big, small);
+        let n = 20000;
+        let near_edge = |x: f64| (x.abs() - (big - small)).abs().min((x.abs() - (big + small)).abs()) < 1e-10;
+        let (mut hits, mut fours, mut checked) = (0, 0, 0);
+        for i in 0..=n {
+            let x = -1.0015 + 2.003 * (i as f64 + 0.37) / n as f64;
+            if near_edge(x) {
+                continue;
+            }
+            checked += 1;
+            let edge_on = Ray::new(Vec3::new(x, 0.0, -1e3), Vec3::Z);
+            let expected = x.abs() <= big + small;
+            let h = t.intersect(&edge_on);
+            assert_eq!(h.is_some(), expected, "edge-on, x = {x}");
+            let crossings = if !expected { 0 } else if x.abs() < big - small { 4 } else { 2 };
+            assert_eq!(t.crossings(&edge_on), crossings, "edge-on, x = {x}");
+            if let Some(h) = h {
+                hits += 1;
+                fours += usize::from(crossings == 4);
+                // The outer circle is met first, at z = −√((R + r)² − x²).
+                let z = -((big + small) * (big + small) - x * x).sqrt();
+                assert!((h.t - (1e3 + z)).abs() < 1e-9, "x = {x}: {} vs {}", h.t, 1e3 + z);
+                assert_on_surface(&t, &h);
+            }
+            let face_on = Ray::new(Vec3::new(x, 1e3, 0.0), -Vec3::Y);
+            let expected = x.abs() >= big - small && x.abs() <= big + small;
+            let h = t.intersect(&face_on);
+            assert_eq!(h.is_some(), expected, "face-on, x = {x}");
+            if let Some(h) = h {
+                let dy = (small * small - (x.abs() - big).powi(2)).sqrt();
+                assert!((h.t - (1e3 - dy)).abs() < 1e-9, "x = {x}: {} vs {}", h.t, 1e3 - dy);
+            }
+        }
+        assert!(hits > checked / 2 && fours > checked / 3 && hits < checked, "{hits}, {fours} of {checked}");
+        for i in 0..=2000 {
+            let y = -1.5e-3 + 3e-3 * (i as f64 + 0.41) / 2000.0;
+            if (y.abs() - small).abs() < 1e-12 {
+                continue;
+            }
+            let ray = Ray::new(Vec3::new(big, y, -1e3), Vec3::Z);
+            assert_eq!(t.intersect(&ray).is_some(), y.abs() <= small, "y = {y}");
+        }
+    }
+
+    #[test]
+    fn torus_far_from_the_ray_origin_keeps_precision() {
+        let t = ring();
+        let (y, z) = (0.1, 0.2);
+        for scale in [1.0, 3.0, 1e-3] {
+            let ray = Ray::new(Vec3::new(-1e5, y, z), Vec3::X * scale);
+            let h = t.intersect(&ray).unwrap();
+            // (ρ − R)² + y² = r² on the outer side, then x = −√(ρ² − z²).
+            let rho = t.major + (t.minor * t.minor - y * y).sqrt();
+            let x = -(rho * rho - z * z).sqrt();
+            assert!((h.t * scale - (1e5 + x)).abs() < 1e-9, "{} vs {}", h.t * scale, 1e5 + x);
+            assert!((h.point.x - x).abs() < 1e-12);
+            assert_on_surface(&t, &h);
+        }
+    }
+
+    #[test]
+    fn grazing_rays_tangent_to_the_outer_equator_and_top_circle() {
+        let t = ring();
+        let edge = t.size();
+        let touch = t.intersect(&Ray::new(Vec3::new(edge, 0.0, -10.0), Vec3::Z)).unwrap();
+        assert!((touch.t - 10.0).abs() < 1e-9, "{}", touch.t);
+        assert!(close(touch.geometric_normal, Vec3::X, 1e-12));
+        assert_eq!(t.crossings(&Ray::new(Vec3::new(edge, 0.0, -10.0), Vec3::Z)), 2);
+        // Diagonal tangent (not along a box face): at the point (R + r)(cos θ, 0, sin θ).
+        let theta = 0.7f64;
+        let (c, s) = (theta.cos(), theta.sin());
+        let p = edge * Vec3::new(c, 0.0, s);
+        let along = Vec3::new(-s, 0.0, c);
+        let h = t.intersect(&Ray::new(p - 10.0 * along, along)).unwrap();
+        assert!((h.t - 10.0).abs() < 1e-7 && close(h.point, p, 1e-7), "{h:?}");
+        // Just outside: a miss; just inside: two crossings near z = 0.
+        for off in [1e-9, 1e-6, 1e-3] {
+            let out = Ray::new(Vec3::new(edge + off, 0.0, -10.0), Vec3::Z);
+            assert!(t.intersect(&out).is_none(), "{off}");
+            let within = Ray::new(Vec3::new(edge - off, 0.0, -10.0), Vec3::Z);
+            let h = t.intersect(&within).unwrap();
+            assert_on_surface(&t, &h);
+            assert_eq!(t.crossings(&within), 2, "{off}");
+            assert!(h.t < 10.0);
+        }
+        // Along the top circle's tangent (a fourfold root): touches at z = 0.
+        let top = t.intersect(&Ray::new(Vec3::new(t.major, t.minor, -10.0), Vec3::Z)).unwrap();
+        assert!((top.t - 10.0).abs() < 1e-3, "{}", top.t);
+        assert!(close(top.geometric_normal, Vec3::Y, 1e-3));
+        assert!(t
+            .intersect(&Ray::new(Vec3::new(t.major, t.minor + 1e-9, -10.0), Vec3::Z))
+            .is_none());
+    }
+
+    /// From a point inside the tube every ray leaves exactly once first: the
+    /// nearest hit has the normal along the ray, the segment up to it
+    /// crosses once, and the midpoint is inside.
+    #[test]
+    fn rays_from_inside_the_tube_hit_once_before_leaving() {
+        let mut seed = 99u64;
+        let mut rnd = || {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        for (big, small) in [(2.0, 0.5), (1.0, 1e-3), (1.0, 1.5), (1e4, 3.0)] {
+            let t = Torus::new(big, small);
+            for _ in 0..3000 {
+                let angle = rnd() * TAU;
+                let radial = Vec3::new(angle.sin(), 0.0, angle.cos());
+                let offset = Vec3::new(rnd(), rnd(), rnd()) * small * 1.1;
+                let origin = big * radial + offset;
+                if f(&t, origin) >= 0.0 || offset.length() > 0.99 * small {
+                    continue;
+                }
+                let dir = Vec3::new(rnd(), rnd(), rnd()) * (0.1 + rnd().abs() * 5.0);
+                if dir.length() < 1e-3 {
+                    continue;
+                }
+                let ray = Ray::new(origin, dir);
+                let h = t.intersect(&ray).expect("from inside");
+                assert!(h.geometric_normal.dot(dir) > 0.0, "{ray:?} {h:?}");
+                assert!(f(&t, ray.at(0.5 * h.t)) < 0.0);
+                assert_eq!(t.crossings(&Ray::segment(origin, dir, h.t * (1.0 + 1e-9))), 1);
+                assert_on_surface(&t, &h);
+            }
+        }
+    }
+
+    #[test]
+    fn uv_on_the_equators_and_top() {
+        let t = ring();
+        let outer = t.intersect(&Ray::new(Vec3::new(0.0, 0.0, 10.0), -Vec3::Z)).unwrap();
+        assert!((outer.uv.x - 0.5).abs() < 1e-12 && outer.uv.y.abs() < 1e-12, "{:?}", outer.uv);
+        let top = t.intersect(&Ray::new(Vec3::new(0.0, 10.0, 2.0), -Vec3::Y)).unwrap();
+        assert!((top.uv.y - 0.25).abs() < 1e-12, "{:?}", top.uv);
+        let inner = t.intersect(&Ray::new(Vec3::ZERO, -Vec3::Z)).unwrap();
+        assert!((inner.uv.y - 0.5).abs() < 1e-12, "{:?}", inner.uv);
+    }
+
+    proptest! {
+        /// Random rays against random tori (ring and spindle, at several
+        /// scales, rays from up to 1e4 sizes away and from inside): every
+        /// returned root satisfies the quartic to its rounding bound (or is
+        /// a Newton step from a root), and a dense sampling of the quartic
+        /// over the clipped interval finds no sign change the solver missed.
+        /// Hits lie on the surface with the gradient's normal.
+        #[test]
+        fn quartic_roots_are_complete_and_accurate(
+            big in 0.05..5.0f64, ratio in 0.01..2.0f64, scale_exp in -3..4i32,
+            far in 0.0..4.0f64, aim in prop::array::uniform3(-1.2..1.2f64),
+            from in prop::array::uniform3(-1.0..1.0f64), len in 0.1..10.0f64,
+        ) {
+            let scale = 10f64.powi(scale_exp);
+            let t = Torus::new(big * scale, big * ratio * scale);
+            let size = t.size();
+            let from = Vec3::from_array(from);
+            prop_assume!(from.length() > 1e-3);
+            let origin = from.normalize() * size * (0.5 + 10f64.powf(far));
+            let target = Vec3::from_array(aim) * size;
+            let ray = Ray::new(origin, (target - origin).normalize() * len);
+            let Some((local, u, n)) = t.roots(&ray) else { return Ok(()); };
+            let c = local.quartic(&t);
+            for &x in &u[..n] {
+                let (p, dp, bound) = horner(&c, x);
+                prop_assert!(p.abs() <= bound || (p / dp).abs() <= 1e-14, "root {x}: {p} vs {bound}");
+            }
+            let samples = 20000;
+            let at = |i: usize| local.u_end * i as f64 / samples as f64;
+            let mut prev = (0.0, horner(&c, 0.0));
+            for i in 1..=samples {
+                let x = at(i);
+                let h = horner(&c, x);
+                let clear = prev.1.0.abs() > prev.1.2 && h.0.abs() > h.2;
+                if clear && (prev.1.0 > 0.0) != (h.0 > 0.0) {
+                    prop_assert!(u[..n].iter().any(|&r| r >= prev.0 && r <= x),
+                        "sign change in [{}, {x}] missed: {:?}", prev.0, &u[..n]);
+                }
+                prev = (x, h);
+            }
+            if let Some(h) = t.intersect(&ray) {
+                assert_on_surface(&t, &h);
+                prop_assert_eq!(Some(h.t), t.intersect_t(&ray));
+            }
+        }
+    }
+}
