@@ -12,7 +12,7 @@ use crate::math::{Transform, Vec2, Vec3};
 use crate::shading::{Light, Material, Texture};
 use crate::shapes::polygon::PolygonAttributes;
 use crate::shapes::{
-    AaBox, Cone, Cylinder, Plane, Polygon, Shape, Sphere, SphereSet, Surface, Transformed, Triangle, VertexAttributes,
+    AaBox, Cone, Cylinder, Plane, Polygon, Shape, Sphere, SphereSet, Surface, Torus, Transformed, Triangle, VertexAttributes,
 };
 use glam::DMat4;
 use std::borrow::Cow;
@@ -535,8 +535,11 @@ fn surface(obj: &ObjectDesc) -> Result<Surface, String> {
             return Err("cannot be a single surface (it is expanded by the scene builder)".into());
         }
         // TEMPORARY until the shapes land (this session).
+        ShapeDesc::Torus {
+            major_radius,
+            minor_radius,
+        } => Surface::Torus(Torus::new(*major_radius, *minor_radius)),
         ShapeDesc::Quadric { .. }
-        | ShapeDesc::Torus { .. }
         | ShapeDesc::Superquadric { .. }
         | ShapeDesc::BezierPatch { .. }
         | ShapeDesc::Implicit { .. } => return Err("is not built yet".into()),
