@@ -1,0 +1,486 @@
+//! General quadric `Ax² + By² + Cz² + Dxy + Exz + Fyz + Gx + Hy + Iz + J = 0`
+//! clipped to an axis-aligned box (object space): spheres, ellipsoids,
+//! cylinders, cones, hyperboloids, paraboloids and planes in one routine.
+//!
+//! Method: the constructor rewrites the polynomial about the box centre
+//! (a Taylor expansion: same quadratic part, new linear and constant
+//! terms), so the coordinates it is evaluated at are never larger than the
+//! box. Per ray, the ray is clipped to the box (slab test, `[t_enter,
+//! t_exit] ∩ (t_min, t_max)`) and its origin moved to the start of that
+//! interval, so a ray from far away does not cancel digits in `f(origin)`.
+//! Along the ray `f = a u² + b u + c` with `a = Q(dir)` (the quadratic
+//! form), `b = ∇f(origin)·dir`, `c = f(origin)`, solved by the
+//! cancellation-free [`solve_quadratic`]; when `a` is zero or negligible
+//! over the clipped interval (`|a|w² ≤ ε(|b|w + |c|)`: planes, rays
+//! parallel to a cylinder's or paraboloid's axis) the linear equation
+//! instead. The nearest root inside the clipped interval is taken, so when
+//! the near root lies outside the box and the far one inside (a cylinder
+//! cut by its box, entered through a cap's plane) the far one is found.
+//! "Inside the box" is decided on `t` against the slab interval (widened by
+//! a few ulps, see `box_clip`), equivalent to testing the point.
+//!
+//! Guarantees: a tangent ray hits at its double root; a ray lying in the
+//! surface (`a = b = c = 0`, e.g. along a cone's ruling) reports no hit. The
+//! normal is the normalised gradient `(2Ax+Dy+Ez+G, 2By+Dx+Fz+H,
+//! 2Cz+Ex+Fy+I)`, oriented as the gradient (outward where `f > 0` is
+//! outside); where it vanishes (a cone's apex) the normal is `−dir`
+//! normalised, still unit length.
+//!
+//! Point error: the hit point is refined by one Newton step along the
+//! gradient, `p ← p − f(p)∇f/|∇f|²`, and the residual is then measured:
+//! `point_error = ERROR_SCALE·(max_abs(centre) + max_abs(p − centre)) +
+//! 2(|f(p)| + δf)/|∇f(p)|`, where `δf` is the rounding bound of evaluating
+//! `f` (`16ε` times the sum of the terms' magnitudes). The second term is
+//! the distance to the surface to first order (exact for planes, and
+//! conservative whenever the residual is small against the curvature).
+//! At a zero gradient the root's own uncertainty `√((|f| + δf)/|a|)·|dir|`
+//! replaces it.
+//!
+//! (u, v): the hit point's position within the box, `u = (x − min.x) /
+//! extent.x`, `v = (y − min.y) / extent.y`, each clamped to [0, 1] (0 on an
+//! axis where the box is flat).
+
+use super::box_clip::clipped_interval;
+use super::Shape;
+use crate::geometry::{Aabb, Hit, Ray};
+use crate::math::{max_abs, roots::solve_quadratic, Vec2, Vec3, ERROR_SCALE};
+
+/// A quadric surface clipped to a box; an open surface.
+#[derive(Clone, Debug)]
+pub struct Quadric {
+    /// `[A..J]` of the polynomial in coordinates relative to `center`.
+    local: [f64; 10],
+    /// Centre of the clip box: the origin of `local`.
+    center: Vec3,
+    /// The clip box (object space).
+    bounds: Aabb,
+}
+
+impl Quadric {
+    /// coefficients [A..J] of Ax²+By²+Cz²+Dxy+Exz+Fyz+Gx+Hy+Iz+J = 0, clipped to `bounds`
+    /// (object space). The caller guarantees finite coefficients and bounds.min <= max.
+    pub fn new(coefficients: [f64; 10], bounds: Aabb) -> Result<Quadric, String> {
+        if coefficients[..9].iter().all(|&c| c == 0.0) {
+            return Err(format!(
+                "quadric {coefficients:?} has no surface: every coefficient A..I is zero, only the constant J is left"
+            ));
+        }
+        let center = bounds.center();
+        Ok(Quadric {
+            local: about(&coefficients, center),
+            center,
+            bounds,
+        })
+    }
+
+    /// The nearest root in the ray's interval inside the box: `(t, u,
+    /// local origin, a)`, with the hit at `origin + u·dir` relative to the
+    /// centre.
+    #[inline]
+    fn closest(&self, ray: &Ray) -> Option<(f64, f64, Vec3, f64)> {
+        let (lo, hi) = clipped_interval(&self.bounds, ray)?;
+        let origin = (ray.origin - self.center) + lo * ray.dir;
+        let q = &self.local;
+        let a = quadratic_form(q, ray.dir);
+        let b = gradient(q, origin).dot(ray.dir);
+        let c = value(q, origin);
+        let width = hi - lo;
+        let accept = |u: f64| {
+            let t = lo + u;
+            (t >= lo && t <= hi && ray.accepts(t)).then_some((t, u, origin, a))
+        };
+        if a == 0.0 || a.abs() * width * width <= f64::EPSILON * (b.abs() * width + c.abs()) {
+            // Linear along the ray (a ray lying in the surface has b = 0).
+            return if b != 0.0 { accept(-c / b) } else { None };
+        }
+        let (u0, u1) = solve_quadratic(a, b, c)?;
+        accept(u0).or_else(|| accept(u1))
+    }
+}
+
+/// The coefficients of `f(center + y)` as a polynomial in `y`.
+fn about(q: &[f64; 10], c: Vec3) -> [f64; 10] {
+    let g = gradient(q, c);
+    let mut out = *q;
+    out[6] = g.x;
+    out[7] = g.y;
+    out[8] = g.z;
+    out[9] = value(q, c);
+    out
+}
+
+/// The quadratic part `Ax² + By² + Cz² + Dxy + Exz + Fyz` at `d`.
+#[inline]
+fn quadratic_form(q: &[f64; 10], d: Vec3) -> f64 {
+    q[0] * d.x * d.x + q[1] * d.y * d.y + q[2] * d.z * d.z + q[3] * d.x * d.y + q[4] * d.x * d.z + q[5] * d.y * d.z
+}
+
+/// `f(p)`.
+#[inline]
+fn value(q: &[f64; 10], p: Vec3) -> f64 {
+    quadratic_form(q, p) + q[6] * p.x + q[7] * p.y + q[8] * p.z + q[9]
+}
+
+/// A bound on the rounding error of [`value`] at `p`: 16ε times the sum of
+/// the magnitudes of its terms (each term has at most 3 roundings and the
+/// sum 9 more, so the textbook bound is about 6ε of that sum).
+fn value_error(q: &[f64; 10], p: Vec3) -> f64 {
+    let a = p.abs();
+    let terms = quadratic_form(&q.map(f64::abs), a) + q[6].abs() * a.x + q[7].abs() * a.y + q[8].abs() * a.z + q[9].abs();
+    16.0 * f64::EPSILON * terms
+}
+
+/// `∇f(p)`.
+#[inline]
+fn gradient(q: &[f64; 10], p: Vec3) -> Vec3 {
+    Vec3::new(
+        2.0 * q[0] * p.x + q[3] * p.y + q[4] * p.z + q[6],
+        2.0 * q[1] * p.y + q[3] * p.x + q[5] * p.z + q[7],
+        2.0 * q[2] * p.z + q[4] * p.x + q[5] * p.y + q[8],
+    )
+}
+
+/// `(x − lo) / (hi − lo)` clamped to [0, 1]; 0 when the box is flat there.
+#[inline]
+fn fraction(x: f64, lo: f64, hi: f64) -> f64 {
+    let extent = hi - lo;
+    if extent > 0.0 {
+        ((x - lo) / extent).clamp(0.0, 1.0)
+    } else {
+        0.0
+    }
+}
+
+impl Shape for Quadric {
+    fn intersect(&self, ray: &Ray) -> Option<Hit> {
+        let (t, u, origin, a) = self.closest(ray)?;
+        let q = &self.local;
+        let mut p = origin + u * ray.dir;
+        let g = gradient(q, p);
+        let g2 = g.length_squared();
+        let (normal, off_surface) = if g2 > 0.0 && g2.is_finite() {
+            // One Newton step onto the surface, then the residual's distance.
+            p -= (value(q, p) / g2) * g;
+            let g = gradient(q, p);
+            let len = g.length();
+            let n = if len > 0.0 && len.is_finite() { g / len } else { ray.dir.normalize() * -1.0 };
+            let residual = value(q, p).abs() + value_error(q, p);
+            (n, if len > 0.0 { 2.0 * residual / len } else { 0.0 })
+        } else {
+            // Zero gradient (a cone's apex): the double root's uncertainty.
+            let residual = value(q, p).abs() + value_error(q, p);
+            let spread = if a != 0.0 { (residual / a.abs()).sqrt() * max_abs(ray.dir) } else { 0.0 };
+            (-ray.dir.normalize(), spread)
+        };
+        let point = self.center + p;
+        let error = ERROR_SCALE * (max_abs(self.center) + max_abs(p)) + off_surface;
+        let (lo, hi) = (self.bounds.min, self.bounds.max);
+        let uv = Vec2::new(fraction(point.x, lo.x, hi.x), fraction(point.y, lo.y, hi.y));
+        Some(Hit::new(t, point, error, normal, uv))
+    }
+
+    #[inline]
+    fn intersect_t(&self, ray: &Ray) -> Option<f64> {
+        self.closest(ray).map(|c| c.0)
+    }
+
+    #[inline]
+    fn occluded(&self, ray: &Ray) -> bool {
+        self.closest(ray).is_some()
+    }
+
+    fn bounds(&self) -> Aabb {
+        self.bounds
+    }
+
+    fn is_closed(&self) -> bool {
+        false
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::shapes::test_util::*;
+    use crate::shapes::Sphere;
+    use proptest::prelude::*;
+
+    fn cube(h: f64) -> Aabb {
+        Aabb::new(Vec3::splat(-h), Vec3::splat(h))
+    }
+
+    fn sphere(r: f64) -> Quadric {
+        Quadric::new([1.0, 1.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -r * r], cube(2.0 * r)).unwrap()
+    }
+
+    /// x² + z² = 1 for |y| ≤ 1, |x|, |z| ≤ 2.
+    fn cylinder() -> Quadric {
+        let b = Aabb::new(Vec3::new(-2.0, -1.0, -2.0), Vec3::new(2.0, 1.0, 2.0));
+        Quadric::new([1.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -1.0], b).unwrap()
+    }
+
+    /// x² + z² = y² (double cone, apex at the origin) in [−1, 1]³.
+    fn cone() -> Quadric {
+        Quadric::new([1.0, -1.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0], cube(1.0)).unwrap()
+    }
+
+    /// x² + z² − y² = 1 in [−2, 2]³.
+    fn hyperboloid() -> Quadric {
+        Quadric::new([1.0, -1.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -1.0], cube(2.0)).unwrap()
+    }
+
+    /// y = x² + z² for y ∈ [0, 1].
+    fn paraboloid() -> Quadric {
+        let b = Aabb::new(Vec3::new(-1.0, 0.0, -1.0), Vec3::new(1.0, 1.0, 1.0));
+        Quadric::new([1.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, -1.0, 0.0, 0.0], b).unwrap()
+    }
+
+    /// x + y + z = 1 in [−2, 2]³.
+    fn plane() -> Quadric {
+        Quadric::new([0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 1.0, 1.0, -1.0], cube(2.0)).unwrap()
+    }
+
+    /// The original polynomial's value and gradient at a world point.
+    fn f_and_gradient(q: &Quadric, p: Vec3) -> (f64, Vec3) {
+        let y = p - q.center;
+        (value(&q.local, y), gradient(&q.local, y))
+    }
+
+    /// On the surface to rounding, inside the box, normal = normalised
+    /// gradient, and the point within its error bound of where the ray is.
+    fn assert_on_surface(q: &Quadric, ray: &Ray, h: &Hit) {
+        assert_valid_hit(h);
+        let (f, g) = f_and_gradient(q, h.point);
+        let scale = 1.0 + max_abs(h.point - q.center);
+        assert!(f.abs() <= 1e-12 * g.length() * scale, "{h:?}: f = {f}");
+        assert!(close(h.geometric_normal, g.normalize(), 1e-9), "{h:?} vs {g}");
+        let slack = 1e-9 * scale;
+        assert!(h.point.cmpge(q.bounds.min - slack).all() && h.point.cmple(q.bounds.max + slack).all());
+        assert!((ray.at(h.t) - h.point).length() < 1e-7 * scale * (1.0 + h.t * ray.dir.length()));
+        assert_eq!(q.intersect_t(ray), Some(h.t));
+    }
+
+    #[test]
+    fn no_surface_is_an_error() {
+        let err = Quadric::new([0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 5.0], cube(1.0)).unwrap_err();
+        assert!(err.contains("no surface"), "{err}");
+        assert!(Quadric::new([0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1e-300, 5.0], cube(1.0)).is_ok());
+    }
+
+    #[test]
+    fn sphere_from_outside_and_inside() {
+        let s = sphere(1.0);
+        let ray = Ray::new(Vec3::new(0.0, 0.0, -5.0), Vec3::Z);
+        let h = s.intersect(&ray).unwrap();
+        assert_eq!(h.t, 4.0);
+        assert_eq!(h.geometric_normal, -Vec3::Z);
+        assert_on_surface(&s, &ray, &h);
+        let inside = Ray::new(Vec3::new(0.1, 0.2, 0.0), Vec3::X * 2.0);
+        let h = s.intersect(&inside).unwrap();
+        assert!(h.geometric_normal.x > 0.9 && h.t > 0.0);
+        assert_on_surface(&s, &inside, &h);
+        assert_eq!(s.crossings(&Ray::new(Vec3::new(-5.0, 0.0, 0.0), Vec3::X)), 2);
+    }
+
+    #[test]
+    fn cylinder_side_and_the_far_root_inside_the_box() {
+        let c = cylinder();
+        let ray = Ray::new(Vec3::new(-5.0, 0.5, 0.0), Vec3::X);
+        let h = c.intersect(&ray).unwrap();
+        assert_eq!(h.t, 4.0);
+        assert_eq!(h.geometric_normal, -Vec3::X);
+        assert_on_surface(&c, &ray, &h);
+        // From above the box: the infinite cylinder is entered at y = 2
+        // (outside the box); the ray enters the box through y = 1 inside
+        // the tube and meets the wall at its far root, x = 1, y = 0.
+        let ray = Ray::new(Vec3::new(-3.0, 4.0, 0.0), Vec3::new(1.0, -1.0, 0.0));
+        let h = c.intersect(&ray).unwrap();
+        assert!((h.t - 4.0).abs() < 1e-14, "{}", h.t);
+        assert!(close(h.point, Vec3::new(1.0, 0.0, 0.0), 1e-14));
+        assert_eq!(h.geometric_normal, Vec3::X);
+        assert_on_surface(&c, &ray, &h);
+        assert_eq!(c.crossings(&ray), 1);
+        // Both roots outside the box: a miss.
+        assert!(c.intersect(&Ray::new(Vec3::new(-5.0, 1.5, 0.0), Vec3::X)).is_none());
+    }
+
+    #[test]
+    fn rays_parallel_to_the_cylinder_axis() {
+        let c = cylinder();
+        for x in [0.5, 1.0, 1.5] {
+            for dir in [Vec3::Y, -Vec3::Y * 3.0] {
+                let ray = Ray::new(Vec3::new(x, -5.0 * dir.y.signum(), 0.0), dir);
+                assert!(c.intersect(&ray).is_none(), "x = {x}, {dir}");
+            }
+        }
+        // Almost parallel (a ≈ 1e-20): leaves through the cap, no false root.
+        let ray = Ray::new(Vec3::new(0.5, 5.0, 0.0), Vec3::new(1e-10, -1.0, 0.0));
+        assert!(c.intersect(&ray).is_none());
+        // Tilted enough to reach the wall inside the box.
+        let ray = Ray::new(Vec3::new(0.5, 1.0, 0.0), Vec3::new(0.25, -1.0, 0.0));
+        let h = c.intersect(&ray).unwrap();
+        assert!((h.t - 2.0).abs() < 1e-14);
+        assert_on_surface(&c, &ray, &h);
+    }
+
+    #[test]
+    fn cone_side_and_apex() {
+        let k = cone();
+        let ray = Ray::new(Vec3::new(-5.0, 0.5, 0.0), Vec3::X);
+        let h = k.intersect(&ray).unwrap();
+        assert!((h.t - 4.5).abs() < 1e-14);
+        assert!(close(h.geometric_normal, Vec3::new(-1.0, -1.0, 0.0).normalize(), 1e-14));
+        assert_on_surface(&k, &ray, &h);
+        // Through the apex along z: a double root at t = 5, zero gradient,
+        // a unit fallback normal.
+        let apex = Ray::new(Vec3::new(0.0, 0.0, -5.0), Vec3::Z);
+        let h = k.intersect(&apex).unwrap();
+        assert!((h.t - 5.0).abs() < 1e-7, "{}", h.t);
+        assert_valid_hit(&h);
+        assert_eq!(h.geometric_normal, -Vec3::Z);
+        assert!(h.point.length() <= 1e-7 && h.point_error > 0.0);
+        // Along a ruling through the apex: lies in the surface, no hit.
+        let ruling = Ray::new(Vec3::new(-0.9, -0.9, 0.0), Vec3::new(1.0, 1.0, 0.0));
+        assert!(k.intersect(&ruling).is_none());
+    }
+
+    #[test]
+    fn hyperboloid_of_one_sheet() {
+        let h1 = hyperboloid();
+        let ray = Ray::new(Vec3::new(-5.0, 1.5, 0.0), Vec3::X);
+        let h = h1.intersect(&ray).unwrap();
+        assert!((h.point.x + 3.25f64.sqrt()).abs() < 1e-14);
+        assert_on_surface(&h1, &ray, &h);
+        // Inside the throat, outward: the wall at x = 1 with normal +X.
+        let out = Ray::new(Vec3::ZERO, Vec3::X);
+        let h = h1.intersect(&out).unwrap();
+        assert_eq!((h.t, h.geometric_normal), (1.0, Vec3::X));
+        // Along the axis: never meets the sheet.
+        assert!(h1.intersect(&Ray::new(Vec3::new(0.0, 5.0, 0.0), -Vec3::Y)).is_none());
+        // Steep ray from above inside the neck's radius at the top (√5):
+        // near root outside the box (y > 2), far root inside.
+        let steep = Ray::new(Vec3::new(0.0, 3.0, 0.0), Vec3::new(0.5, -1.0, 0.0));
+        let h = h1.intersect(&steep).unwrap();
+        assert!(h.point.y <= 2.0 && h.point.y >= -2.0);
+        assert_on_surface(&h1, &steep, &h);
+    }
+
+    #[test]
+    fn paraboloid_along_and_across_its_axis() {
+        let p = paraboloid();
+        let down = Ray::new(Vec3::new(0.5, 5.0, 0.0), -Vec3::Y);
+        let h = p.intersect(&down).unwrap();
+        assert!((h.t - 4.75).abs() < 1e-14);
+        assert!(close(h.geometric_normal, Vec3::new(1.0, -1.0, 0.0).normalize(), 1e-14));
+        assert_on_surface(&p, &down, &h);
+        let up = Ray::new(Vec3::new(0.5, -5.0, 0.0), Vec3::Y * 2.0);
+        let h = p.intersect(&up).unwrap();
+        assert!((h.t - 5.25 / 2.0).abs() < 1e-14);
+        let across = Ray::new(Vec3::new(-5.0, 0.25, 0.0), Vec3::X);
+        assert_eq!(p.crossings(&across), 2);
+    }
+
+    #[test]
+    fn plane_only_quadric() {
+        let q = plane();
+        let d = Vec3::ONE.normalize();
+        let ray = Ray::new(Vec3::ZERO, d);
+        let h = q.intersect(&ray).unwrap();
+        assert!((h.t - 1.0 / 3f64.sqrt()).abs() < 1e-15);
+        assert!(close(h.geometric_normal, d, 1e-15));
+        assert_on_surface(&q, &ray, &h);
+        let parallel = Ray::new(Vec3::ZERO, Vec3::new(1.0, -1.0, 0.0));
+        assert!(q.intersect(&parallel).is_none());
+        // Outside the box the plane is not there.
+        assert!(q.intersect(&Ray::new(Vec3::new(5.0, 5.0, -3.0), Vec3::Z)).is_none());
+    }
+
+    #[test]
+    fn sphere_far_from_the_origin_keeps_precision() {
+        let c = 1e6;
+        let coefficients = [1.0, 1.0, 1.0, 0.0, 0.0, 0.0, -2.0 * c, 0.0, 0.0, c * c - 1.0];
+        let b = Aabb::new(Vec3::new(c - 1.5, -1.5, -1.5), Vec3::new(c + 1.5, 1.5, 1.5));
+        let q = Quadric::new(coefficients, b).unwrap();
+        let ray = Ray::new(Vec3::new(c + 0.3, 0.4, -5.0), Vec3::Z);
+        let h = q.intersect(&ray).unwrap();
+        // The offset as stored (c + 0.3 is rounded to ulps of 1e6).
+        let dx = ray.origin.x - c;
+        assert!((h.t - (5.0 - (1.0 - dx * dx - 0.16).sqrt())).abs() < 1e-14, "{}", h.t);
+        assert_on_surface(&q, &ray, &h);
+        // From the world origin, 1e6 away.
+        let ray = Ray::new(Vec3::new(0.0, 0.2, 0.1), Vec3::X);
+        let h = q.intersect(&ray).unwrap();
+        assert!((h.t - (c - 0.95f64.sqrt())).abs() < 1e-9, "{}", h.t);
+        assert!(((h.point - Vec3::new(c, 0.0, 0.0)).length() - 1.0).abs() <= 4.0 * h.point_error);
+    }
+
+    #[test]
+    fn grazing_tangent_rays() {
+        let s = sphere(1.0);
+        let touch = Ray::new(Vec3::new(0.0, 1.0, -5.0), Vec3::Z);
+        let h = s.intersect(&touch).unwrap();
+        assert!((h.t - 5.0).abs() < 1e-7);
+        assert!(close(h.geometric_normal, Vec3::Y, 1e-7));
+        assert!(s.intersect(&Ray::new(Vec3::new(0.0, 1.0 + 1e-9, -5.0), Vec3::Z)).is_none());
+        // Tangent to the cylinder's side.
+        let c = cylinder();
+        let h = c.intersect(&Ray::new(Vec3::new(1.0, 0.3, -5.0), Vec3::Z)).unwrap();
+        assert!((h.t - 5.0).abs() < 1e-7);
+        assert!(c.intersect(&Ray::new(Vec3::new(1.0 + 1e-9, 0.3, -5.0), Vec3::Z)).is_none());
+    }
+
+    #[test]
+    fn uv_is_the_position_in_the_box() {
+        let p = paraboloid();
+        let h = p.intersect(&Ray::new(Vec3::new(0.5, 5.0, 0.0), -Vec3::Y)).unwrap();
+        assert!((h.uv.x - 0.75).abs() < 1e-14 && (h.uv.y - 0.25).abs() < 1e-14, "{:?}", h.uv);
+    }
+
+    proptest! {
+        /// The quadric sphere and `Sphere` agree on t for random rays
+        /// (aimed near the sphere, from near and far, any direction length).
+        #[test]
+        fn quadric_sphere_agrees_with_sphere(
+            r in 0.01..100.0f64, from in prop::array::uniform3(-1.0..1.0f64), far in 0.0..3.0f64,
+            aim in prop::array::uniform3(-1.3..1.3f64), len in 0.1..10.0f64,
+        ) {
+            let from = Vec3::from_array(from);
+            prop_assume!(from.length() > 1e-3);
+            let origin = from.normalize() * r * (0.3 + 10f64.powf(far));
+            let ray = Ray::new(origin, (Vec3::from_array(aim) * r - origin).normalize() * len);
+            let expected = Sphere::new(Vec3::ZERO, r).intersect_t(&ray);
+            let got = sphere(r).intersect_t(&ray);
+            match (expected, got) {
+                (Some(e), Some(g)) => prop_assert!((e - g).abs() <= 1e-9 * e.abs().max(r / len), "{e} vs {g}"),
+                (None, None) => {}
+                // Only within rounding of tangency may they disagree.
+                (e, g) => {
+                    let oc = ray.origin;
+                    let d = ray.dir.normalize();
+                    let miss = (oc - oc.dot(d) * d).length() - r;
+                    prop_assert!(miss.abs() < 1e-9 * r, "{e:?} vs {g:?}, miss {miss}");
+                }
+            }
+        }
+
+        /// Hits on every kind lie on the surface, inside the box, with the
+        /// gradient's normal.
+        #[test]
+        fn hits_lie_on_the_surface(
+            kind in 0..6usize, origin in prop::array::uniform3(-4.0..4.0f64),
+            aim in prop::array::uniform3(-1.0..1.0f64), len in 0.1..10.0f64,
+        ) {
+            let q = [sphere(1.0), cylinder(), cone(), hyperboloid(), paraboloid(), plane()][kind].clone();
+            let origin = Vec3::from_array(origin);
+            let dir = (Vec3::from_array(aim) - origin) * len;
+            prop_assume!(dir.length() > 1e-6);
+            let ray = Ray::new(origin, dir);
+            if let Some(h) = q.intersect(&ray) {
+                // Away from the cone's apex the gradient is not zero.
+                if kind != 2 || h.point.length() > 1e-6 {
+                    assert_on_surface(&q, &ray, &h);
+                }
+            }
+        }
+    }
+}
