@@ -90,7 +90,7 @@ pub fn solve_quartic(c: [f64; 5]) -> ([f64; 4], usize) {
 /// ascending. An empty interval (`lo > hi`, or NaN) has none.
 pub fn cubic_roots_in(c: [f64; 4], lo: f64, hi: f64) -> ([f64; 3], usize) {
     let mut out = [0.0; 3];
-    if !(lo <= hi) {
+    if lo.is_nan() || hi.is_nan() || lo > hi {
         return (out, 0);
     }
     let c = normalized(c);
@@ -119,7 +119,7 @@ pub fn cubic_roots_in(c: [f64; 4], lo: f64, hi: f64) -> ([f64; 3], usize) {
 /// the ray's clipped interval are searched for.
 pub fn quartic_roots_in(c: [f64; 5], lo: f64, hi: f64) -> ([f64; 4], usize) {
     let mut out = [0.0; 4];
-    if !(lo <= hi) {
+    if lo.is_nan() || hi.is_nan() || lo > hi {
         return (out, 0);
     }
     let c = normalized(c);

@@ -126,7 +126,8 @@ fn value(q: &[f64; 10], p: Vec3) -> f64 {
 /// sum 9 more, so the textbook bound is about 6ε of that sum).
 fn value_error(q: &[f64; 10], p: Vec3) -> f64 {
     let a = p.abs();
-    let terms = quadratic_form(&q.map(f64::abs), a) + q[6].abs() * a.x + q[7].abs() * a.y + q[8].abs() * a.z + q[9].abs();
+    let terms =
+        quadratic_form(&q.map(f64::abs), a) + q[6].abs() * a.x + q[7].abs() * a.y + q[8].abs() * a.z + q[9].abs();
     16.0 * f64::EPSILON * terms
 }
 
@@ -163,13 +164,21 @@ impl Shape for Quadric {
             p -= (value(q, p) / g2) * g;
             let g = gradient(q, p);
             let len = g.length();
-            let n = if len > 0.0 && len.is_finite() { g / len } else { ray.dir.normalize() * -1.0 };
+            let n = if len > 0.0 && len.is_finite() {
+                g / len
+            } else {
+                ray.dir.normalize() * -1.0
+            };
             let residual = value(q, p).abs() + value_error(q, p);
             (n, if len > 0.0 { 2.0 * residual / len } else { 0.0 })
         } else {
             // Zero gradient (a cone's apex): the double root's uncertainty.
             let residual = value(q, p).abs() + value_error(q, p);
-            let spread = if a != 0.0 { (residual / a.abs()).sqrt() * max_abs(ray.dir) } else { 0.0 };
+            let spread = if a != 0.0 {
+                (residual / a.abs()).sqrt() * max_abs(ray.dir)
+            } else {
+                0.0
+            };
             (-ray.dir.normalize(), spread)
         };
         let point = self.center + p;
@@ -421,19 +430,27 @@ mod tests {
         let h = s.intersect(&touch).unwrap();
         assert!((h.t - 5.0).abs() < 1e-7);
         assert!(close(h.geometric_normal, Vec3::Y, 1e-7));
-        assert!(s.intersect(&Ray::new(Vec3::new(0.0, 1.0 + 1e-9, -5.0), Vec3::Z)).is_none());
+        assert!(s
+            .intersect(&Ray::new(Vec3::new(0.0, 1.0 + 1e-9, -5.0), Vec3::Z))
+            .is_none());
         // Tangent to the cylinder's side.
         let c = cylinder();
         let h = c.intersect(&Ray::new(Vec3::new(1.0, 0.3, -5.0), Vec3::Z)).unwrap();
         assert!((h.t - 5.0).abs() < 1e-7);
-        assert!(c.intersect(&Ray::new(Vec3::new(1.0 + 1e-9, 0.3, -5.0), Vec3::Z)).is_none());
+        assert!(c
+            .intersect(&Ray::new(Vec3::new(1.0 + 1e-9, 0.3, -5.0), Vec3::Z))
+            .is_none());
     }
 
     #[test]
     fn uv_is_the_position_in_the_box() {
         let p = paraboloid();
         let h = p.intersect(&Ray::new(Vec3::new(0.5, 5.0, 0.0), -Vec3::Y)).unwrap();
-        assert!((h.uv.x - 0.75).abs() < 1e-14 && (h.uv.y - 0.25).abs() < 1e-14, "{:?}", h.uv);
+        assert!(
+            (h.uv.x - 0.75).abs() < 1e-14 && (h.uv.y - 0.25).abs() < 1e-14,
+            "{:?}",
+            h.uv
+        );
     }
 
     proptest! {

@@ -284,7 +284,11 @@ mod tests {
         assert_valid_hit(h);
         let g = gradient(t, h.point);
         let scale = t.size();
-        assert!(f(t, h.point).abs() <= 1e-12 * g.length() * scale, "{h:?}: f = {}", f(t, h.point));
+        assert!(
+            f(t, h.point).abs() <= 1e-12 * g.length() * scale,
+            "{h:?}: f = {}",
+            f(t, h.point)
+        );
         assert!(close(h.geometric_normal, g.normalize(), 1e-9), "{h:?} vs {g}");
         assert!(h.uv.x >= 0.0 && h.uv.x < 1.0 && h.uv.y >= 0.0 && h.uv.y < 1.0);
     }
@@ -373,7 +377,13 @@ mod tests {
             let expected = x.abs() <= big + small;
             let h = t.intersect(&edge_on);
             assert_eq!(h.is_some(), expected, "edge-on, x = {x}");
-            let crossings = if !expected { 0 } else if x.abs() < big - small { 4 } else { 2 };
+            let crossings = if !expected {
+                0
+            } else if x.abs() < big - small {
+                4
+            } else {
+                2
+            };
             assert_eq!(t.crossings(&edge_on), crossings, "edge-on, x = {x}");
             if let Some(h) = h {
                 hits += 1;
@@ -392,7 +402,10 @@ mod tests {
                 assert!((h.t - (1e3 - dy)).abs() < 1e-9, "x = {x}: {} vs {}", h.t, 1e3 - dy);
             }
         }
-        assert!(hits > checked / 2 && fours > checked / 3 && hits < checked, "{hits}, {fours} of {checked}");
+        assert!(
+            hits > checked / 2 && fours > checked / 3 && hits < checked,
+            "{hits}, {fours} of {checked}"
+        );
         for i in 0..=2000 {
             let y = -1.5e-3 + 3e-3 * (i as f64 + 0.41) / 2000.0;
             if (y.abs() - small).abs() < 1e-12 {
@@ -445,7 +458,9 @@ mod tests {
             assert!(h.t < 10.0);
         }
         // Along the top circle's tangent (a fourfold root): touches at z = 0.
-        let top = t.intersect(&Ray::new(Vec3::new(t.major, t.minor, -10.0), Vec3::Z)).unwrap();
+        let top = t
+            .intersect(&Ray::new(Vec3::new(t.major, t.minor, -10.0), Vec3::Z))
+            .unwrap();
         assert!((top.t - 10.0).abs() < 1e-3, "{}", top.t);
         assert!(close(top.geometric_normal, Vec3::Y, 1e-3));
         assert!(t
@@ -491,7 +506,11 @@ mod tests {
     fn uv_on_the_equators_and_top() {
         let t = ring();
         let outer = t.intersect(&Ray::new(Vec3::new(0.0, 0.0, 10.0), -Vec3::Z)).unwrap();
-        assert!((outer.uv.x - 0.5).abs() < 1e-12 && outer.uv.y.abs() < 1e-12, "{:?}", outer.uv);
+        assert!(
+            (outer.uv.x - 0.5).abs() < 1e-12 && outer.uv.y.abs() < 1e-12,
+            "{:?}",
+            outer.uv
+        );
         let top = t.intersect(&Ray::new(Vec3::new(0.0, 10.0, 2.0), -Vec3::Y)).unwrap();
         assert!((top.uv.y - 0.25).abs() < 1e-12, "{:?}", top.uv);
         let inner = t.intersect(&Ray::new(Vec3::ZERO, -Vec3::Z)).unwrap();
