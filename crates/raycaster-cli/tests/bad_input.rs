@@ -225,19 +225,82 @@ fn unknown_object_type_is_named_with_the_expected_types() {
     );
 }
 
+/// Bad parameters of the surfaces of the catalogue: each refused at the
+/// offending value's line, naming what was expected.
 #[test]
-fn spec_type_not_built_yet_says_not_supported() {
+fn bad_surface_parameters_are_refused_at_their_line() {
+    let cases: [(&str, &str, &[&str]); 9] = [
+        (
+            "type = \"superquadric\"\nradii = [1, 1, 1]\nexponents = [1, 0]\n",
+            "exponents",
+            &["exponents must be positive"],
+        ),
+        (
+            "type = \"superquadric\"\nradii = [1, 1, 1]\nexponents = [1]\n",
+            "exponents",
+            &["2 numbers"],
+        ),
+        (
+            "type = \"torus\"\nmajor_radius = 1\nminor_radius = -0.25\n",
+            "minor_radius",
+            &["positive"],
+        ),
+        (
+            "type = \"quadric\"\ncoefficients = [1, 1, 1, 0, 0, 0, 0, 0, 0, -1]\nbounds = { min = [1, -1, -1], max = [-1, 1, 1] }\n",
+            "bounds",
+            &["min < max"],
+        ),
+        (
+            "type = \"quadric\"\ncoefficients = [1, 1, 1, 0, 0, 0, 0, 0, -1]\nbounds = { min = [-1, -1, -1], max = [1, 1, 1] }\n",
+            "coefficients",
+            &["10 numbers"],
+        ),
+        (
+            "type = \"implicit\"\nfunction = \"x^2 + y^2 + w\"\nbounds = { min = [-1, -1, -1], max = [1, 1, 1] }\n",
+            "function",
+            &["column 13", "unknown variable `w`"],
+        ),
+        (
+            "type = \"implicit\"\nfunction = \"x^2 + (y\"\nbounds = { min = [-1, -1, -1], max = [1, 1, 1] }\n",
+            "function",
+            &["column"],
+        ),
+        (
+            "type = \"bezier_patch\"\npoints = [[0, 0, 0], [1, 0, 0]]\n",
+            "points",
+            &["16 control points"],
+        ),
+        (
+            "type = \"sphere\"\ncenter = [0, 0, 0]\nradius = 1\ntransform = [{ matrix = [1, 0, 0, 0, 0, 0, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1] }]\n",
+            "transform",
+            &["singular"],
+        ),
+    ];
+    for (object, key, words) in cases {
+        let dir = tempdir();
+        let scene = format!("{HEADER}\n[[objects]]\n{object}");
+        write(&dir, "x.toml", &scene);
+        let stderr = render_refused(&dir, "x.toml");
+        let line = line_of(&scene, &format!("{key} ="));
+        let header = line_of(&scene, "[[objects]]");
+        match position(&stderr, "x.toml") {
+            Some((l, _)) if l == line || l == header => {}
+            other => panic!("expected line {line} (or the table's {header}), got {other:?}:\n{stderr}"),
+        }
+        assert_mentions(&stderr, words);
+    }
+}
+
+/// A patch file with a bad index is refused at its own line.
+#[test]
+fn bad_patch_file_names_its_line() {
     let dir = tempdir();
-    let scene = format!("{HEADER}\n[[objects]]\ntype = \"torus\"\nmajor_radius = 1\nminor_radius = 0.25\n");
+    write(&dir, "p.bpt", "1\n1 2 3 4 5 6 7 8 9 10 11 12 13 14 15 99\n16\n".to_string() + &"0 0 0\n".repeat(16));
+    let scene = format!("{HEADER}\n[[objects]]\ntype = \"bezier_patch\"\nfile = \"p.bpt\"\n");
     write(&dir, "x.toml", &scene);
     let stderr = render_refused(&dir, "x.toml");
-    let header = line_of(&scene, "[[objects]]");
-    let field = line_of(&scene, "\"torus\"");
-    match position(&stderr, "x.toml") {
-        Some((l, _)) if l == header || l == field => {}
-        other => panic!("expected line {header} or {field}, got {other:?}:\n{stderr}"),
-    }
-    assert_mentions(&stderr, &["torus", "not supported"]);
+    assert_line(&stderr, "p.bpt", 2);
+    assert_mentions(&stderr, &["99"]);
 }
 
 #[test]

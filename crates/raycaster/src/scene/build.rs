@@ -12,7 +12,7 @@ use crate::math::{Transform, Vec2, Vec3};
 use crate::shading::{Light, Material, Texture};
 use crate::shapes::polygon::PolygonAttributes;
 use crate::shapes::{
-    AaBox, Cone, Cylinder, Plane, Polygon, Shape, Sphere, SphereSet, Surface, Torus, Transformed, Triangle, VertexAttributes,
+    AaBox, Cone, Cylinder, Plane, Polygon, Shape, Quadric, Sphere, SphereSet, Surface, Torus, Transformed, Triangle, VertexAttributes,
 };
 use glam::DMat4;
 use std::borrow::Cow;
@@ -539,8 +539,11 @@ fn surface(obj: &ObjectDesc) -> Result<Surface, String> {
             major_radius,
             minor_radius,
         } => Surface::Torus(Torus::new(*major_radius, *minor_radius)),
-        ShapeDesc::Quadric { .. }
-        | ShapeDesc::Superquadric { .. }
+        ShapeDesc::Quadric { coefficients, min, max } => {
+            let q = Quadric::new(*coefficients, crate::geometry::Aabb::new(v3(*min), v3(*max)))?;
+            Surface::Quadric(Box::new(q))
+        }
+        ShapeDesc::Superquadric { .. }
         | ShapeDesc::BezierPatch { .. }
         | ShapeDesc::Implicit { .. } => return Err("is not built yet".into()),
         ShapeDesc::Ellipsoid { center, radii } => {

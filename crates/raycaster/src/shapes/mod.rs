@@ -157,6 +157,8 @@ pub enum Surface {
     Spheres(Arc<SphereSet>),
     /// See [`Instance`] (boxed: it carries two matrices; its definition is shared).
     Instance(Box<Instance>),
+    /// See [`Quadric`].
+    Quadric(Box<Quadric>),
     /// See [`Torus`].
     Torus(Torus),
 }
@@ -176,6 +178,7 @@ impl Shape for Surface {
             Surface::Mesh(s) => s.intersect(ray),
             Surface::Spheres(s) => s.intersect(ray),
             Surface::Instance(s) => s.intersect(ray),
+            Surface::Quadric(s) => s.intersect(ray),
             Surface::Torus(s) => s.intersect(ray),
         }
     }
@@ -194,6 +197,7 @@ impl Shape for Surface {
             Surface::Mesh(s) => s.intersect_t(ray),
             Surface::Spheres(s) => s.intersect_t(ray),
             Surface::Instance(s) => s.intersect_t(ray),
+            Surface::Quadric(s) => s.intersect_t(ray),
             Surface::Torus(s) => s.intersect_t(ray),
         }
     }
@@ -212,6 +216,7 @@ impl Shape for Surface {
             Surface::Mesh(s) => s.occluded(ray),
             Surface::Spheres(s) => s.occluded(ray),
             Surface::Instance(s) => s.occluded(ray),
+            Surface::Quadric(s) => s.occluded(ray),
             Surface::Torus(s) => s.occluded(ray),
         }
     }
@@ -224,6 +229,7 @@ impl Shape for Surface {
             Surface::Spheres(s) => return s.intersect_candidate(ray),
             Surface::Transformed(s) => return s.intersect_candidate(ray),
             Surface::Instance(s) => return s.intersect_candidate(ray),
+            Surface::Quadric(s) => return s.intersect_candidate(ray),
             Surface::Torus(s) => return s.intersect_candidate(ray),
             Surface::Sphere(s) => s.intersect_t(ray),
             Surface::Plane(s) => s.intersect_t(ray),
@@ -243,6 +249,7 @@ impl Shape for Surface {
             Surface::Spheres(s) => s.hit_from(ray, candidate),
             Surface::Transformed(s) => s.hit_from(ray, candidate),
             Surface::Instance(s) => s.hit_from(ray, candidate),
+            Surface::Quadric(s) => s.hit_from(ray, candidate),
             Surface::Torus(s) => s.hit_from(ray, candidate),
             _ => self.intersect(ray),
         }
@@ -262,6 +269,7 @@ impl Shape for Surface {
             Surface::Mesh(s) => s.crossings(ray),
             Surface::Spheres(s) => s.crossings(ray),
             Surface::Instance(s) => s.crossings(ray),
+            Surface::Quadric(s) => s.crossings(ray),
             Surface::Torus(s) => s.crossings(ray),
         }
     }
@@ -274,6 +282,7 @@ impl Shape for Surface {
             Surface::Cone(s) => s.is_closed(),
             Surface::Transformed(s) => s.is_closed(),
             Surface::Instance(s) => s.is_closed(),
+            Surface::Quadric(s) => s.is_closed(),
             Surface::Torus(s) => s.is_closed(),
             Surface::Plane(_) | Surface::Triangle(_) | Surface::Polygon(_) => false,
         }
@@ -292,6 +301,7 @@ impl Shape for Surface {
             Surface::Mesh(s) => s.bounds(),
             Surface::Spheres(s) => s.bounds(),
             Surface::Instance(s) => s.bounds(),
+            Surface::Quadric(s) => s.bounds(),
             Surface::Torus(s) => s.bounds(),
         }
     }
