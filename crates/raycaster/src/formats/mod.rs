@@ -8,6 +8,7 @@ pub mod mesh_file;
 pub mod native;
 pub mod nff;
 pub mod obj;
+pub mod patch_file;
 pub mod ply;
 
 use crate::scene::description::{ShapeDesc, TextureDesc};
