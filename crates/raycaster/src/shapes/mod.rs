@@ -6,6 +6,7 @@
 //! line in each of its `match`es.
 
 pub mod aabox;
+pub mod bezier_patch;
 pub mod cone;
 pub mod cylinder;
 pub mod mesh;
@@ -17,6 +18,7 @@ pub mod transformed;
 pub mod triangle;
 
 pub use aabox::AaBox;
+pub use bezier_patch::BezierPatches;
 pub use cone::Cone;
 pub use cylinder::Cylinder;
 pub use mesh::{Mesh, MeshError, MeshParts};
