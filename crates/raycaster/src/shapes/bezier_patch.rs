@@ -24,14 +24,18 @@
 //! `F(u, v, t) = S(u, v) − (o + t·d) = 0` (the 3×3 system with columns
 //! `∂S/∂u`, `∂S/∂v`, `−d`, by Cramer's rule), at most `NEWTON_STEPS`
 //! steps, until `|F|` is at rounding level: below 64 ε × (the patch's largest
-//! coordinate + `|o|` + `|t·d|`). A root is kept when its `(u, v)` lies in the
-//! piece's range widened by `MARGIN` of its width on each side (and in the
-//! patch's `[0, 1]²` widened by `EDGE_SLACK`) and `t` in `(t_min, t_max)`.
+//! coordinate + `|o|` + `|t·d|`). A root with `t` in `(t_min, t_max)` is kept
+//! when its `(u, v)` lies in the piece's range widened by `MARGIN` of its
+//! width on each side (but within `[0, 1]²`), or when the nearest `(u, v)`
+//! in that range is still a root to twice that tolerance; it is then
+//! reported there. The second case takes roots a rounding error beyond a
+//! shared edge, and roots at a collapsed edge, where `v` is undetermined
+//! (any `v` gives the same point) and Newton leaves it wherever it drifts.
 //! Direction vectors of any non-zero length work: `t` is the ray parameter.
 //!
 //! **What is guaranteed.** Every hit returned is a root of the patch
-//! equations to rounding level: the point is `S(u, v)` and the ray passes
-//! within the residual of it. A root is found when Newton started in the
+//! equations to rounding level, with `(u, v)` in `[0, 1]²`: the point is
+//! `S(u, v)` and the ray passes within the residual of it. A root is found when Newton started in the
 //! piece whose range holds it (or in a neighbour whose widened range does)
 //! converges to it; the widened ranges overlap, so neighbouring pieces and
 //! neighbouring patches (which share their edge's control points, hence the
@@ -72,9 +76,6 @@ const NEWTON_STEPS: usize = 12;
 /// piece accepts a root: the overlap that keeps cracks from opening between
 /// pieces.
 const MARGIN: f64 = 0.25;
-/// How far beyond `[0, 1]` a root's `(u, v)` may lie: the overlap between
-/// neighbouring patches (their shared edge is the same curve).
-const EDGE_SLACK: f64 = 1e-9;
 
 /// Control points of a bicubic patch, row-major.
 type Net = [Vec3; 16];
@@ -341,11 +342,21 @@ impl BezierPatches {
         let [u0, u1, v0, v1] = piece.range;
         let (u, v) = (u0 + s * (u1 - u0), v0 + w * (v1 - v0));
         let (t, u, v) = newton(patch, ray, u, v, t)?;
+        if !ray.accepts(t) {
+            return None;
+        }
+        // The piece's range, widened by MARGIN but not beyond the patch.
         let (mu, mv) = (MARGIN * (u1 - u0), MARGIN * (v1 - v0));
-        let within = |x: f64, lo: f64, hi: f64, m: f64| {
-            x >= (lo - m).max(-EDGE_SLACK) && x <= (hi + m).min(1.0 + EDGE_SLACK)
-        };
-        (within(u, u0, u1, mu) && within(v, v0, v1, mv) && ray.accepts(t)).then_some((t, u, v))
+        let cu = u.clamp((u0 - mu).max(0.0), (u1 + mu).min(1.0));
+        let cv = v.clamp((v0 - mv).max(0.0), (v1 + mv).min(1.0));
+        if (cu, cv) == (u, v) {
+            return Some((t, u, v));
+        }
+        // Outside: kept only if the nearest parameters in range are a root
+        // too (a root a rounding beyond a shared edge, or at a collapsed
+        // edge, where v says nothing about the point).
+        let residual = max_abs(patch.point(cu, cv) - ray.at(t));
+        (residual <= 2.0 * tolerance(patch, ray, t)).then_some((t, cu, cv))
     }
 }
 
@@ -393,18 +404,22 @@ fn first_guess(piece: &Piece, ray: &Ray) -> (f64, f64, f64) {
     }
 }
 
+/// The residual Newton stops at: the rounding level of `S(u, v) − (o + t·d)`.
+#[inline]
+fn tolerance(patch: &Patch, ray: &Ray, t: f64) -> f64 {
+    ERROR_SCALE * (patch.magnitude + max_abs(ray.origin) + t.abs() * max_abs(ray.dir))
+}
+
 /// Newton's method on `S(u, v) − (o + t·d) = 0` from `(u, v, t)`: the root
 /// `(t, u, v)` once the residual is at rounding level, or `None` when the
 /// system is singular, the iterate leaves the patch's neighbourhood, or it
 /// has not converged after `NEWTON_STEPS` steps.
 #[inline]
 fn newton(patch: &Patch, ray: &Ray, mut u: f64, mut v: f64, mut t: f64) -> Option<(f64, f64, f64)> {
-    let (origin_size, dir_size) = (max_abs(ray.origin), max_abs(ray.dir));
     for step in 0..=NEWTON_STEPS {
         let l = patch.local(u, v);
         let f = l.point - ray.at(t);
-        let tolerance = ERROR_SCALE * (patch.magnitude + origin_size + t.abs() * dir_size);
-        if max_abs(f) <= tolerance {
+        if max_abs(f) <= tolerance(patch, ray, t) {
             return Some((t, u, v));
         }
         if step == NEWTON_STEPS {
@@ -438,19 +453,20 @@ impl Shape for BezierPatches {
     fn intersect_candidate(&self, ray: &Ray) -> Option<Candidate> {
         let mut r = *ray;
         let mut best = None;
-        self.bvh.traverse(&mut r, false, |k, r| match self.intersect_piece(k, r) {
-            Some((t, u, v)) => {
-                r.t_max = t;
-                best = Some(Candidate {
-                    t,
-                    primitive: self.pieces[k].patch,
-                    slot: k as u32,
-                    barycentrics: [u, v],
-                });
-                true
-            }
-            None => false,
-        });
+        self.bvh
+            .traverse(&mut r, false, |k, r| match self.intersect_piece(k, r) {
+                Some((t, u, v)) => {
+                    r.t_max = t;
+                    best = Some(Candidate {
+                        t,
+                        primitive: self.pieces[k].patch,
+                        slot: k as u32,
+                        barycentrics: [u, v],
+                    });
+                    true
+                }
+                None => false,
+            });
         best
     }
 
@@ -544,7 +560,11 @@ mod tests {
     #[test]
     fn flat_patch_gives_plane_hits() {
         let mut rng = PixelRng::for_pixel(1, 2);
-        for (scale, offset) in [(1.0, Vec3::ZERO), (1e6, Vec3::new(1e7, -3e7, 5e6)), (1e-6, Vec3::splat(2.0))] {
+        for (scale, offset) in [
+            (1.0, Vec3::ZERO),
+            (1e6, Vec3::new(1e7, -3e7, 5e6)),
+            (1e-6, Vec3::splat(2.0)),
+        ] {
             let place = |p: Vec3| offset + scale * p;
             let shape = BezierPatches::new(vec![grid_net(|_, _| 0.0, place)]);
             assert_eq!(shape.patch_count(), 1);
@@ -559,17 +579,21 @@ mod tests {
                 let ray = Ray::new(origin, (target - origin).normalize() * length);
                 let h = checked_hit(&shape, &ray).unwrap_or_else(|| panic!("ray {k} at ({x}, {y}) missed"));
                 let tol = 1e-12 * (scale + max_abs(offset));
+                assert!((h.point.z - offset.z).abs() <= tol.max(h.point_error), "{h:?}");
                 assert!(
-                    (h.point.z - offset.z).abs() <= tol.max(h.point_error),
-                    "{h:?}"
+                    (h.uv - Vec2::new(x, y)).length() < 1e-9 / from.z.abs().max(1e-3),
+                    "{h:?} ({x}, {y})"
                 );
-                assert!((h.uv - Vec2::new(x, y)).length() < 1e-9 / from.z.abs().max(1e-3), "{h:?} ({x}, {y})");
                 assert!((h.point - target).length() <= 1e-9 * scale / from.z.abs().max(1e-3) + 4.0 * h.point_error);
                 assert!(close(h.geometric_normal, Vec3::Z, 1e-15), "{h:?}");
                 // Just beside the square: no hit.
                 let outside = place(Vec3::new(1.0 + 1e-6, y, 0.0));
                 let ray = Ray::new(origin, outside - origin);
-                assert!(checked_hit(&shape, &ray).is_none(), "{scale} {ray:?} {:?}", shape.intersect(&ray));
+                assert!(
+                    checked_hit(&shape, &ray).is_none(),
+                    "{scale} {ray:?} {:?}",
+                    shape.intersect(&ray)
+                );
             }
             // Along the plane itself (every point is a root): no panic;
             // parallel just above it: no hit.
@@ -619,7 +643,10 @@ mod tests {
             assert!((p.z - height(p.x, p.y)).abs() < 1e-9, "{hit:?}");
             assert!((hit.uv - Vec2::new(p.x, p.y)).length() < 1e-12, "{hit:?}");
             let analytic = normal_at(p.x, p.y);
-            assert!((hit.geometric_normal - analytic).length() < 1e-9, "{hit:?} vs {analytic}");
+            assert!(
+                (hit.geometric_normal - analytic).length() < 1e-9,
+                "{hit:?} vs {analytic}"
+            );
             // March to the hit: the graph's sign must not change before it.
             let side = |t: f64| {
                 let q = ray.at(t);
@@ -692,14 +719,15 @@ mod tests {
         fn hit(&self, ray: &Ray) -> Option<(f64, usize)> {
             let mut r = *ray;
             let mut best = None;
-            self.bvh.traverse(&mut r, false, |k, r| match self.triangles[k].intersect_t(r) {
-                Some(t) => {
-                    r.t_max = t;
-                    best = Some((t, k));
-                    true
-                }
-                None => false,
-            });
+            self.bvh
+                .traverse(&mut r, false, |k, r| match self.triangles[k].intersect_t(r) {
+                    Some(t) => {
+                        r.t_max = t;
+                        best = Some((t, k));
+                        true
+                    }
+                    None => false,
+                });
             best
         }
     }
@@ -708,10 +736,10 @@ mod tests {
     fn open_edges(nets: &[Net]) -> Vec<Vec<usize>> {
         let edges = |net: &Net| -> [[Vec3; 4]; 4] {
             [
-                std::array::from_fn(|m| net[m]),           // u = 0
-                std::array::from_fn(|m| net[12 + m]),      // u = 1
-                std::array::from_fn(|m| net[m * 4]),       // v = 0
-                std::array::from_fn(|m| net[m * 4 + 3]),   // v = 1
+                std::array::from_fn(|m| net[m]),         // u = 0
+                std::array::from_fn(|m| net[12 + m]),    // u = 1
+                std::array::from_fn(|m| net[m * 4]),     // v = 0
+                std::array::from_fn(|m| net[m * 4 + 3]), // v = 1
             ]
         };
         let same = |a: &[Vec3; 4], b: &[Vec3; 4]| a == b || a.iter().rev().eq(b.iter());
@@ -722,10 +750,13 @@ mod tests {
                     .filter(|&e| {
                         let edge = edges(net)[e];
                         let collapsed = edge.iter().all(|&p| p == edge[0]);
-                        let shared = nets
-                            .iter()
-                            .enumerate()
-                            .any(|(m, other)| (m != k || true) && edges(other).iter().enumerate().any(|(f, o)| (m, f) != (k, e) && same(&edge, o)));
+                        let shared = nets.iter().enumerate().any(|(m, other)| {
+                            (m != k || true)
+                                && edges(other)
+                                    .iter()
+                                    .enumerate()
+                                    .any(|(f, o)| (m, f) != (k, e) && same(&edge, o))
+                        });
                         !collapsed && !shared
                     })
                     .collect()
@@ -795,47 +826,152 @@ mod tests {
                 }
             }
         }
-        assert_eq!(cracks, 0, "{cracks} rays through the tessellation's interior missed the patches");
+        eprintln!("cracks {cracks} extra {extra} both {both} total {total}");
+        assert_eq!(
+            cracks, 0,
+            "{cracks} rays through the tessellation's interior missed the patches"
+        );
         assert!(both > total / 10, "{both} of {total}: the grid must mostly hit");
-        assert!(extra * 200 < both, "{extra} disagreements near silhouettes, {both} agreements");
+        assert!(
+            extra * 200 < both,
+            "{extra} disagreements near silhouettes, {both} agreements"
+        );
     }
-}
-#[cfg(test)]
-mod debug {
-    use super::*;
-    use crate::formats::patch_file::parse_patch_file;
+
+    /// Rays aimed at points of every edge two teapot patches share, from
+    /// outside along the normal and obliquely: all hit, at that point.
     #[test]
-    fn dbg_teapot() {
-        let nets = parse_patch_file(include_str!("../../tests/data/meshes/teapot.bpt")).unwrap();
+    fn rays_at_shared_teapot_edges_hit() {
+        let nets = teapot_nets();
         let shape = BezierPatches::new(nets.clone());
-        eprintln!("pieces {}", shape.piece_count());
-        let ray = Ray::new(Vec3::new(0.1965493798522476, 0.30768388469766994, 9.779903639621585), -Vec3::Z);
-        let c = shape.intersect_candidate(&ray).unwrap();
-        eprintln!("{c:?} {:?}", shape.hit_from(&ray, &c));
-        for k in 20..24 { eprintln!("{k}: {:?}", &nets[k][..8]); }
-        let flat: Net = std::array::from_fn(|k| Vec3::new((k / 4) as f64 / 3.0, (k % 4) as f64 / 3.0, 0.0));
-        let s = BezierPatches::new(vec![flat]);
-        let origin = Vec3::new(0.3, 0.4, 2.0);
-        let ray = Ray::new(origin, Vec3::new(1.0 + 1e-6, 0.5, 0.0) - origin);
-        eprintln!("flat {:?}", s.intersect(&ray));
-        let (g, h) = ([0.2, 1.0, -0.5, 0.3], [0.5, -0.4, 0.9, 0.1]);
-        let net: Net = std::array::from_fn(|k| Vec3::new((k / 4) as f64 / 3.0, (k % 4) as f64 / 3.0, g[k / 4] * h[k % 4]));
-        let shape = BezierPatches::new(vec![net]);
-        eprintln!("product pieces {}", shape.piece_count());
-        let p = Patch::new(net);
-        let target = Vec3::new(0.32912051697465394, 0.035825449197063985, 0.16728090855110497);
-        let point = Vec3::new(0.3658025557033412, 0.03825580666280961, 0.15424334442575569);
-        let t = 1.1909723311799691;
-        // dir = (point - origin)/t, origin on line through target and point
-        let d = point - target;
-        let n = p.normal(target.x, target.y);
-        eprintln!("cos at target {}", n.dot(d.normalize()));
-        for (k, piece) in shape.pieces.iter().enumerate() {
-            let [u0, u1, v0, v1] = piece.range;
-            if target.x >= u0 && target.x <= u1 && target.y >= v0 && target.y <= v1 {
-                let ray = Ray::new(target - 3.0 * d.normalize(), d.normalize());
-                eprintln!("piece {k} {:?} guess {:?} -> {:?}", piece.range, first_guess(piece, &ray), shape.intersect_piece(k, &ray));
+        let open = open_edges(&nets);
+        let mut rng = PixelRng::for_pixel(11, 13);
+        let mut checked = 0;
+        for (k, net) in nets.iter().enumerate() {
+            let patch = Patch::new(*net);
+            for edge in (0..4).filter(|e| !open[k].contains(e)) {
+                for m in 1..20 {
+                    let s = m as f64 / 20.0;
+                    let (u, v) = match edge {
+                        0 => (0.0, s),
+                        1 => (1.0, s),
+                        2 => (s, 0.0),
+                        _ => (s, 1.0),
+                    };
+                    let target = patch.point(u, v);
+                    let n = patch.normal(u, v);
+                    for tilt in [Vec3::ZERO, 0.5 * random_unit(&mut rng)] {
+                        let from = (n + tilt).normalize();
+                        let origin = target + 0.5 * from;
+                        let ray = Ray::new(origin, target - origin);
+                        let h = checked_hit(&shape, &ray)
+                            .unwrap_or_else(|| panic!("patch {k} edge {edge} at {s}: {ray:?}"));
+                        // Another part of the teapot may lie in front (the spout, the handle).
+                        assert!(h.t <= 1.0 + 1e-9, "patch {k} edge {edge} at {s}: {h:?}");
+                        checked += 1;
+                    }
+                }
             }
+        }
+        assert!(checked > 1500, "{checked} edge rays");
+    }
+
+    /// At the collapsed edge of the lid's top and of the bottom (a whole row
+    /// of control points is one point), the normal is finite, unit and the
+    /// limit of the normals beside it; rays through the poles hit.
+    #[test]
+    fn normals_at_collapsed_edges_are_the_limit() {
+        let nets = teapot_nets();
+        for k in [20, 21, 22, 23, 28, 29, 30, 31] {
+            assert!(
+                nets[k][..4].iter().all(|&p| p == nets[k][0]),
+                "patch {k} collapses at u = 0"
+            );
+            let patch = Patch::new(nets[k]);
+            for m in 0..=10 {
+                let v = m as f64 / 10.0;
+                let at_edge = patch.normal(0.0, v);
+                assert!(at_edge.is_finite() && (at_edge.length() - 1.0).abs() < 1e-12);
+                for du in [1e-4, 1e-8, 1e-12] {
+                    let beside = patch.normal(du, v);
+                    assert!(
+                        (at_edge - beside).length() < 1e-3 * (du / 1e-4).max(1e-8),
+                        "patch {k} v {v} du {du}: {at_edge} vs {beside}"
+                    );
+                }
+            }
+        }
+        let shape = BezierPatches::new(nets);
+        // The lid's top pole faces up, the bottom's faces along ±z.
+        for (origin, dir) in [
+            (Vec3::new(0.0, 0.0, 5.0), -Vec3::Z),
+            (Vec3::new(0.0, 0.0, -2.0), Vec3::Z),
+        ] {
+            let h = checked_hit(&shape, &Ray::new(origin, dir)).unwrap();
+            assert!(h.point.x.abs() < 1e-12 && h.point.y.abs() < 1e-12, "{h:?}");
+            assert!(h.geometric_normal.z.abs() > 1.0 - 1e-9, "{h:?}");
+            // Just off the pole, on every side: still hit, normal nearly vertical.
+            for a in 0..16 {
+                let phi = a as f64 * std::f64::consts::TAU / 16.0;
+                for r in [1e-12, 1e-6, 1e-3] {
+                    let o = origin + r * Vec3::new(phi.cos(), phi.sin(), 0.0);
+                    let h2 = checked_hit(&shape, &Ray::new(o, dir)).unwrap_or_else(|| panic!("{o} missed"));
+                    assert!(
+                        (h2.geometric_normal - h.geometric_normal).length() < 1e-2,
+                        "{h2:?} vs {h:?}"
+                    );
+                }
+            }
+        }
+    }
+
+    /// Grazing rays, rays along the axes, rays from inside and from the
+    /// surface, huge and tiny direction lengths: valid answers, no panic;
+    /// scaling the direction scales t; a ray leaving a hit does not hit
+    /// its own start again.
+    #[test]
+    fn awkward_teapot_rays() {
+        let nets = teapot_nets();
+        let shape = BezierPatches::new(nets);
+        let b = shape.bounds();
+        let mut rng = PixelRng::for_pixel(21, 8);
+        let mut self_hits = 0;
+        for k in 0..20_000 {
+            let inside_box = b.min + b.extent() * Vec3::new(rng.next_f64(), rng.next_f64(), rng.next_f64());
+            let dir = match k % 4 {
+                0 => Vec3::X,
+                1 => -Vec3::Z,
+                _ => random_unit(&mut rng),
+            };
+            let ray = Ray::new(inside_box - 5.0 * dir, dir);
+            let Some(h) = checked_hit(&shape, &ray) else { continue };
+            // Same hit with a scaled direction.
+            for scale in [1e-6, 3.0, 1e5] {
+                let scaled = Ray::new(ray.origin, dir * scale);
+                let h2 = checked_hit(&shape, &scaled).expect("scaled ray misses");
+                assert!((h2.t * scale - h.t).abs() < 1e-9 * h.t, "{h:?} vs {h2:?}");
+            }
+            // Grazing: along the tangent plane, through the hit point.
+            let (t1, _) = crate::math::orthonormal_basis(h.geometric_normal);
+            checked_hit(&shape, &Ray::new(h.point - t1, t1));
+            checked_hit(&shape, &Ray::new(h.point, t1));
+            // Leaving the hit, reflected: the start point is not hit again.
+            let n = h.geometric_normal;
+            let out = dir - 2.0 * dir.dot(n) * n;
+            let spawned = Ray::new(h.spawn_origin(out), out);
+            if let Some(h3) = checked_hit(&shape, &spawned) {
+                if (h3.point - h.point).length() < 1e-9 {
+                    self_hits += 1;
+                }
+            }
+        }
+        assert_eq!(self_hits, 0, "{self_hits} spawned rays hit their own start");
+        // From inside the body (its lower half is closed): every ray out hits.
+        for _ in 0..5000 {
+            let mut d = random_unit(&mut rng);
+            d.z *= 0.3;
+            let ray = Ray::new(Vec3::new(0.0, 0.0, 1.0), d);
+            assert!(checked_hit(&shape, &ray).is_some(), "{ray:?} escaped");
         }
     }
 }
