@@ -20,7 +20,9 @@
 //!
 //! **Per ray**, at each piece the BVH reaches: the ray meets the planes of
 //! the piece's two corner triangles; the one met more inside gives a first
-//! guess of `(u, v, t)`, clamped into the piece. Newton's method then solves
+//! guess of `(u, v, t)`, clamped into the piece (a ray that meets both
+//! planes more than `CULL` outside the piece skips it: only a ray grazing a
+//! flat piece can cross it then). Newton's method then solves
 //! `F(u, v, t) = S(u, v) − (o + t·d) = 0` (the 3×3 system with columns
 //! `∂S/∂u`, `∂S/∂v`, `−d`, by Cramer's rule), at most `NEWTON_STEPS`
 //! steps, until `|F|` is at rounding level: below 64 ε × (the patch's largest
@@ -42,8 +44,9 @@
 //! edge exactly) both try the roots along their common edge: no crack opens
 //! there. The BVH's pruning never discards a piece that holds a root nearer
 //! than the best found. **Not guaranteed:** convergence itself. For rays
-//! that meet the surface at a grazing angle (silhouettes), or that cross one
-//! piece twice, Newton may miss a root or find the farther one; such misses
+//! that meet the surface at a grazing angle (silhouettes, where the cull
+//! may also skip the piece), or that cross one piece twice, Newton may miss
+//! a root or find the farther one; such misses
 //! are confined to a thin band along silhouettes (the tests measure it
 //! against a fine tessellation). Bézier clipping would bound every root but
 //! costs several times more per ray.
@@ -76,6 +79,10 @@ const NEWTON_STEPS: usize = 12;
 /// piece accepts a root: the overlap that keeps cracks from opening between
 /// pieces.
 const MARGIN: f64 = 0.25;
+
+/// How far outside its corner triangles (in barycentric units) the ray may
+/// meet their planes for the piece to be tried.
+const CULL: f64 = 0.5;
 
 /// Control points of a bicubic patch, row-major.
 type Net = [Vec3; 16];
@@ -338,7 +345,7 @@ impl BezierPatches {
     fn intersect_piece(&self, k: usize, ray: &Ray) -> Option<(f64, f64, f64)> {
         let piece = &self.pieces[k];
         let patch = &self.patches[piece.patch as usize];
-        let (s, w, t) = first_guess(piece, ray);
+        let (s, w, t) = first_guess(piece, ray)?;
         let [u0, u1, v0, v1] = piece.range;
         let (u, v) = (u0 + s * (u1 - u0), v0 + w * (v1 - v0));
         let (t, u, v) = newton(patch, ray, u, v, t)?;
@@ -381,9 +388,12 @@ fn plane_hit(ray: &Ray, a: Vec3, b: Vec3, c: Vec3) -> Option<(f64, f64, f64)> {
 /// A first guess `(s, w, t)` for Newton, with `(s, w)` the piece's local
 /// parameters: from the corner triangle whose plane the ray meets more
 /// inside, else the piece's centre. Clamped a little inside the piece, off
-/// its edges, where a collapsed edge makes the Jacobian singular.
+/// its edges, where a collapsed edge makes the Jacobian singular. `None`
+/// when the ray meets both planes farther than `CULL` (in the piece's local
+/// units) outside the piece: the piece is flat, so only a ray that grazes it
+/// could then still cross it.
 #[inline]
-fn first_guess(piece: &Piece, ray: &Ray) -> (f64, f64, f64) {
+fn first_guess(piece: &Piece, ray: &Ray) -> Option<(f64, f64, f64)> {
     let [c00, c10, c01, c11] = piece.corners;
     let inside = |b1: f64, b2: f64| b1.min(b2).min(1.0 - b1 - b2);
     // Triangle (c00, c10, c11): local (b1 + b2, b2); (c00, c11, c01): (b1, b1 + b2).
@@ -395,11 +405,12 @@ fn first_guess(piece: &Piece, ray: &Ray) -> (f64, f64, f64) {
     };
     let clamp = |x: f64| x.clamp(1e-3, 1.0 - 1e-3);
     match best {
-        Some((_, s, w, t)) => (clamp(s), clamp(w), t),
+        Some((inside, _, _, _)) if inside < -CULL => None,
+        Some((_, s, w, t)) => Some((clamp(s), clamp(w), t)),
         None => {
             let centre = 0.25 * (c00 + c10 + c01 + c11);
             let t = (centre - ray.origin).dot(ray.dir) / ray.dir.length_squared();
-            (0.5, 0.5, t)
+            Some((0.5, 0.5, t))
         }
     }
 }
@@ -732,32 +743,32 @@ mod tests {
         }
     }
 
-    /// Patch edges (as their four control points) that no other patch shares.
+    /// The four edges of a net as their control points: u = 0, u = 1, v = 0, v = 1.
+    fn edges(net: &Net) -> [[Vec3; 4]; 4] {
+        [
+            std::array::from_fn(|m| net[m]),
+            std::array::from_fn(|m| net[12 + m]),
+            std::array::from_fn(|m| net[m * 4]),
+            std::array::from_fn(|m| net[m * 4 + 3]),
+        ]
+    }
+
+    /// Per patch, its edges that no other patch edge shares (in either
+    /// direction) and that do not collapse to a point.
     fn open_edges(nets: &[Net]) -> Vec<Vec<usize>> {
-        let edges = |net: &Net| -> [[Vec3; 4]; 4] {
-            [
-                std::array::from_fn(|m| net[m]),         // u = 0
-                std::array::from_fn(|m| net[12 + m]),    // u = 1
-                std::array::from_fn(|m| net[m * 4]),     // v = 0
-                std::array::from_fn(|m| net[m * 4 + 3]), // v = 1
-            ]
-        };
         let same = |a: &[Vec3; 4], b: &[Vec3; 4]| a == b || a.iter().rev().eq(b.iter());
-        nets.iter()
-            .enumerate()
-            .map(|(k, net)| {
+        let shared = |k: usize, e: usize| {
+            let edge = edges(&nets[k])[e];
+            nets.iter()
+                .enumerate()
+                .any(|(m, other)| (0..4).any(|f| (m, f) != (k, e) && same(&edge, &edges(other)[f])))
+        };
+        (0..nets.len())
+            .map(|k| {
                 (0..4)
                     .filter(|&e| {
-                        let edge = edges(net)[e];
-                        let collapsed = edge.iter().all(|&p| p == edge[0]);
-                        let shared = nets.iter().enumerate().any(|(m, other)| {
-                            (m != k || true)
-                                && edges(other)
-                                    .iter()
-                                    .enumerate()
-                                    .any(|(f, o)| (m, f) != (k, e) && same(&edge, o))
-                        });
-                        !collapsed && !shared
+                        let edge = edges(&nets[k])[e];
+                        !edge.iter().all(|&p| p == edge[0]) && !shared(k, e)
                     })
                     .collect()
             })
@@ -826,7 +837,6 @@ mod tests {
                 }
             }
         }
-        eprintln!("cracks {cracks} extra {extra} both {both} total {total}");
         assert_eq!(
             cracks, 0,
             "{cracks} rays through the tessellation's interior missed the patches"
