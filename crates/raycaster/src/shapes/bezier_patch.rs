@@ -37,19 +37,20 @@
 //!
 //! **What is guaranteed.** Every hit returned is a root of the patch
 //! equations to rounding level, with `(u, v)` in `[0, 1]²`: the point is
-//! `S(u, v)` and the ray passes within the residual of it. A root is found when Newton started in the
-//! piece whose range holds it (or in a neighbour whose widened range does)
-//! converges to it; the widened ranges overlap, so neighbouring pieces and
-//! neighbouring patches (which share their edge's control points, hence the
-//! edge exactly) both try the roots along their common edge: no crack opens
-//! there. The BVH's pruning never discards a piece that holds a root nearer
-//! than the best found. **Not guaranteed:** convergence itself. For rays
-//! that meet the surface at a grazing angle (silhouettes, where the cull
-//! may also skip the piece), or that cross one piece twice, Newton may miss
-//! a root or find the farther one; such misses
-//! are confined to a thin band along silhouettes (the tests measure it
-//! against a fine tessellation). Bézier clipping would bound every root but
-//! costs several times more per ray.
+//! `S(u, v)` and the ray passes within the residual of it. A root is found
+//! when Newton started in the piece whose range holds it (or in a neighbour
+//! whose widened range does) converges to it; the widened ranges overlap,
+//! so neighbouring pieces and neighbouring patches (which share their
+//! edge's control points, hence the edge exactly) both try the roots along
+//! their common edge: no crack opens there. The BVH's pruning never
+//! discards a piece that holds a root nearer than the best found.
+//! **Not guaranteed:** convergence itself. For rays that meet the surface
+//! at a grazing angle (silhouettes, where the cull may also skip the
+//! piece), or that cross one piece twice, Newton may miss a root or find
+//! the farther one; such misses are confined to a thin band along
+//! silhouettes (the tests measure it against a fine tessellation). Bézier
+//! clipping would bound every root, at a higher cost per ray (not measured
+//! here).
 //!
 //! **Normals** are `∂S/∂u × ∂S/∂v`, normalised. Where one partial
 //! derivative vanishes because an edge collapses to a point, the normal is
