@@ -8,6 +8,7 @@ pub mod mesh_file;
 pub mod native;
 pub mod nff;
 pub mod obj;
+pub mod patch_file;
 pub mod ply;
 
 use crate::scene::description::{ObjectDesc, ShapeDesc, TextureDesc};
@@ -212,6 +213,22 @@ impl LoadedScene {
                     &dir.join(&*file),
                     textures,
                 )?));
+                Ok(())
+            }
+            ShapeDesc::BezierPatch {
+                file: Some(file),
+                patches: patches @ None,
+            } => {
+                let path = dir.join(&*file);
+                let text = std::fs::read_to_string(&path).map_err(|e| {
+                    self.error_at(
+                        &format!("{at}.file"),
+                        format!("cannot read the patch file `{}`: {e}", path.display()),
+                    )
+                })?;
+                let read = patch_file::parse_patch_file(&text)
+                    .map_err(|e| SceneError::at(&path, e.line, None, e.message))?;
+                *patches = Some(std::sync::Arc::new(read.into_iter().map(|p| p.map(|v| v.to_array())).collect()));
                 Ok(())
             }
             ShapeDesc::Scene { file } => {

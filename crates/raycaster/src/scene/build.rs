@@ -12,7 +12,7 @@ use crate::math::{Transform, Vec2, Vec3};
 use crate::shading::{Light, Material, Texture};
 use crate::shapes::polygon::PolygonAttributes;
 use crate::shapes::{
-    AaBox, Cone, Cylinder, Plane, Polygon, Shape, Quadric, Sphere, SphereSet, Surface, Torus, Transformed, Triangle, VertexAttributes,
+    AaBox, BezierPatches, Cone, Cylinder, Plane, Polygon, Shape, Quadric, Sphere, SphereSet, Surface, Torus, Transformed, Triangle, VertexAttributes,
 };
 use glam::DMat4;
 use std::borrow::Cow;
@@ -352,6 +352,7 @@ fn primitive_count(s: &Surface) -> u32 {
     let n = match s {
         Surface::Mesh(m) => m.triangle_count(),
         Surface::Spheres(set) => set.len(),
+        Surface::Patches(p) => p.patch_count(),
         Surface::Transformed(t) => return primitive_count(&t.inner),
         Surface::Instance(i) => return i.group().primitive_count(),
         _ => 1,
@@ -543,9 +544,14 @@ fn surface(obj: &ObjectDesc) -> Result<Surface, String> {
             let q = Quadric::new(*coefficients, crate::geometry::Aabb::new(v3(*min), v3(*max)))?;
             Surface::Quadric(Box::new(q))
         }
-        ShapeDesc::Superquadric { .. }
-        | ShapeDesc::BezierPatch { .. }
-        | ShapeDesc::Implicit { .. } => return Err("is not built yet".into()),
+        ShapeDesc::BezierPatch { file, patches } => {
+            let patches = patches.as_ref().ok_or_else(|| {
+                format!("the patch file `{}` was not read in", file.as_deref().unwrap_or(""))
+            })?;
+            let patches = patches.iter().map(|p| p.map(v3)).collect();
+            Surface::Patches(Arc::new(BezierPatches::new(patches)))
+        }
+        ShapeDesc::Superquadric { .. } | ShapeDesc::Implicit { .. } => return Err("is not built yet".into()),
         ShapeDesc::Ellipsoid { center, radii } => {
             let m = DMat4::from_translation(v3(*center)) * DMat4::from_scale(v3(*radii));
             let t = Transform::from_matrix(m).ok_or("radii must be positive")?;

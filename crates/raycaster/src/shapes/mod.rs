@@ -6,6 +6,7 @@
 //! line in each of its `match`es.
 
 pub mod aabox;
+pub mod bezier_patch;
 mod box_clip;
 pub mod cone;
 pub mod cylinder;
@@ -20,6 +21,7 @@ pub mod transformed;
 pub mod triangle;
 
 pub use aabox::AaBox;
+pub use bezier_patch::BezierPatches;
 pub use cone::Cone;
 pub use cylinder::Cylinder;
 pub use mesh::{Mesh, MeshError, MeshParts};
@@ -157,6 +159,8 @@ pub enum Surface {
     Spheres(Arc<SphereSet>),
     /// See [`Instance`] (boxed: it carries two matrices; its definition is shared).
     Instance(Box<Instance>),
+    /// See [`BezierPatches`].
+    Patches(Arc<BezierPatches>),
     /// See [`Quadric`].
     Quadric(Box<Quadric>),
     /// See [`Torus`].
@@ -178,6 +182,7 @@ impl Shape for Surface {
             Surface::Mesh(s) => s.intersect(ray),
             Surface::Spheres(s) => s.intersect(ray),
             Surface::Instance(s) => s.intersect(ray),
+            Surface::Patches(s) => s.intersect(ray),
             Surface::Quadric(s) => s.intersect(ray),
             Surface::Torus(s) => s.intersect(ray),
         }
@@ -197,6 +202,7 @@ impl Shape for Surface {
             Surface::Mesh(s) => s.intersect_t(ray),
             Surface::Spheres(s) => s.intersect_t(ray),
             Surface::Instance(s) => s.intersect_t(ray),
+            Surface::Patches(s) => s.intersect_t(ray),
             Surface::Quadric(s) => s.intersect_t(ray),
             Surface::Torus(s) => s.intersect_t(ray),
         }
@@ -216,6 +222,7 @@ impl Shape for Surface {
             Surface::Mesh(s) => s.occluded(ray),
             Surface::Spheres(s) => s.occluded(ray),
             Surface::Instance(s) => s.occluded(ray),
+            Surface::Patches(s) => s.occluded(ray),
             Surface::Quadric(s) => s.occluded(ray),
             Surface::Torus(s) => s.occluded(ray),
         }
@@ -229,6 +236,7 @@ impl Shape for Surface {
             Surface::Spheres(s) => return s.intersect_candidate(ray),
             Surface::Transformed(s) => return s.intersect_candidate(ray),
             Surface::Instance(s) => return s.intersect_candidate(ray),
+            Surface::Patches(s) => return s.intersect_candidate(ray),
             Surface::Quadric(s) => return s.intersect_candidate(ray),
             Surface::Torus(s) => return s.intersect_candidate(ray),
             Surface::Sphere(s) => s.intersect_t(ray),
@@ -249,6 +257,7 @@ impl Shape for Surface {
             Surface::Spheres(s) => s.hit_from(ray, candidate),
             Surface::Transformed(s) => s.hit_from(ray, candidate),
             Surface::Instance(s) => s.hit_from(ray, candidate),
+            Surface::Patches(s) => s.hit_from(ray, candidate),
             Surface::Quadric(s) => s.hit_from(ray, candidate),
             Surface::Torus(s) => s.hit_from(ray, candidate),
             _ => self.intersect(ray),
@@ -269,6 +278,7 @@ impl Shape for Surface {
             Surface::Mesh(s) => s.crossings(ray),
             Surface::Spheres(s) => s.crossings(ray),
             Surface::Instance(s) => s.crossings(ray),
+            Surface::Patches(s) => s.crossings(ray),
             Surface::Quadric(s) => s.crossings(ray),
             Surface::Torus(s) => s.crossings(ray),
         }
@@ -282,6 +292,7 @@ impl Shape for Surface {
             Surface::Cone(s) => s.is_closed(),
             Surface::Transformed(s) => s.is_closed(),
             Surface::Instance(s) => s.is_closed(),
+            Surface::Patches(s) => s.is_closed(),
             Surface::Quadric(s) => s.is_closed(),
             Surface::Torus(s) => s.is_closed(),
             Surface::Plane(_) | Surface::Triangle(_) | Surface::Polygon(_) => false,
@@ -301,6 +312,7 @@ impl Shape for Surface {
             Surface::Mesh(s) => s.bounds(),
             Surface::Spheres(s) => s.bounds(),
             Surface::Instance(s) => s.bounds(),
+            Surface::Patches(s) => s.bounds(),
             Surface::Quadric(s) => s.bounds(),
             Surface::Torus(s) => s.bounds(),
         }
