@@ -295,7 +295,11 @@ fn bad_surface_parameters_are_refused_at_their_line() {
 #[test]
 fn bad_patch_file_names_its_line() {
     let dir = tempdir();
-    write(&dir, "p.bpt", "1\n1 2 3 4 5 6 7 8 9 10 11 12 13 14 15 99\n16\n".to_string() + &"0 0 0\n".repeat(16));
+    write(
+        &dir,
+        "p.bpt",
+        "1\n1 2 3 4 5 6 7 8 9 10 11 12 13 14 15 99\n16\n".to_string() + &"0 0 0\n".repeat(16),
+    );
     let scene = format!("{HEADER}\n[[objects]]\ntype = \"bezier_patch\"\nfile = \"p.bpt\"\n");
     write(&dir, "x.toml", &scene);
     let stderr = render_refused(&dir, "x.toml");

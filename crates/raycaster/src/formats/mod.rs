@@ -37,6 +37,9 @@ pub struct LoadedScene {
     /// For a bare mesh file: the box its default camera is fitted to, for
     /// whatever image size the description ends up with.
     fit_camera_to: Option<([f32; 3], [f32; 3])>,
+    /// Patch files read so far, so that objects naming the same file share
+    /// one copy (and, when built, one BVH).
+    patch_files: std::collections::HashMap<std::path::PathBuf, std::sync::Arc<Vec<[[f64; 3]; 16]>>>,
 }
 
 impl LoadedScene {
@@ -112,6 +115,7 @@ fn parse_without_includes(source: String, file: &Path) -> Result<LoadedScene, Sc
         object_lines,
         file: file.to_path_buf(),
         fit_camera_to: None,
+        patch_files: Default::default(),
     })
 }
 
@@ -220,15 +224,21 @@ impl LoadedScene {
                 patches: patches @ None,
             } => {
                 let path = dir.join(&*file);
+                if let Some(read) = self.patch_files.get(&path) {
+                    *patches = Some(read.clone());
+                    return Ok(());
+                }
                 let text = std::fs::read_to_string(&path).map_err(|e| {
                     self.error_at(
                         &format!("{at}.file"),
                         format!("cannot read the patch file `{}`: {e}", path.display()),
                     )
                 })?;
-                let read = patch_file::parse_patch_file(&text)
-                    .map_err(|e| SceneError::at(&path, e.line, None, e.message))?;
-                *patches = Some(std::sync::Arc::new(read.into_iter().map(|p| p.map(|v| v.to_array())).collect()));
+                let read =
+                    patch_file::parse_patch_file(&text).map_err(|e| SceneError::at(&path, e.line, None, e.message))?;
+                let read = std::sync::Arc::new(read.into_iter().map(|p| p.map(|v| v.to_array())).collect());
+                self.patch_files.insert(path, std::sync::Arc::clone(&read));
+                *patches = Some(read);
                 Ok(())
             }
             ShapeDesc::Scene { file } => {
@@ -337,6 +347,7 @@ pub fn read(path: &Path) -> Result<LoadedScene, SceneError> {
             object_lines: vec![1],
             file: path.to_path_buf(),
             fit_camera_to: Some(bounds),
+            patch_files: Default::default(),
         });
     }
     let bytes = std::fs::read(path).map_err(|e| SceneError::new(path, format!("cannot read the scene file: {e}")))?;

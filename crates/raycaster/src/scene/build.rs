@@ -12,7 +12,8 @@ use crate::math::{Transform, Vec2, Vec3};
 use crate::shading::{Light, Material, Texture};
 use crate::shapes::polygon::PolygonAttributes;
 use crate::shapes::{
-    AaBox, BezierPatches, Cone, Cylinder, Plane, Polygon, Shape, Quadric, Sphere, SphereSet, Surface, Torus, Transformed, Triangle, VertexAttributes,
+    AaBox, BezierPatches, Cone, Cylinder, Plane, Polygon, Quadric, Shape, Sphere, SphereSet, Surface, Torus,
+    Transformed, Triangle, VertexAttributes,
 };
 use glam::DMat4;
 use std::borrow::Cow;
@@ -130,6 +131,7 @@ impl Scene {
             materials,
             by_name,
             defines: HashMap::new(),
+            patches: HashMap::new(),
             building: Vec::new(),
         };
         let mut lights = lights;
@@ -167,6 +169,8 @@ struct Builder<'a> {
     materials: Vec<Material>,
     by_name: HashMap<&'a str, u32>,
     defines: HashMap<&'a str, Arc<Group>>,
+    /// Patch sets built so far, by the address of their control points.
+    patches: HashMap<usize, Arc<BezierPatches>>,
     /// Definitions being built, outermost first (to refuse recursion).
     building: Vec<&'a str>,
 }
@@ -294,6 +298,26 @@ impl<'a> Builder<'a> {
                     .ok_or_else(|| err(path(), format!("the point cloud `{file}` was not read in")))?;
                 let s = sphere_set(data, *radius).map_err(|m| err(path(), format!("spheres `{file}`: {m}")))?;
                 (placed_surface(s, placed("spheres")?), material)
+            }
+            ShapeDesc::BezierPatch { file, patches } => {
+                let patches = patches.as_ref().ok_or_else(|| {
+                    let file = file.as_deref().unwrap_or("");
+                    err(path(), format!("the patch file `{file}` was not read in"))
+                })?;
+                // Objects naming one patch file share its patches and BVH.
+                let key = Arc::as_ptr(patches) as usize;
+                let shared = match self.patches.get(&key) {
+                    Some(p) => p.clone(),
+                    None => {
+                        let built = Arc::new(BezierPatches::new(patches.iter().map(|p| p.map(v3)).collect()));
+                        self.patches.insert(key, built.clone());
+                        built
+                    }
+                };
+                (
+                    placed_surface(Surface::Patches(shared), placed("bezier_patch")?),
+                    material,
+                )
             }
             ShapeDesc::Instance { of } => {
                 let group = self.define(of, &|| format!("{}.of", path()))?;
@@ -532,7 +556,8 @@ fn surface(obj: &ObjectDesc) -> Result<Surface, String> {
         | ShapeDesc::Group { .. }
         | ShapeDesc::Mesh { .. }
         | ShapeDesc::Spheres { .. }
-        | ShapeDesc::Instance { .. } => {
+        | ShapeDesc::Instance { .. }
+        | ShapeDesc::BezierPatch { .. } => {
             return Err("cannot be a single surface (it is expanded by the scene builder)".into());
         }
         // TEMPORARY until the shapes land (this session).
@@ -543,13 +568,6 @@ fn surface(obj: &ObjectDesc) -> Result<Surface, String> {
         ShapeDesc::Quadric { coefficients, min, max } => {
             let q = Quadric::new(*coefficients, crate::geometry::Aabb::new(v3(*min), v3(*max)))?;
             Surface::Quadric(Box::new(q))
-        }
-        ShapeDesc::BezierPatch { file, patches } => {
-            let patches = patches.as_ref().ok_or_else(|| {
-                format!("the patch file `{}` was not read in", file.as_deref().unwrap_or(""))
-            })?;
-            let patches = patches.iter().map(|p| p.map(v3)).collect();
-            Surface::Patches(Arc::new(BezierPatches::new(patches)))
         }
         ShapeDesc::Superquadric { .. } | ShapeDesc::Implicit { .. } => return Err("is not built yet".into()),
         ShapeDesc::Ellipsoid { center, radii } => {
