@@ -1,9 +1,13 @@
 //! Numeric building blocks: vector aliases, floating-point error helpers,
-//! transforms and polynomial root solvers.
+//! transforms, polynomial root solvers, intervals and compiled expressions.
 
+pub mod expr;
+pub mod interval;
 pub mod roots;
 pub mod transform;
 
+pub use expr::{Expr, ExprError};
+pub use interval::Interval;
 pub use transform::Transform;
 
 /// 3-vector of `f64`: points, directions, normals. The renderer works in

@@ -1,0 +1,1043 @@
+//! Compiled arithmetic expressions in x, y, z: the functions of implicit
+//! surfaces.
+//!
+//! A recursive-descent parser turns the source into a tree once, and the
+//! tree is compiled to a flat postfix program (`Vec<Op>`); evaluation runs
+//! the program on a fixed-size stack array, with no string handling or
+//! allocation per call. One generic interpreter serves three number types:
+//! `f64` ([`Expr::eval`]), [`Interval`] ([`Expr::eval_interval`], an
+//! enclosure of the values over a box) and a forward-mode dual number
+//! ([`Expr::eval_gradient`], the value and its exact gradient up to
+//! rounding).
+//!
+//! Grammar, loosest binding first:
+//!
+//! ```text
+//! expr    = term  { ("+" | "-") term }
+//! term    = unary { ("*" | "/") unary }
+//! unary   = ("-" | "+") unary | power
+//! power   = primary [ "^" unary ]        (right associative: x^2^3 = x^(2^3))
+//! primary = number | x | y | z | pi | function "(" args ")" | "(" expr ")"
+//! ```
+//!
+//! so `^` binds tighter than unary minus (`-x^2 = -(x^2)`) and an exponent
+//! may carry its own sign (`x^-2`). Numbers: `1`, `2.5`, `1e-3`, `.5`.
+//! Functions: `sqrt abs sin cos exp` (one argument), `min max` (two).
+//!
+//! Powers: an exponent without variables is folded to a constant when the
+//! program is compiled. An integer constant (`x^2`, `x^-3`, `x^(1+1)`)
+//! compiles to an integer power by repeated squaring: exact in sign for
+//! negative `x`, and even powers are never negative. Another constant
+//! (`x^0.5`) is a real power, defined for `x ≥ 0` only (NaN below; the
+//! interval enclosure drops the negative part). An exponent with variables
+//! (`x^y`) means `exp(y · ln x)`, defined for `x > 0` (NaN for `x < 0`; at
+//! `x = 0` the IEEE limits of `ln 0 = −∞`). `sqrt` is likewise undefined
+//! below 0.
+//!
+//! Guarantees: `eval_interval` encloses the value `eval` computes at every
+//! point of the box (see [`Interval`]); `eval_gradient` returns the same
+//! value as `eval` and the gradient by the chain rule at each operation.
+
+use super::interval::{int_pow, Interval};
+use super::Vec3;
+
+/// Most values the evaluation stack holds: deeper expressions are refused.
+pub const MAX_STACK: usize = 32;
+
+/// Why an expression did not parse.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+#[error("column {column}: {message}")]
+pub struct ExprError {
+    /// 1-based column (in characters) of the offending token in the source.
+    pub column: usize,
+    /// What is wrong.
+    pub message: String,
+}
+
+/// A parsed expression in x, y, z, compiled for evaluation.
+#[derive(Clone, Debug)]
+pub struct Expr {
+    /// Postfix program; its stack never exceeds [`MAX_STACK`].
+    ops: Vec<Op>,
+}
+
+/// One instruction of the postfix program.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Op {
+    Const(f64),
+    X,
+    Y,
+    Z,
+    Add,
+    Sub,
+    Mul,
+    Div,
+    Neg,
+    /// Integer power of the top value.
+    Powi(i32),
+    /// Real constant power of the top value (defined for x ≥ 0).
+    Powf(f64),
+    /// `a^b = exp(b · ln a)` of the two top values.
+    Pow,
+    Sqrt,
+    Abs,
+    Sin,
+    Cos,
+    Exp,
+    Min,
+    Max,
+}
+
+/// Functions by name, with their instruction and number of arguments.
+const FUNCTIONS: [(&str, Op, usize); 7] = [
+    ("sqrt", Op::Sqrt, 1),
+    ("abs", Op::Abs, 1),
+    ("sin", Op::Sin, 1),
+    ("cos", Op::Cos, 1),
+    ("exp", Op::Exp, 1),
+    ("min", Op::Min, 2),
+    ("max", Op::Max, 2),
+];
+
+impl Expr {
+    /// Parses and compiles `source`.
+    pub fn parse(source: &str) -> Result<Expr, ExprError> {
+        let tokens = tokenize(source)?;
+        let tree = Parser { tokens, pos: 0 }.parse_all()?;
+        let mut compiler = Compiler::default();
+        compiler.emit(&tree)?;
+        Ok(Expr { ops: compiler.ops })
+    }
+
+    /// The value at `p`.
+    pub fn eval(&self, p: Vec3) -> f64 {
+        run(&self.ops, [p.x, p.y, p.z])
+    }
+
+    /// An enclosure of the values over the box `x × y × z`.
+    pub fn eval_interval(&self, x: Interval, y: Interval, z: Interval) -> Interval {
+        run(&self.ops, [x, y, z])
+    }
+
+    /// value and gradient (forward-mode automatic differentiation, exact up to rounding)
+    pub fn eval_gradient(&self, p: Vec3) -> (f64, Vec3) {
+        let vars = [(p.x, Vec3::X), (p.y, Vec3::Y), (p.z, Vec3::Z)].map(|(v, d)| Dual { v, d });
+        let r = run(&self.ops, vars);
+        (r.v, r.d)
+    }
+}
+
+// ---------------------------------------------------------------------------
+// Evaluation
+
+/// What the interpreter needs of a number type.
+trait Number: Copy {
+    fn constant(c: f64) -> Self;
+    fn add(self, o: Self) -> Self;
+    fn sub(self, o: Self) -> Self;
+    fn mul(self, o: Self) -> Self;
+    fn div(self, o: Self) -> Self;
+    fn neg(self) -> Self;
+    fn powi(self, n: i32) -> Self;
+    fn powf(self, p: f64) -> Self;
+    fn pow(self, e: Self) -> Self;
+    fn sqrt(self) -> Self;
+    fn abs(self) -> Self;
+    fn sin(self) -> Self;
+    fn cos(self) -> Self;
+    fn exp(self) -> Self;
+    fn min(self, o: Self) -> Self;
+    fn max(self, o: Self) -> Self;
+}
+
+/// Runs the postfix program. The compiler checked that the stack never
+/// underflows nor exceeds [`MAX_STACK`], so the indexing cannot fail.
+#[inline]
+fn run<N: Number>(ops: &[Op], vars: [N; 3]) -> N {
+    let mut stack = [N::constant(0.0); MAX_STACK];
+    let mut top = 0;
+    for &op in ops {
+        let binary = |stack: &mut [N; MAX_STACK], top: &mut usize, f: fn(N, N) -> N| {
+            *top -= 1;
+            stack[*top - 1] = f(stack[*top - 1], stack[*top]);
+        };
+        let value = match op {
+            Op::Const(c) => N::constant(c),
+            Op::X => vars[0],
+            Op::Y => vars[1],
+            Op::Z => vars[2],
+            Op::Add => {
+                binary(&mut stack, &mut top, N::add);
+                continue;
+            }
+            Op::Sub => {
+                binary(&mut stack, &mut top, N::sub);
+                continue;
+            }
+            Op::Mul => {
+                binary(&mut stack, &mut top, N::mul);
+                continue;
+            }
+            Op::Div => {
+                binary(&mut stack, &mut top, N::div);
+                continue;
+            }
+            Op::Pow => {
+                binary(&mut stack, &mut top, N::pow);
+                continue;
+            }
+            Op::Min => {
+                binary(&mut stack, &mut top, N::min);
+                continue;
+            }
+            Op::Max => {
+                binary(&mut stack, &mut top, N::max);
+                continue;
+            }
+            unary => {
+                let a = &mut stack[top - 1];
+                *a = match unary {
+                    Op::Neg => a.neg(),
+                    Op::Powi(n) => a.powi(n),
+                    Op::Powf(p) => a.powf(p),
+                    Op::Sqrt => a.sqrt(),
+                    Op::Abs => a.abs(),
+                    Op::Sin => a.sin(),
+                    Op::Cos => a.cos(),
+                    _ => a.exp(),
+                };
+                continue;
+            }
+        };
+        stack[top] = value;
+        top += 1;
+    }
+    stack[0]
+}
+
+/// `x^p` for a real exponent: defined for `x ≥ 0` only.
+#[inline]
+fn real_pow(x: f64, p: f64) -> f64 {
+    if x < 0.0 {
+        f64::NAN
+    } else {
+        x.powf(p)
+    }
+}
+
+impl Number for f64 {
+    fn constant(c: f64) -> Self {
+        c
+    }
+    fn add(self, o: Self) -> Self {
+        self + o
+    }
+    fn sub(self, o: Self) -> Self {
+        self - o
+    }
+    fn mul(self, o: Self) -> Self {
+        self * o
+    }
+    fn div(self, o: Self) -> Self {
+        self / o
+    }
+    fn neg(self) -> Self {
+        -self
+    }
+    fn powi(self, n: i32) -> Self {
+        int_pow(self, n)
+    }
+    fn powf(self, p: f64) -> Self {
+        real_pow(self, p)
+    }
+    fn pow(self, e: Self) -> Self {
+        (e * self.ln()).exp()
+    }
+    fn sqrt(self) -> Self {
+        f64::sqrt(self)
+    }
+    fn abs(self) -> Self {
+        f64::abs(self)
+    }
+    fn sin(self) -> Self {
+        f64::sin(self)
+    }
+    fn cos(self) -> Self {
+        f64::cos(self)
+    }
+    fn exp(self) -> Self {
+        f64::exp(self)
+    }
+    fn min(self, o: Self) -> Self {
+        f64::min(self, o)
+    }
+    fn max(self, o: Self) -> Self {
+        f64::max(self, o)
+    }
+}
+
+impl Number for Interval {
+    fn constant(c: f64) -> Self {
+        Interval::point(c)
+    }
+    fn add(self, o: Self) -> Self {
+        self + o
+    }
+    fn sub(self, o: Self) -> Self {
+        self - o
+    }
+    fn mul(self, o: Self) -> Self {
+        self * o
+    }
+    fn div(self, o: Self) -> Self {
+        self / o
+    }
+    fn neg(self) -> Self {
+        -self
+    }
+    fn powi(self, n: i32) -> Self {
+        Interval::powi(self, n)
+    }
+    fn powf(self, p: f64) -> Self {
+        Interval::powf(self, p)
+    }
+    fn pow(self, e: Self) -> Self {
+        (e * self.ln()).exp()
+    }
+    fn sqrt(self) -> Self {
+        Interval::sqrt(self)
+    }
+    fn abs(self) -> Self {
+        Interval::abs(self)
+    }
+    fn sin(self) -> Self {
+        Interval::sin(self)
+    }
+    fn cos(self) -> Self {
+        Interval::cos(self)
+    }
+    fn exp(self) -> Self {
+        Interval::exp(self)
+    }
+    fn min(self, o: Self) -> Self {
+        Interval::min(self, o)
+    }
+    fn max(self, o: Self) -> Self {
+        Interval::max(self, o)
+    }
+}
+
+/// A value with its gradient (forward-mode automatic differentiation).
+#[derive(Clone, Copy, Debug)]
+struct Dual {
+    v: f64,
+    d: Vec3,
+}
+
+impl Dual {
+    /// `f(v)` with derivative `f'(v) · d`.
+    #[inline]
+    fn chain(self, value: f64, slope: f64) -> Self {
+        Dual {
+            v: value,
+            d: slope * self.d,
+        }
+    }
+}
+
+impl Number for Dual {
+    fn constant(c: f64) -> Self {
+        Dual { v: c, d: Vec3::ZERO }
+    }
+    fn add(self, o: Self) -> Self {
+        Dual {
+            v: self.v + o.v,
+            d: self.d + o.d,
+        }
+    }
+    fn sub(self, o: Self) -> Self {
+        Dual {
+            v: self.v - o.v,
+            d: self.d - o.d,
+        }
+    }
+    fn mul(self, o: Self) -> Self {
+        Dual {
+            v: self.v * o.v,
+            d: self.d * o.v + o.d * self.v,
+        }
+    }
+    fn div(self, o: Self) -> Self {
+        let q = self.v / o.v;
+        Dual {
+            v: q,
+            d: (self.d - o.d * q) / o.v,
+        }
+    }
+    fn neg(self) -> Self {
+        Dual { v: -self.v, d: -self.d }
+    }
+    fn powi(self, n: i32) -> Self {
+        let slope = if n == 0 { 0.0 } else { n as f64 * int_pow(self.v, n - 1) };
+        self.chain(int_pow(self.v, n), slope)
+    }
+    fn powf(self, p: f64) -> Self {
+        self.chain(real_pow(self.v, p), p * real_pow(self.v, p - 1.0))
+    }
+    fn pow(self, e: Self) -> Self {
+        let ln = self.v.ln();
+        let r = (e.v * ln).exp();
+        Dual {
+            v: r,
+            d: r * (e.d * ln + self.d * (e.v / self.v)),
+        }
+    }
+    fn sqrt(self) -> Self {
+        let s = self.v.sqrt();
+        self.chain(s, 0.5 / s)
+    }
+    fn abs(self) -> Self {
+        self.chain(self.v.abs(), if self.v < 0.0 { -1.0 } else { 1.0 })
+    }
+    fn sin(self) -> Self {
+        self.chain(self.v.sin(), self.v.cos())
+    }
+    fn cos(self) -> Self {
+        self.chain(self.v.cos(), -self.v.sin())
+    }
+    fn exp(self) -> Self {
+        let e = self.v.exp();
+        self.chain(e, e)
+    }
+    fn min(self, o: Self) -> Self {
+        if o.v < self.v {
+            o
+        } else {
+            self
+        }
+    }
+    fn max(self, o: Self) -> Self {
+        if o.v > self.v {
+            o
+        } else {
+            self
+        }
+    }
+}
+
+// ---------------------------------------------------------------------------
+// Tokens
+
+#[derive(Clone, Debug, PartialEq)]
+enum TokenKind {
+    Number(f64),
+    Name,
+    /// One of `+ - * / ^ ( ) ,`.
+    Symbol(char),
+    End,
+}
+
+#[derive(Clone, Debug)]
+struct Token {
+    kind: TokenKind,
+    /// The source text (for messages).
+    text: String,
+    /// 1-based column of its first character.
+    column: usize,
+}
+
+impl Token {
+    fn error(&self, message: impl Into<String>) -> ExprError {
+        ExprError {
+            column: self.column,
+            message: message.into(),
+        }
+    }
+
+    /// How a message names this token.
+    fn describe(&self) -> String {
+        match self.kind {
+            TokenKind::End => "the end of the expression".into(),
+            _ => format!("`{}`", self.text),
+        }
+    }
+
+    fn is(&self, c: char) -> bool {
+        self.kind == TokenKind::Symbol(c)
+    }
+}
+
+fn tokenize(source: &str) -> Result<Vec<Token>, ExprError> {
+    let chars: Vec<char> = source.chars().collect();
+    let mut tokens = Vec::new();
+    let mut i = 0;
+    while i < chars.len() {
+        let c = chars[i];
+        let start = i;
+        let token = |kind, end: usize| Token {
+            kind,
+            text: chars[start..end].iter().collect(),
+            column: start + 1,
+        };
+        if c.is_whitespace() {
+            i += 1;
+        } else if c.is_ascii_digit() || c == '.' {
+            i = number_end(&chars, i);
+            let t = token(TokenKind::End, i);
+            let value = t
+                .text
+                .parse::<f64>()
+                .map_err(|_| t.error(format!("number `{}` does not parse", t.text)))?;
+            tokens.push(Token {
+                kind: TokenKind::Number(value),
+                ..t
+            });
+        } else if c.is_alphabetic() || c == '_' {
+            while i < chars.len() && (chars[i].is_alphanumeric() || chars[i] == '_') {
+                i += 1;
+            }
+            tokens.push(token(TokenKind::Name, i));
+        } else if "+-*/^(),".contains(c) {
+            i += 1;
+            tokens.push(token(TokenKind::Symbol(c), i));
+        } else {
+            return Err(token(TokenKind::End, i + 1).error(format!("unexpected character `{c}`")));
+        }
+    }
+    tokens.push(Token {
+        kind: TokenKind::End,
+        text: String::new(),
+        column: chars.len() + 1,
+    });
+    Ok(tokens)
+}
+
+/// End of a number starting at `i`: digits and points, then an optional
+/// exponent (`e`, an optional sign, digits). What `parse` rejects (`1.2.3`,
+/// `1e`) is reported as a whole.
+fn number_end(chars: &[char], mut i: usize) -> usize {
+    let digit_or_point = |c: char| c.is_ascii_digit() || c == '.';
+    while i < chars.len() && digit_or_point(chars[i]) {
+        i += 1;
+    }
+    if i < chars.len() && (chars[i] == 'e' || chars[i] == 'E') {
+        i += 1;
+        if i < chars.len() && (chars[i] == '+' || chars[i] == '-') {
+            i += 1;
+        }
+        while i < chars.len() && chars[i].is_ascii_alphanumeric() {
+            i += 1;
+        }
+    }
+    i
+}
+
+// ---------------------------------------------------------------------------
+// Syntax tree
+
+#[derive(Debug)]
+struct Node {
+    kind: NodeKind,
+    /// Column of the token that made this node (for stack-depth errors).
+    column: usize,
+}
+
+#[derive(Debug)]
+enum NodeKind {
+    Number(f64),
+    /// `Op::X`, `Op::Y` or `Op::Z`.
+    Variable(Op),
+    Unary(Op, Box<Node>),
+    Binary(Op, Box<Node>, Box<Node>),
+    Power(Box<Node>, Box<Node>),
+}
+
+impl Node {
+    fn new(kind: NodeKind, column: usize) -> Self {
+        Self { kind, column }
+    }
+
+    fn has_variables(&self) -> bool {
+        match &self.kind {
+            NodeKind::Number(_) => false,
+            NodeKind::Variable(_) => true,
+            NodeKind::Unary(_, a) => a.has_variables(),
+            NodeKind::Binary(_, a, b) | NodeKind::Power(a, b) => a.has_variables() || b.has_variables(),
+        }
+    }
+}
+
+struct Parser {
+    tokens: Vec<Token>,
+    pos: usize,
+}
+
+impl Parser {
+    fn peek(&self) -> &Token {
+        &self.tokens[self.pos]
+    }
+
+    fn next(&mut self) -> Token {
+        let t = self.tokens[self.pos].clone();
+        if t.kind != TokenKind::End {
+            self.pos += 1;
+        }
+        t
+    }
+
+    fn parse_all(mut self) -> Result<Node, ExprError> {
+        if self.peek().kind == TokenKind::End {
+            return Err(ExprError {
+                column: 1,
+                message: "empty expression".into(),
+            });
+        }
+        let tree = self.expr()?;
+        let t = self.peek();
+        if t.is(')') {
+            return Err(t.error("unbalanced parentheses: `)` without a matching `(`"));
+        }
+        if t.kind != TokenKind::End {
+            return Err(t.error(format!("unexpected {} after the end of the expression", t.describe())));
+        }
+        Ok(tree)
+    }
+
+    fn expr(&mut self) -> Result<Node, ExprError> {
+        let mut left = self.term()?;
+        while self.peek().is('+') || self.peek().is('-') {
+            let t = self.next();
+            let op = if t.is('+') { Op::Add } else { Op::Sub };
+            let right = self.term()?;
+            left = Node::new(NodeKind::Binary(op, Box::new(left), Box::new(right)), t.column);
+        }
+        Ok(left)
+    }
+
+    fn term(&mut self) -> Result<Node, ExprError> {
+        let mut left = self.unary()?;
+        while self.peek().is('*') || self.peek().is('/') {
+            let t = self.next();
+            let op = if t.is('*') { Op::Mul } else { Op::Div };
+            let right = self.unary()?;
+            left = Node::new(NodeKind::Binary(op, Box::new(left), Box::new(right)), t.column);
+        }
+        Ok(left)
+    }
+
+    fn unary(&mut self) -> Result<Node, ExprError> {
+        if self.peek().is('-') {
+            let t = self.next();
+            let operand = self.unary()?;
+            return Ok(Node::new(NodeKind::Unary(Op::Neg, Box::new(operand)), t.column));
+        }
+        if self.peek().is('+') {
+            self.next();
+            return self.unary();
+        }
+        self.power()
+    }
+
+    fn power(&mut self) -> Result<Node, ExprError> {
+        let base = self.primary()?;
+        if !self.peek().is('^') {
+            return Ok(base);
+        }
+        let t = self.next();
+        let exponent = self.unary()?;
+        Ok(Node::new(NodeKind::Power(Box::new(base), Box::new(exponent)), t.column))
+    }
+
+    fn primary(&mut self) -> Result<Node, ExprError> {
+        let t = self.next();
+        match t.kind {
+            TokenKind::Number(v) => Ok(Node::new(NodeKind::Number(v), t.column)),
+            TokenKind::Name => self.name(t),
+            TokenKind::Symbol('(') => {
+                let inner = self.expr()?;
+                self.close(&t, "`)`")?;
+                Ok(inner)
+            }
+            _ => Err(t.error(format!(
+                "expected a number, variable, function or `(`, found {}",
+                t.describe()
+            ))),
+        }
+    }
+
+    /// A variable, `pi`, or a function call.
+    fn name(&mut self, t: Token) -> Result<Node, ExprError> {
+        let variable = match t.text.as_str() {
+            "x" => Some(Op::X),
+            "y" => Some(Op::Y),
+            "z" => Some(Op::Z),
+            _ => None,
+        };
+        if let Some(v) = variable {
+            return Ok(Node::new(NodeKind::Variable(v), t.column));
+        }
+        if t.text == "pi" {
+            return Ok(Node::new(NodeKind::Number(std::f64::consts::PI), t.column));
+        }
+        let function = FUNCTIONS.iter().find(|f| f.0 == t.text);
+        match (function, self.peek().is('(')) {
+            (Some(&(_, op, arity)), true) => self.call(t, op, arity),
+            (Some(_), false) => Err(t.error(format!("function `{}` needs its arguments in parentheses", t.text))),
+            (None, true) => {
+                let known: Vec<&str> = FUNCTIONS.iter().map(|f| f.0).collect();
+                Err(t.error(format!(
+                    "unknown function `{}`: expected one of {}",
+                    t.text,
+                    known.join(", ")
+                )))
+            }
+            (None, false) => Err(t.error(format!("unknown variable `{}`: expected x, y or z", t.text))),
+        }
+    }
+
+    fn call(&mut self, name: Token, op: Op, arity: usize) -> Result<Node, ExprError> {
+        let open = self.next();
+        let mut args = vec![self.expr()?];
+        while self.peek().is(',') {
+            self.next();
+            args.push(self.expr()?);
+        }
+        self.close(&open, "`,` or `)`")?;
+        if args.len() != arity {
+            let s = if arity == 1 { "" } else { "s" };
+            return Err(name.error(format!(
+                "function `{}` takes {arity} argument{s}, found {}",
+                name.text,
+                args.len()
+            )));
+        }
+        let mut args = args.into_iter().map(Box::new);
+        let first = args.next().expect("one argument at least");
+        let kind = match args.next() {
+            Some(second) => NodeKind::Binary(op, first, second),
+            None => NodeKind::Unary(op, first),
+        };
+        Ok(Node::new(kind, name.column))
+    }
+
+    /// Consumes the `)` matching `open`.
+    fn close(&mut self, open: &Token, expected: &str) -> Result<(), ExprError> {
+        let t = self.peek();
+        if t.is(')') {
+            self.next();
+            return Ok(());
+        }
+        if t.kind == TokenKind::End {
+            return Err(open.error("unbalanced parentheses: this `(` is never closed"));
+        }
+        Err(t.error(format!("expected {expected}, found {}", t.describe())))
+    }
+}
+
+// ---------------------------------------------------------------------------
+// Compilation
+
+#[derive(Default)]
+struct Compiler {
+    ops: Vec<Op>,
+    /// Stack height after the ops so far.
+    depth: usize,
+}
+
+impl Compiler {
+    fn emit(&mut self, node: &Node) -> Result<(), ExprError> {
+        match &node.kind {
+            NodeKind::Number(c) => self.push(Op::Const(*c), node),
+            NodeKind::Variable(v) => self.push(*v, node),
+            NodeKind::Unary(op, a) => {
+                self.emit(a)?;
+                self.ops.push(*op);
+                Ok(())
+            }
+            NodeKind::Binary(op, a, b) => self.binary(*op, a, b),
+            NodeKind::Power(base, exponent) => match constant(exponent)? {
+                Some(c) => {
+                    self.emit(base)?;
+                    self.ops.push(power_of(c));
+                    Ok(())
+                }
+                None => self.binary(Op::Pow, base, exponent),
+            },
+        }
+    }
+
+    fn binary(&mut self, op: Op, a: &Node, b: &Node) -> Result<(), ExprError> {
+        self.emit(a)?;
+        self.emit(b)?;
+        self.ops.push(op);
+        self.depth -= 1;
+        Ok(())
+    }
+
+    fn push(&mut self, op: Op, node: &Node) -> Result<(), ExprError> {
+        self.depth += 1;
+        if self.depth > MAX_STACK {
+            return Err(ExprError {
+                column: node.column,
+                message: format!(
+                    "expression nested too deeply: evaluating it needs more than {MAX_STACK} stack values"
+                ),
+            });
+        }
+        self.ops.push(op);
+        Ok(())
+    }
+}
+
+/// The value of a subtree without variables, computed as the program
+/// would compute it; `None` when it has variables.
+fn constant(node: &Node) -> Result<Option<f64>, ExprError> {
+    if node.has_variables() {
+        return Ok(None);
+    }
+    let mut c = Compiler::default();
+    c.emit(node)?;
+    Ok(Some(run(&c.ops, [0.0; 3])))
+}
+
+/// The instruction raising to the constant power `c`.
+fn power_of(c: f64) -> Op {
+    let integer = c.fract() == 0.0 && c.abs() <= i32::MAX as f64;
+    if integer {
+        Op::Powi(c as i32)
+    } else {
+        Op::Powf(c)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    fn eval(source: &str, p: Vec3) -> f64 {
+        Expr::parse(source).unwrap().eval(p)
+    }
+
+    fn err(source: &str) -> ExprError {
+        Expr::parse(source).unwrap_err()
+    }
+
+    const P: Vec3 = Vec3::new(2.0, 3.0, 5.0);
+
+    #[test]
+    fn numbers_and_variables() {
+        assert_eq!(eval("1", P), 1.0);
+        assert_eq!(eval("2.5", P), 2.5);
+        assert_eq!(eval("1e-3", P), 1e-3);
+        assert_eq!(eval(".5", P), 0.5);
+        assert_eq!(eval("2E+2", P), 200.0);
+        assert_eq!(eval("x", P), 2.0);
+        assert_eq!(eval("y", P), 3.0);
+        assert_eq!(eval("z", P), 5.0);
+        assert_eq!(eval("pi", P), std::f64::consts::PI);
+    }
+
+    #[test]
+    fn precedence_and_associativity() {
+        assert_eq!(eval("1 + 2 * 3", P), 7.0);
+        assert_eq!(eval("(1 + 2) * 3", P), 9.0);
+        assert_eq!(eval("8 - 2 - 1", P), 5.0, "left associative");
+        assert_eq!(eval("8 / 4 / 2", P), 1.0, "left associative");
+        assert_eq!(eval("2 ^ 3 ^ 2", P), 512.0, "right associative");
+        assert_eq!(eval("-x^2", P), -4.0, "^ binds tighter than unary minus");
+        assert_eq!(eval("(-x)^2", P), 4.0);
+        assert_eq!(eval("2^-1", P), 0.5, "signed exponent");
+        assert!((eval("2^-x^2", P) - 1.0 / 16.0).abs() < 1e-16, "2^(-(x^2))");
+        assert_eq!(eval("- - x", P), 2.0);
+        assert_eq!(eval("+x", P), 2.0);
+        assert_eq!(eval("x*y^2", P), 18.0);
+        assert_eq!(eval("-2*x", P), -4.0);
+        assert_eq!(eval("x - -y", P), 5.0);
+        assert_eq!(eval("2*x^2/y", P), 8.0 / 3.0);
+    }
+
+    #[test]
+    fn functions() {
+        assert_eq!(eval("sqrt(x + 2)", P), 2.0);
+        assert_eq!(eval("abs(x - y)", P), 1.0);
+        assert_eq!(eval("min(x, y) + max(y, z)", P), 7.0);
+        assert_eq!(eval("exp(0)", P), 1.0);
+        assert_eq!(eval("sin(0) + cos(0)", P), 1.0);
+        assert_eq!(eval("max(min(x, 1), -1)", P), 1.0);
+    }
+
+    /// Integer exponents are integer powers: exact and sign-correct for
+    /// negative bases, where a real power would be NaN.
+    #[test]
+    fn integer_and_real_powers() {
+        let q = Vec3::new(-1.5, -2.0, 4.0);
+        assert_eq!(eval("x^2", q), 2.25);
+        assert_eq!(eval("x^3", q), -3.375);
+        assert_eq!(eval("y^(1+2)", q), -8.0, "constant exponent folded");
+        assert_eq!(eval("y^-1", q), -0.5);
+        assert_eq!(eval("x^0", q), 1.0);
+        assert_eq!(eval("z^0.5", q), 2.0);
+        assert!(eval("x^0.5", q).is_nan(), "real power of a negative base");
+        assert!(
+            (eval("z^(y+3)", q) - 4.0).abs() < 1e-14,
+            "variable exponent: exp(y ln x)"
+        );
+        assert!((eval("z^y", q) - 1.0 / 16.0).abs() < 1e-15);
+        assert!(eval("x^y", q).is_nan(), "defined for x > 0 only");
+        let e = Expr::parse("x^3").unwrap();
+        assert!(e.ops.contains(&Op::Powi(3)));
+        let e = Expr::parse("x^2.5").unwrap();
+        assert!(e.ops.contains(&Op::Powf(2.5)));
+    }
+
+    #[test]
+    fn error_unknown_variable() {
+        let e = err("x + w");
+        assert_eq!(e.column, 5);
+        assert_eq!(e.message, "unknown variable `w`: expected x, y or z");
+        assert_eq!(e.to_string(), "column 5: unknown variable `w`: expected x, y or z");
+    }
+
+    #[test]
+    fn error_unknown_function() {
+        let e = err("2 * tan(x)");
+        assert_eq!(e.column, 5);
+        assert_eq!(
+            e.message,
+            "unknown function `tan`: expected one of sqrt, abs, sin, cos, exp, min, max"
+        );
+        assert_eq!(err("sin x").column, 1, "known function without parentheses");
+    }
+
+    #[test]
+    fn error_wrong_argument_count() {
+        let e = err("1 + min(x)");
+        assert_eq!(
+            (e.column, e.message.as_str()),
+            (5, "function `min` takes 2 arguments, found 1")
+        );
+        let e = err("sqrt(x, y)");
+        assert_eq!(
+            (e.column, e.message.as_str()),
+            (1, "function `sqrt` takes 1 argument, found 2")
+        );
+    }
+
+    #[test]
+    fn error_unbalanced_parentheses() {
+        let e = err("2 * (x + (y - 1)");
+        assert_eq!(e.column, 5, "points at the unclosed `(`");
+        assert!(e.message.contains("never closed"), "{e}");
+        let e = err("(x + 1))");
+        assert_eq!(e.column, 8);
+        assert!(e.message.contains("without a matching"), "{e}");
+        assert_eq!(err("max(x, y").column, 4);
+        assert_eq!(err("()").column, 2, "empty parentheses: `)` where an operand belongs");
+    }
+
+    #[test]
+    fn error_trailing_garbage() {
+        let e = err("x + 1 y");
+        assert_eq!(e.column, 7);
+        assert_eq!(e.message, "unexpected `y` after the end of the expression");
+        assert_eq!(err("x # 1").column, 3, "unknown character");
+        assert_eq!(err("(x y)").column, 4);
+    }
+
+    #[test]
+    fn error_missing_operand() {
+        let e = err("x +");
+        assert_eq!(e.column, 4, "points past the end");
+        assert!(e.message.contains("found the end"), "{e}");
+        assert_eq!(err("x * * y").column, 5);
+    }
+
+    #[test]
+    fn error_empty_expression() {
+        for s in ["", "   "] {
+            let e = err(s);
+            assert_eq!((e.column, e.message.as_str()), (1, "empty expression"));
+        }
+    }
+
+    #[test]
+    fn error_number_does_not_parse() {
+        let e = err("x + 1.2.3");
+        assert_eq!((e.column, e.message.as_str()), (5, "number `1.2.3` does not parse"));
+        assert_eq!(err("2 * 1e").column, 5);
+        assert_eq!(err(".").column, 1);
+    }
+
+    #[test]
+    fn error_stack_too_deep() {
+        // Right-nested sums need one stack value per level.
+        let deep = |n: usize| format!("{}x{}", "(x + ".repeat(n), ")".repeat(n));
+        assert!(Expr::parse(&deep(MAX_STACK - 1)).is_ok());
+        let e = err(&deep(MAX_STACK));
+        assert!(e.message.contains(&MAX_STACK.to_string()), "{e}");
+        // The innermost `x`, the value that does not fit.
+        assert_eq!(e.column, 5 * MAX_STACK + 1);
+        // Left-nested sums stay shallow however long.
+        assert!(Expr::parse(&vec!["x"; 200].join(" + ")).is_ok());
+    }
+
+    #[test]
+    fn columns_count_characters_not_bytes() {
+        assert_eq!(err("é + w").column, 1, "unknown variable `é`");
+        assert_eq!(err("(é) + w").column, 2);
+        assert_eq!(err("1 + x ² ").column, 7);
+    }
+
+    /// Finite differences confirm the forward-mode gradient.
+    #[test]
+    fn gradient_matches_finite_differences() {
+        let sources = [
+            "x^2 + y^2 + z^2 - 1",
+            "(x^2+y^2+z^2+4-0.25)^2 - 16*(x^2+z^2)",
+            "sin(x*y) + cos(z) * exp(x/3)",
+            "sqrt(x^2 + 1) / (y + 4) - abs(z)^1.5",
+            "min(x, y) * max(y, z) + x^-2",
+            "z^y + 2^x",
+        ];
+        let p = Vec3::new(0.7, -0.4, 1.3);
+        for s in sources {
+            let e = Expr::parse(s).unwrap();
+            let (v, g) = e.eval_gradient(p);
+            assert_eq!(v, e.eval(p), "{s}");
+            for axis in 0..3 {
+                let mut h = Vec3::ZERO;
+                h[axis] = 1e-6;
+                let fd = (e.eval(p + h) - e.eval(p - h)) / 2e-6;
+                assert!(
+                    (fd - g[axis]).abs() < 1e-6 * (1.0 + fd.abs()),
+                    "{s}: {fd} vs {}",
+                    g[axis]
+                );
+            }
+        }
+    }
+
+    proptest! {
+        /// The interval evaluation encloses the scalar one at every point of
+        /// the box, for expressions using every operation.
+        #[test]
+        fn interval_encloses_scalar(x0 in -3.0..3.0f64, y0 in -3.0..3.0f64, z0 in -3.0..3.0f64,
+                                    w in 0.0..2.0f64, s in 0.0..=1.0f64, t in 0.0..=1.0f64, u in 0.0..=1.0f64) {
+            let sources = [
+                "(x^2+y^2+z^2+4-0.25)^2 - 16*(x^2+z^2)",
+                "sin(3*x) * cos(y - z) + exp(-x^2) - sqrt(abs(y))",
+                "min(x, y^3) / (z^2 + 1) - max(x, -z)^2 + x^0.7",
+                "abs(x)^y + 2^z - pi",
+            ];
+            let boxed = [x0, y0, z0].map(|lo| Interval::new(lo, lo + w));
+            let p = Vec3::new(x0 + s * w, y0 + t * w, z0 + u * w).min(Vec3::new(x0, y0, z0) + w);
+            for src in sources {
+                let e = Expr::parse(src).unwrap();
+                let v = e.eval(p);
+                let range = e.eval_interval(boxed[0], boxed[1], boxed[2]);
+                prop_assert!(v.is_nan() || range.contains(v), "{src} at {p}: {v} not in {range:?}");
+            }
+        }
+    }
+}
