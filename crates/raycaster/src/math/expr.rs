@@ -125,6 +125,22 @@ impl Expr {
         let r = run(&self.ops, vars);
         (r.v, r.d)
     }
+
+    /// Enclosures of the values over the box `x × y × z` and of the
+    /// directional derivative `∇f · dir` there (forward mode on intervals):
+    /// along a ray `o + t·dir` whose segment lies in the box, the second is
+    /// an enclosure of `df/dt`. Where a non-smooth operation (`abs`, `min`,
+    /// `max`) meets its kink, the derivative enclosure is the hull of both
+    /// sides' (Clarke's generalised derivative), so "excludes 0" still
+    /// proves monotonicity.
+    pub(crate) fn eval_interval_slope(&self, x: Interval, y: Interval, z: Interval, dir: Vec3) -> (Interval, Interval) {
+        let vars = [(x, dir.x), (y, dir.y), (z, dir.z)].map(|(v, d)| Slope {
+            v,
+            d: Interval::point(d),
+        });
+        let r = run(&self.ops, vars);
+        (r.v, r.d)
+    }
 }
 
 // ---------------------------------------------------------------------------
@@ -422,6 +438,139 @@ impl Number for Dual {
         } else {
             self
         }
+    }
+}
+
+/// An interval with an enclosure of its derivative along one direction.
+#[derive(Clone, Copy, Debug)]
+struct Slope {
+    v: Interval,
+    d: Interval,
+}
+
+impl Slope {
+    /// `f(v)` with derivative `f'(v) · d`, given enclosures of both.
+    #[inline]
+    fn chain(self, value: Interval, slope: Interval) -> Self {
+        Slope {
+            v: value,
+            d: slope * self.d,
+        }
+    }
+}
+
+/// The smallest interval holding both.
+#[inline]
+fn hull(a: Interval, b: Interval) -> Interval {
+    if a.is_empty() {
+        return b;
+    }
+    if b.is_empty() {
+        return a;
+    }
+    Interval {
+        lo: a.lo.min(b.lo),
+        hi: a.hi.max(b.hi),
+    }
+}
+
+impl Number for Slope {
+    fn constant(c: f64) -> Self {
+        Slope {
+            v: Interval::point(c),
+            d: Interval::point(0.0),
+        }
+    }
+    fn add(self, o: Self) -> Self {
+        Slope {
+            v: self.v + o.v,
+            d: self.d + o.d,
+        }
+    }
+    fn sub(self, o: Self) -> Self {
+        Slope {
+            v: self.v - o.v,
+            d: self.d - o.d,
+        }
+    }
+    fn mul(self, o: Self) -> Self {
+        Slope {
+            v: self.v * o.v,
+            d: self.d * o.v + o.d * self.v,
+        }
+    }
+    fn div(self, o: Self) -> Self {
+        let q = self.v / o.v;
+        Slope {
+            v: q,
+            d: (self.d - o.d * q) / o.v,
+        }
+    }
+    fn neg(self) -> Self {
+        Slope { v: -self.v, d: -self.d }
+    }
+    fn powi(self, n: i32) -> Self {
+        let slope = if n == 0 {
+            Interval::point(0.0)
+        } else {
+            Interval::point(n as f64) * self.v.powi(n - 1)
+        };
+        self.chain(self.v.powi(n), slope)
+    }
+    fn powf(self, p: f64) -> Self {
+        self.chain(self.v.powf(p), Interval::point(p) * self.v.powf(p - 1.0))
+    }
+    fn pow(self, e: Self) -> Self {
+        let ln = self.v.ln();
+        let r = (e.v * ln).exp();
+        Slope {
+            v: r,
+            d: r * (e.d * ln + self.d * (e.v / self.v)),
+        }
+    }
+    fn sqrt(self) -> Self {
+        let s = self.v.sqrt();
+        self.chain(s, Interval::point(0.5) / s)
+    }
+    fn abs(self) -> Self {
+        let sign = if self.v.lo >= 0.0 {
+            Interval::point(1.0)
+        } else if self.v.hi <= 0.0 {
+            Interval::point(-1.0)
+        } else {
+            Interval::new(-1.0, 1.0)
+        };
+        self.chain(self.v.abs(), sign)
+    }
+    fn sin(self) -> Self {
+        self.chain(self.v.sin(), self.v.cos())
+    }
+    fn cos(self) -> Self {
+        self.chain(self.v.cos(), -self.v.sin())
+    }
+    fn exp(self) -> Self {
+        let e = self.v.exp();
+        self.chain(e, e)
+    }
+    fn min(self, o: Self) -> Self {
+        let d = if self.v.hi < o.v.lo {
+            self.d
+        } else if o.v.hi < self.v.lo {
+            o.d
+        } else {
+            hull(self.d, o.d)
+        };
+        Slope { v: self.v.min(o.v), d }
+    }
+    fn max(self, o: Self) -> Self {
+        let d = if self.v.lo > o.v.hi {
+            self.d
+        } else if o.v.lo > self.v.hi {
+            o.d
+        } else {
+            hull(self.d, o.d)
+        };
+        Slope { v: self.v.max(o.v), d }
     }
 }
 
@@ -1013,6 +1162,50 @@ mod tests {
                     (fd - g[axis]).abs() < 1e-6 * (1.0 + fd.abs()),
                     "{s}: {fd} vs {}",
                     g[axis]
+                );
+            }
+        }
+    }
+
+    /// The interval slope holds the exact directional derivative at every
+    /// point of the box.
+    #[test]
+    fn interval_slope_encloses_directional_derivative() {
+        let sources = [
+            "(x^2+y^2+z^2+4-0.25)^2 - 16*(x^2+z^2)",
+            "sin(3*x) * cos(y - z) + exp(-x^2) - sqrt(abs(y) + 1)",
+            "min(x, y^3) / (z^2 + 1) - max(x, -z)^2 + (x + 5)^0.7",
+            "abs(x) + (z + 4)^y",
+        ];
+        let dir = Vec3::new(0.3, -1.7, 0.9);
+        let mut seed = 5u64;
+        let mut rnd = || {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        for src in sources {
+            let e = Expr::parse(src).unwrap();
+            for _ in 0..500 {
+                let lo = Vec3::new(rnd(), rnd(), rnd()) * 6.0 - 3.0;
+                let w = rnd() * 0.5;
+                let (v, d) = e.eval_interval_slope(
+                    Interval::new(lo.x, lo.x + w),
+                    Interval::new(lo.y, lo.y + w),
+                    Interval::new(lo.z, lo.z + w),
+                    dir,
+                );
+                let p = lo + Vec3::new(rnd(), rnd(), rnd()) * w;
+                let (value, gradient) = e.eval_gradient(p);
+                let slope = gradient.dot(dir);
+                assert!(
+                    value.is_nan() || v.contains(value),
+                    "{src} at {p}: {value} not in {v:?}"
+                );
+                // Rounding of the dot product aside.
+                let slack = 1e-12 * (1.0 + slope.abs());
+                assert!(
+                    slope.is_nan() || (d.lo <= slope + slack && slope - slack <= d.hi),
+                    "{src} at {p}: {slope} not in {d:?}"
                 );
             }
         }

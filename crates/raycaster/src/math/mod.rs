@@ -3,6 +3,7 @@
 
 pub mod expr;
 pub mod interval;
+pub mod interval_search;
 pub mod roots;
 pub mod transform;
 

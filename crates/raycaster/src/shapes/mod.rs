@@ -8,6 +8,7 @@
 pub mod aabox;
 pub mod cone;
 pub mod cylinder;
+pub mod implicit;
 pub mod mesh;
 pub mod plane;
 pub mod polygon;
@@ -19,6 +20,7 @@ pub mod triangle;
 pub use aabox::AaBox;
 pub use cone::Cone;
 pub use cylinder::Cylinder;
+pub use implicit::Implicit;
 pub use mesh::{Mesh, MeshError, MeshParts};
 pub use plane::Plane;
 pub use polygon::Polygon;

@@ -1,0 +1,343 @@
+//! The first root of a function along a ray segment, by interval
+//! subdivision, then safeguarded Newton: the root finder of the implicit
+//! surfaces and superquadrics.
+//!
+//! Method: a segment `[a, b]` of the ray is discarded when an enclosure of
+//! the function over it (interval arithmetic, [`AlongRay::enclose`])
+//! excludes 0; otherwise it is split in two and the near half searched
+//! first, on an explicit fixed-size stack, down to [`MAX_DEPTH`] halvings
+//! of the starting segment (2⁻²⁴ ≈ 6·10⁻⁸ of the ray's path through the
+//! shape's box). A segment on which the shape proves the function monotone
+//! ([`Enclosure::monotone`]) is settled at once by its end values. At the
+//! bottom, a segment whose ends (or its ends and midpoint) differ in sign
+//! is refined by bisection with Newton steps to a bracket of a few ulps.
+//!
+//! Guarantees: as long as the function is continuous and the enclosures
+//! hold (they are outward-rounded), no root is skipped: the first segment
+//! reported is the nearest that the enclosures could not rule out, so a
+//! feature thinner than any sampling step is still found. A crossing comes
+//! back as the far end of a bracket of a few ulps (so that a search from
+//! just past it, `t_min = t`, finds the next root, not the same one).
+//!
+//! Not guaranteed: tangential roots (touching without a sign change) are
+//! reported, at the midpoint of a bottom segment with its full width as
+//! the error, whenever the enclosure still holds 0 at the bottom width;
+//! so is a near miss closer than the enclosure's overestimation at that
+//! width. Two roots closer together than the bottom width are seen as one
+//! (or none when they cancel exactly). A touch at the very start of the
+//! segment, when that start is `t_min` (the root a previous search
+//! returned, or the surface a ray leaves), is not reported.
+//!
+//! Work cap: at most [`MAX_ENCLOSURES`] enclosures per search, so that a
+//! pathological function cannot hang a render; when the cap is hit, the
+//! nearest segment still in doubt is reported as a hit at its midpoint
+//! with its width as the error ([`RootKind::Unresolved`]): a visible
+//! artefact rather than a hole.
+
+use super::Interval;
+
+/// Most halvings of the starting segment.
+pub const MAX_DEPTH: usize = 24;
+
+/// Most enclosures evaluated per search.
+pub const MAX_ENCLOSURES: u32 = 2048;
+
+/// Most refinement steps on a bracket (bisection alone needs ≤ 64 to close
+/// any bracket of doubles).
+const MAX_REFINE_STEPS: u32 = 100;
+
+/// What the search learns about the function on a segment.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Enclosure {
+    /// Holds every value of the function on the segment.
+    pub value: Interval,
+    /// True only when the function is provably monotone on the segment
+    /// (for example, an enclosure of its derivative excludes 0).
+    pub monotone: bool,
+}
+
+/// A scalar function of the ray parameter `t`, as the search needs it.
+pub trait AlongRay {
+    /// An enclosure of the function over `[ta, tb]`.
+    fn enclose(&self, ta: f64, tb: f64) -> Enclosure;
+    /// The value at `t`.
+    fn value(&self, t: f64) -> f64;
+    /// The value at `t` and its derivative with respect to `t`.
+    fn value_and_slope(&self, t: f64) -> (f64, f64);
+}
+
+/// How a root was found.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum RootKind {
+    /// A sign change, refined to a bracket of a few ulps (or an exact zero).
+    Crossing,
+    /// The enclosure held 0 down to the bottom width with no sign change.
+    Touching,
+    /// The work cap was hit: the nearest segment still in doubt.
+    Unresolved,
+}
+
+/// A root: its parameter and the width of the segment known to hold it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Root {
+    /// Ray parameter of the root.
+    pub t: f64,
+    /// Width in `t` of the bracket or segment around `t` that holds the
+    /// root (0 for an exact zero of the computed function).
+    pub width: f64,
+    /// How it was found.
+    pub kind: RootKind,
+}
+
+impl Root {
+    fn exact(t: f64) -> Self {
+        Self {
+            t,
+            width: 0.0,
+            kind: RootKind::Crossing,
+        }
+    }
+}
+
+/// The nearest root of `f` in `(t_min, ∞) ∩ [ta, tb]` (see the module doc
+/// for what "root" covers); `ta ≥ t_min`, `ta < tb`, both finite.
+pub fn first_root<F: AlongRay>(f: &F, ta: f64, tb: f64, t_min: f64) -> Option<Root> {
+    // One pending far half per level at most, plus the two just split.
+    let mut stack = [(0.0, 0.0, 0usize); MAX_DEPTH + 1];
+    stack[0] = (ta, tb, 0);
+    let mut len = 1;
+    let mut budget = MAX_ENCLOSURES;
+    while len > 0 {
+        len -= 1;
+        let (a, b, depth) = stack[len];
+        if budget == 0 {
+            return Some(Root {
+                t: a + 0.5 * (b - a),
+                width: b - a,
+                kind: RootKind::Unresolved,
+            });
+        }
+        budget -= 1;
+        let e = f.enclose(a, b);
+        if !e.value.contains(0.0) {
+            continue;
+        }
+        let m = a + 0.5 * (b - a);
+        let found = if e.monotone {
+            resolve_monotone(f, a, b, t_min)
+        } else if depth == MAX_DEPTH || m <= a || m >= b {
+            resolve_bottom(f, a, b, t_min)
+        } else {
+            stack[len] = (m, b, depth + 1);
+            stack[len + 1] = (a, m, depth + 1);
+            len += 2;
+            continue;
+        };
+        if found.is_some() {
+            return found;
+        }
+    }
+    None
+}
+
+/// True when `a` and `b` are non-zero numbers of opposite signs.
+#[inline]
+fn opposite(a: f64, b: f64) -> bool {
+    (a < 0.0 && b > 0.0) || (a > 0.0 && b < 0.0)
+}
+
+/// A bottom segment whose enclosure holds 0: a crossing at its ends or
+/// its midpoint, else a touch.
+fn resolve_bottom<F: AlongRay>(f: &F, a: f64, b: f64, t_min: f64) -> Option<Root> {
+    let (fa, fb) = (f.value(a), f.value(b));
+    if fa == 0.0 {
+        // A zero at `t_min` is excluded, and so is this short segment.
+        return (a > t_min).then(|| Root::exact(a));
+    }
+    if fb == 0.0 {
+        return Some(Root::exact(b));
+    }
+    if opposite(fa, fb) {
+        return Some(refine(f, a, fa, b, fb));
+    }
+    let m = a + 0.5 * (b - a);
+    let fm = f.value(m);
+    if fm == 0.0 {
+        return Some(Root::exact(m));
+    }
+    if opposite(fa, fm) {
+        return Some(refine(f, a, fa, m, fm));
+    }
+    (a > t_min).then_some(Root {
+        t: m,
+        width: b - a,
+        kind: RootKind::Touching,
+    })
+}
+
+/// A segment on which `f` is monotone: a root only where the ends' signs
+/// differ (or an end is a zero).
+fn resolve_monotone<F: AlongRay>(f: &F, a: f64, b: f64, t_min: f64) -> Option<Root> {
+    let (fa, fb) = (f.value(a), f.value(b));
+    if fa == 0.0 {
+        return (a > t_min).then(|| Root::exact(a));
+    }
+    if fb == 0.0 {
+        return Some(Root::exact(b));
+    }
+    opposite(fa, fb).then(|| refine(f, a, fa, b, fb))
+}
+
+/// Shrinks the bracket `[lo, hi]` (`f(lo)`, `f(hi)` of opposite signs) to
+/// a few ulps: Newton steps from the latest point, replaced by bisection
+/// whenever they leave the bracket, and made at least a couple of ulps
+/// long so that the bracket closes from both sides rather than creeping.
+fn refine<F: AlongRay>(f: &F, mut lo: f64, f_lo: f64, mut hi: f64, f_hi: f64) -> Root {
+    let lo_negative = f_lo < 0.0;
+    // Start at the secant point: exact for a linear function.
+    let secant = lo - f_lo * (hi - lo) / (f_hi - f_lo);
+    let mut t = if secant > lo && secant < hi {
+        secant
+    } else {
+        lo + 0.5 * (hi - lo)
+    };
+    for _ in 0..MAX_REFINE_STEPS {
+        let (v, slope) = f.value_and_slope(t);
+        if v == 0.0 {
+            return Root::exact(t);
+        }
+        if (v < 0.0) == lo_negative {
+            lo = t;
+        } else {
+            hi = t;
+        }
+        let tol = 2.0 * f64::EPSILON * lo.abs().max(hi.abs()) + f64::MIN_POSITIVE;
+        if hi - lo <= 2.0 * tol {
+            break;
+        }
+        let newton = t - v / slope;
+        let step = newton - t;
+        let next = if step.abs() < tol {
+            t + tol.copysign(step)
+        } else {
+            newton
+        };
+        t = if next > lo && next < hi {
+            next
+        } else {
+            lo + 0.5 * (hi - lo)
+        };
+    }
+    Root {
+        t: hi,
+        width: hi - lo,
+        kind: RootKind::Crossing,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A polynomial in t, for checking the search on its own.
+    struct Poly(Vec<f64>);
+
+    impl AlongRay for Poly {
+        /// Horner's scheme on intervals, with the derivative alongside.
+        fn enclose(&self, ta: f64, tb: f64) -> Enclosure {
+            let t = Interval::new(ta, tb);
+            let zero = Interval::point(0.0);
+            let (v, d) = self
+                .0
+                .iter()
+                .fold((zero, zero), |(v, d), &c| (v * t + Interval::point(c), d * t + v));
+            Enclosure {
+                value: v,
+                monotone: d.lo >= 0.0 || d.hi <= 0.0,
+            }
+        }
+        fn value(&self, t: f64) -> f64 {
+            self.value_and_slope(t).0
+        }
+        fn value_and_slope(&self, t: f64) -> (f64, f64) {
+            self.0.iter().fold((0.0, 0.0), |(v, d), &c| (v * t + c, d * t + v))
+        }
+    }
+
+    /// (t − 1)(t − 1.5)(t − 4): the nearest root past each start.
+    #[test]
+    fn finds_roots_in_order() {
+        let p = Poly(vec![1.0, -6.5, 11.5, -6.0]);
+        let mut t = 0.0;
+        let mut found = vec![];
+        while let Some(r) = first_root(&p, t, 10.0, t) {
+            assert_eq!(r.kind, RootKind::Crossing);
+            assert!(r.width <= 1e-14, "{r:?}");
+            found.push(r.t);
+            t = r.t;
+        }
+        assert_eq!(found.len(), 3, "{found:?}");
+        for (got, want) in found.iter().zip([1.0, 1.5, 4.0]) {
+            assert!((got - want).abs() < 1e-14, "{found:?}");
+        }
+    }
+
+    /// Two roots 1e-6 apart, far inside a long segment: found, not skipped.
+    #[test]
+    fn close_pair_of_roots_is_found() {
+        let (r1, r2) = (3.0, 3.0 + 1e-6);
+        let p = Poly(vec![1.0, -(r1 + r2), r1 * r2]);
+        let r = first_root(&p, 0.0, 10.0, 0.0).unwrap();
+        // The double coefficients move the close roots by ~1e-10 (sensitivity
+        // 1/|f'| = 1e6 times rounding of 1e-15).
+        assert!((r.t - r1).abs() < 1e-8, "{r:?}");
+    }
+
+    /// A double root (touching) is reported with its bottom-segment width;
+    /// a near miss above what the enclosure overestimates at the bottom
+    /// width (here about 40 · 6e-7) is not.
+    #[test]
+    fn touching_root_and_near_miss() {
+        let touch = Poly(vec![1.0, -4.0, 4.0]); // (t − 2)²
+        let r = first_root(&touch, 0.0, 10.0, 0.0).unwrap();
+        assert!((r.t - 2.0).abs() <= r.width, "{r:?}");
+        assert!(r.width < 1e-5);
+        let miss = Poly(vec![1.0, -4.0, 4.0 + 1e-3]);
+        assert_eq!(first_root(&miss, 0.0, 10.0, 0.0), None);
+    }
+
+    /// A touch at the start, when the start is t_min, is the root already
+    /// found there.
+    #[test]
+    fn touch_at_start_is_skipped() {
+        let p = Poly(vec![1.0, -4.0, 4.0]); // (t − 2)²
+        assert_eq!(first_root(&p, 2.0, 10.0, 2.0), None);
+    }
+
+    /// Enclosures that rule a segment out only once it is shorter than the
+    /// bottom width's parent: the whole tree (2²⁵ segments) would be
+    /// visited; the cap ends the search with the nearest open segment.
+    #[test]
+    fn work_cap_ends_a_pathological_search() {
+        struct Doubtful;
+        impl AlongRay for Doubtful {
+            fn enclose(&self, ta: f64, tb: f64) -> Enclosure {
+                let value = if tb - ta > 1e-6 {
+                    Interval::new(-1.0, 1.0)
+                } else {
+                    Interval::point(1.0)
+                };
+                Enclosure { value, monotone: false }
+            }
+            fn value(&self, _t: f64) -> f64 {
+                1.0
+            }
+            fn value_and_slope(&self, _t: f64) -> (f64, f64) {
+                (1.0, 0.0)
+            }
+        }
+        let r = first_root(&Doubtful, 0.0, 10.0, 0.0).unwrap();
+        assert_eq!(r.kind, RootKind::Unresolved);
+        assert!(r.t > 0.0 && r.t < 10.0 && r.width > 0.0, "{r:?}");
+    }
+}

@@ -1,0 +1,413 @@
+//! Implicit surface: the zero set `f(x, y, z) = 0` of an expression (see
+//! [`Expr`]), clipped to a box.
+//!
+//! Method: the ray is clipped to the box, and the first root of
+//! `f(o + t·d)` on that segment is found by interval subdivision
+//! ([`interval_search`](crate::math::interval_search)): over each piece of the segment the expression is
+//! evaluated on the box enclosing it, with the enclosure of `df/dt`
+//! alongside (forward mode on intervals); a piece whose values exclude 0 is
+//! dropped, one whose derivative excludes 0 is settled by its end values,
+//! the rest are halved, near half first.
+//!
+//! Guarantees: as long as `f` is continuous in the box, no root is skipped,
+//! however thin the feature (a sheet `abs(x) - 1e-4` in a box of size 10 is
+//! hit at every angle); a crossing is refined to a few ulps of `t`.
+//! Tangential roots (touching without a sign change) are reported when the
+//! enclosure stays around 0 down to the bottom width, 2⁻²⁴ of the ray's path
+//! through the box, and so are near misses within the enclosure's
+//! overestimation at that width; two roots closer than that width may merge
+//! or vanish. At most [`MAX_ENCLOSURES`](crate::math::interval_search::MAX_ENCLOSURES) pieces are examined per ray: when
+//! a pathological function exhausts that, the nearest piece still in doubt
+//! is reported as the hit, with its width in the error bound (a visible
+//! artefact, never a hang). See [`interval_search`](crate::math::interval_search) for the details.
+//!
+//! Normal: the normalised gradient (`eval_gradient`), pointing to
+//! increasing `f`, so a function positive outside (`x^2+y^2+z^2-1`) gives
+//! outward normals; where the gradient vanishes or is not finite the normal
+//! falls back to `-dir` (unit, never NaN). `point_error` adds the bracket's
+//! width times `|d|`, the rounding of `ray.at(t)`, and the rounding noise
+//! of `f` at the point (the width of the point's interval evaluation)
+//! divided by `|∇f|`: how far the computed zero may sit from the true one.
+//!
+//! (u, v): the hit's x and y across the box, each in [0, 1].
+//!
+//! Not closed: `is_closed()` is false, because a surface clipped to a box
+//! is in general open (a sphere cut by the box has a hole), and nothing
+//! here checks whether the zero set closes inside the box.
+
+use super::Shape;
+use crate::geometry::{Aabb, Hit, Ray};
+use crate::math::interval_search::{first_root, AlongRay, Enclosure, Root};
+use crate::math::{max_abs, Expr, ExprError, Interval, Vec2, Vec3, ERROR_SCALE};
+
+/// The surface `f = 0` inside a box.
+#[derive(Clone, Debug)]
+pub struct Implicit {
+    function: Expr,
+    bounds: Aabb,
+}
+
+impl Implicit {
+    /// surface f = 0 of `function` (x, y, z in object space), clipped to `bounds`
+    /// (caller guarantees min < max on every axis, finite).
+    pub fn new(function: &str, bounds: Aabb) -> Result<Implicit, ExprError> {
+        Ok(Implicit {
+            function: Expr::parse(function)?,
+            bounds,
+        })
+    }
+
+    /// The part of the ray's interval inside the box, `[ta, tb]` with
+    /// `ta ≥ t_min`, or `None`. Parallel rays as in `AaBox`: a NaN distance
+    /// (origin in a slab's plane) never wins a comparison.
+    fn clip(&self, ray: &Ray) -> Option<(f64, f64)> {
+        let inv = ray.dir.recip();
+        let (mut ta, mut tb) = (ray.t_min, ray.t_max);
+        for a in 0..3 {
+            let (lo, hi) = if inv[a] < 0.0 {
+                (self.bounds.max[a], self.bounds.min[a])
+            } else {
+                (self.bounds.min[a], self.bounds.max[a])
+            };
+            let near = (lo - ray.origin[a]) * inv[a];
+            let far = (hi - ray.origin[a]) * inv[a];
+            if near > ta {
+                ta = near;
+            }
+            if far < tb {
+                tb = far;
+            }
+        }
+        (ta < tb && tb.is_finite()).then_some((ta, tb))
+    }
+
+    fn closest_root(&self, ray: &Ray) -> Option<Root> {
+        let (ta, tb) = self.clip(ray)?;
+        let along = Along {
+            function: &self.function,
+            ray,
+        };
+        first_root(&along, ta, tb, ray.t_min).filter(|r| ray.accepts(r.t))
+    }
+}
+
+/// The function along one ray.
+struct Along<'a> {
+    function: &'a Expr,
+    ray: &'a Ray,
+}
+
+impl AlongRay for Along<'_> {
+    #[inline]
+    fn enclose(&self, ta: f64, tb: f64) -> Enclosure {
+        let t = Interval::new(ta, tb);
+        let (o, d) = (self.ray.origin, self.ray.dir);
+        let coord = |k: usize| Interval::point(o[k]) + t * Interval::point(d[k]);
+        let (value, slope) = self.function.eval_interval_slope(coord(0), coord(1), coord(2), d);
+        Enclosure {
+            value,
+            monotone: slope.lo >= 0.0 || slope.hi <= 0.0,
+        }
+    }
+
+    #[inline]
+    fn value(&self, t: f64) -> f64 {
+        self.function.eval(self.ray.at(t))
+    }
+
+    #[inline]
+    fn value_and_slope(&self, t: f64) -> (f64, f64) {
+        let (v, g) = self.function.eval_gradient(self.ray.at(t));
+        (v, g.dot(self.ray.dir))
+    }
+}
+
+/// `g` scaled to unit length; infinite components dominate (±1 each, the
+/// finite ones 0), NaN ones count as 0, and `fallback` (unit) stands in
+/// for a zero vector. Never NaN.
+pub(crate) fn unit_or(g: Vec3, fallback: Vec3) -> Vec3 {
+    let g = if g.is_finite() {
+        g
+    } else {
+        let pick = |c: f64| if c.is_infinite() { c.signum() } else { 0.0 };
+        let inf = Vec3::new(pick(g.x), pick(g.y), pick(g.z));
+        if inf == Vec3::ZERO {
+            Vec3::new(finite_or_zero(g.x), finite_or_zero(g.y), finite_or_zero(g.z))
+        } else {
+            inf
+        }
+    };
+    let m = max_abs(g);
+    if m > 0.0 {
+        (g / m).normalize()
+    } else {
+        fallback
+    }
+}
+
+fn finite_or_zero(c: f64) -> f64 {
+    if c.is_finite() {
+        c
+    } else {
+        0.0
+    }
+}
+
+impl Shape for Implicit {
+    fn intersect(&self, ray: &Ray) -> Option<Hit> {
+        let root = self.closest_root(ray)?;
+        let point = ray.at(root.t);
+        let (_, gradient) = self.function.eval_gradient(point);
+        let normal = unit_or(gradient, unit_or(-ray.dir, Vec3::Y));
+        let noise = {
+            let [x, y, z] = [point.x, point.y, point.z].map(Interval::point);
+            let spread = self.function.eval_interval(x, y, z).width() / gradient.length();
+            if spread.is_finite() {
+                spread
+            } else {
+                0.0
+            }
+        };
+        let along = max_abs(ray.dir);
+        let rounding = ERROR_SCALE * (max_abs(ray.origin) + root.t.abs() * along + max_abs(point));
+        let error = root.width * along + rounding + noise;
+        let extent = self.bounds.extent();
+        let across = |k: usize| ((point[k] - self.bounds.min[k]) / extent[k]).clamp(0.0, 1.0);
+        Some(Hit::new(root.t, point, error, normal, Vec2::new(across(0), across(1))))
+    }
+
+    fn intersect_t(&self, ray: &Ray) -> Option<f64> {
+        self.closest_root(ray).map(|r| r.t)
+    }
+
+    fn occluded(&self, ray: &Ray) -> bool {
+        self.closest_root(ray).is_some()
+    }
+
+    fn bounds(&self) -> Aabb {
+        self.bounds
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::shapes::test_util::*;
+    use crate::shapes::Sphere;
+
+    fn cube(h: f64) -> Aabb {
+        Aabb::new(Vec3::splat(-h), Vec3::splat(h))
+    }
+
+    fn implicit(f: &str, bounds: Aabb) -> Implicit {
+        Implicit::new(f, bounds).unwrap()
+    }
+
+    /// A small deterministic generator.
+    struct Rng(u64);
+    impl Rng {
+        fn next(&mut self) -> f64 {
+            self.0 = self
+                .0
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (self.0 >> 11) as f64 / (1u64 << 53) as f64
+        }
+        fn vec(&mut self, h: f64) -> Vec3 {
+            Vec3::new(self.next(), self.next(), self.next()) * 2.0 * h - h
+        }
+    }
+
+    /// The unit sphere agrees with `Sphere` for rays from outside and
+    /// inside, with non-unit directions; lines within 1e-6 of tangency
+    /// (where the enclosure's resolution decides) are skipped.
+    #[test]
+    fn sphere_agrees_with_sphere() {
+        let f = implicit("x^2 + y^2 + z^2 - 1", cube(2.0));
+        let s = Sphere::new(Vec3::ZERO, 1.0);
+        let mut rng = Rng(11);
+        let (mut hits, mut misses) = (0, 0);
+        for k in 0..3000 {
+            let origin = if k % 3 == 0 { rng.vec(0.9) } else { rng.vec(6.0) };
+            let target = rng.vec(1.5);
+            let dir = (target - origin).normalize_or(Vec3::X) * (0.01 + rng.next() * 10.0);
+            let ray = Ray::new(origin, dir);
+            let u = dir.normalize();
+            let miss_distance = (origin - u * origin.dot(u)).length();
+            if (miss_distance - 1.0).abs() < 1e-6 {
+                continue;
+            }
+            match (s.intersect(&ray), f.intersect(&ray)) {
+                (Some(a), Some(b)) => {
+                    assert!((a.t - b.t).abs() <= 1e-9 * a.t, "{k}: {} vs {} {ray:?}", a.t, b.t);
+                    assert!(close(a.geometric_normal, b.geometric_normal, 1e-7), "{k}");
+                    assert_valid_hit(&b);
+                    hits += 1;
+                }
+                (None, None) => misses += 1,
+                (a, b) => panic!("{k}: sphere {a:?}, implicit {b:?}, {ray:?}"),
+            }
+            assert_eq!(f.intersect_t(&ray), f.intersect(&ray).map(|h| h.t));
+        }
+        assert!(hits > 1000 && misses > 300, "{hits} hits, {misses} misses");
+    }
+
+    /// A sheet 2e-4 thick in a box of size 10, crossed at steep and
+    /// shallow angles: a stepping search with steps above 2e-4 would skip it.
+    #[test]
+    fn thin_sheet_is_hit_at_every_angle() {
+        let f = implicit("abs(x) - 1e-4", cube(5.0));
+        let mut rng = Rng(3);
+        for _ in 0..500 {
+            let origin = Vec3::new(-4.9, 0.0, 0.0) + rng.vec(4.0).with_x(0.0);
+            let target = Vec3::new(0.0, rng.next() * 2.0 - 1.0, rng.next() * 2.0 - 1.0);
+            let ray = Ray::new(origin, target - origin);
+            let h = f.intersect(&ray).expect("the sheet is hit");
+            assert!((h.point.x + 1e-4).abs() < 1e-12, "{:?}", h.point);
+            assert!(close(h.geometric_normal, -Vec3::X, 1e-12));
+            assert_valid_hit(&h);
+        }
+    }
+
+    /// A sphere of radius 1e-3 in a box of size 10: every ray aimed at it
+    /// hits it where `Sphere` does.
+    #[test]
+    fn tiny_sphere_is_found() {
+        let c = Vec3::new(1.234, -2.1, 0.7);
+        let f = implicit("(x-1.234)^2 + (y+2.1)^2 + (z-0.7)^2 - 1e-6", cube(5.0));
+        let s = Sphere::new(c, 1e-3);
+        let mut rng = Rng(8);
+        for _ in 0..300 {
+            let origin = rng.vec(4.9);
+            let target = c + rng.vec(0.0005);
+            let ray = Ray::new(origin, target - origin);
+            let a = s.intersect(&ray).unwrap();
+            let b = f.intersect(&ray).expect("the tiny sphere is hit");
+            assert!((a.t - b.t).abs() <= 1e-9 * a.t, "{} vs {}", a.t, b.t);
+        }
+    }
+
+    /// The torus around Y (R = 2, r = 0.5) as a quartic: known depths,
+    /// through the hole and from inside the hole.
+    #[test]
+    fn torus_depths() {
+        let f = implicit("(x^2+y^2+z^2+2^2-0.5^2)^2 - 4*2^2*(x^2+z^2)", cube(3.0));
+        let t = |o: Vec3, d: Vec3| f.intersect_t(&Ray::new(o, d));
+        let near = |got: Option<f64>, want: f64| got.is_some_and(|g| (g - want).abs() < 1e-12);
+        assert!(near(t(Vec3::new(-5.0, 0.0, 0.0), Vec3::X), 2.5));
+        assert!(near(t(Vec3::new(2.0, 5.0, 0.0), -Vec3::Y), 4.5));
+        assert!(near(t(Vec3::ZERO, Vec3::X), 1.5), "from the hole");
+        assert!(
+            near(t(Vec3::new(2.0, 0.0, 0.0), Vec3::Y * 4.0), 0.5 / 4.0),
+            "from inside the tube"
+        );
+        assert_eq!(t(Vec3::new(0.0, 5.0, 0.0), -Vec3::Y), None, "through the hole");
+        // The second crossing along X, from just past the first.
+        let ray = Ray::new(Vec3::new(-5.0, 0.0, 0.0), Vec3::X);
+        assert_eq!(f.crossings(&ray), 4);
+    }
+
+    /// Hits lie on the surface (|f| / |∇f| small: a distance), and the
+    /// normal is the normalised gradient there, for several surfaces.
+    #[test]
+    fn hits_on_surface_with_gradient_normals() {
+        let surfaces = [
+            "(x^2+y^2+z^2+4-0.25)^2 - 16*(x^2+z^2)",
+            "x^4 + y^4 + z^4 - 1",
+            "sin(2*x) + cos(2*y) + z - 0.3",
+            "x*y*z - 0.1",
+        ];
+        let mut rng = Rng(21);
+        for src in surfaces {
+            let f = implicit(src, cube(3.0));
+            let e = Expr::parse(src).unwrap();
+            let mut hits = 0;
+            for _ in 0..400 {
+                let origin = rng.vec(6.0);
+                let ray = Ray::new(origin, rng.vec(2.0) - origin);
+                let Some(h) = f.intersect(&ray) else { continue };
+                hits += 1;
+                assert_valid_hit(&h);
+                let (v, g) = e.eval_gradient(h.point);
+                assert!(v.abs() / g.length() < 1e-9, "{src}: {v} at {:?}", h.point);
+                assert!(v.abs() / g.length() <= 3.0 * h.point_error, "{src}: error bound");
+                assert!(close(h.geometric_normal, g.normalize(), 1e-9), "{src}");
+                assert!(h.uv.cmpge(Vec2::ZERO).all() && h.uv.cmple(Vec2::ONE).all());
+            }
+            assert!(hits > 100, "{src}: {hits}");
+        }
+    }
+
+    #[test]
+    fn ray_missing_the_box_or_surface_outside_it() {
+        let f = implicit("x^2 + y^2 + z^2 - 1", cube(2.0));
+        assert!(f.intersect(&Ray::new(Vec3::new(-5.0, 2.5, 0.0), Vec3::X)).is_none());
+        assert!(f.intersect(&Ray::new(Vec3::new(-5.0, 0.0, 0.0), -Vec3::X)).is_none());
+        // The plane x = 3 lies outside the box [-2, 2]³.
+        let plane = implicit("x - 3", cube(2.0));
+        assert!(plane.intersect(&Ray::new(Vec3::new(-5.0, 0.0, 0.0), Vec3::X)).is_none());
+        // Stopped short of the surface by t_max.
+        assert!(f
+            .intersect(&Ray::segment(Vec3::new(-5.0, 0.0, 0.0), Vec3::X, 3.9))
+            .is_none());
+    }
+
+    #[test]
+    fn rays_from_inside_the_box() {
+        let f = implicit("x^2 + y^2 + z^2 - 1", cube(2.0));
+        // Outside the sphere, inside the box.
+        let h = f.intersect(&Ray::new(Vec3::new(-1.5, 0.0, 0.0), Vec3::X)).unwrap();
+        assert!((h.t - 0.5).abs() < 1e-14 && close(h.geometric_normal, -Vec3::X, 1e-12));
+        // Inside the sphere: the far side, outward normal.
+        let h = f.intersect(&Ray::new(Vec3::ZERO, Vec3::Y * 0.5)).unwrap();
+        assert!((h.t - 2.0).abs() < 1e-14 && close(h.geometric_normal, Vec3::Y, 1e-12));
+        // A secondary ray from the hit, offset by the error bound, does not
+        // hit the same surface again.
+        let o = h.spawn_origin(Vec3::Y);
+        assert!(f.intersect(&Ray::new(o, Vec3::Y)).is_none());
+        let o = h.spawn_origin(-Vec3::Y);
+        let back = f.intersect(&Ray::new(o, -Vec3::Y)).unwrap();
+        assert!((back.point.y + 1.0).abs() < 1e-12, "the far side, not the start");
+    }
+
+    #[test]
+    fn function_without_zero_in_the_box() {
+        let f = implicit("x^2 + y^2 + z^2 + 0.01", cube(2.0));
+        let mut rng = Rng(4);
+        for _ in 0..200 {
+            let origin = rng.vec(5.0);
+            assert!(f.intersect(&Ray::new(origin, rng.vec(1.0) - origin)).is_none());
+        }
+    }
+
+    /// Zero gradient on the surface (the cone's apex, f = x² + z² − y²)
+    /// and an undefined function: finite unit normals, no panic.
+    #[test]
+    fn degenerate_gradients_give_unit_normals() {
+        let f = implicit("x^2 + z^2 - y^2", cube(2.0));
+        let h = f.intersect(&Ray::new(Vec3::new(0.0, -1.0, 0.0), Vec3::Y)).unwrap();
+        assert!(h.point.length() < 1e-6, "{:?}", h.point);
+        assert_valid_hit(&h);
+        let g = implicit("sqrt(x) - 0.5", cube(2.0));
+        let h = g.intersect(&Ray::new(Vec3::new(-1.5, 0.1, 0.0), Vec3::X)).unwrap();
+        assert!((h.point.x - 0.25).abs() < 1e-12);
+        assert_valid_hit(&h);
+        assert_eq!(unit_or(Vec3::new(f64::INFINITY, 1.0, f64::NAN), Vec3::Y), Vec3::X);
+        assert_eq!(unit_or(Vec3::ZERO, Vec3::Y), Vec3::Y);
+        assert!((unit_or(Vec3::splat(1e-320), Vec3::Y).length() - 1.0).abs() < 1e-15);
+    }
+
+    /// A function no enclosure can settle (roots everywhere at a scale far
+    /// below the bottom width): the ray still returns, quickly, with a hit
+    /// whose error covers its uncertainty.
+    #[test]
+    fn pathological_function_is_capped() {
+        let f = implicit("sin(1e9*x) + sin(1e9*y) + 1.99", cube(1.0));
+        let ray = Ray::new(Vec3::new(-2.0, 0.3, 0.1), Vec3::new(1.0, 0.37, 0.0));
+        let start = std::time::Instant::now();
+        if let Some(h) = f.intersect(&ray) {
+            assert_valid_hit(&h);
+        }
+        assert!(start.elapsed().as_secs_f64() < 1.0);
+    }
+}
