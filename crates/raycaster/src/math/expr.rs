@@ -146,8 +146,9 @@ impl Expr {
 // ---------------------------------------------------------------------------
 // Evaluation
 
-/// What the interpreter needs of a number type.
-trait Number: Copy {
+/// What the interpreter needs of a number type (also used directly by
+/// shapes whose function is fixed, such as the superquadric).
+pub(crate) trait Number: Copy {
     fn constant(c: f64) -> Self;
     fn add(self, o: Self) -> Self;
     fn sub(self, o: Self) -> Self;
@@ -443,9 +444,11 @@ impl Number for Dual {
 
 /// An interval with an enclosure of its derivative along one direction.
 #[derive(Clone, Copy, Debug)]
-struct Slope {
-    v: Interval,
-    d: Interval,
+pub(crate) struct Slope {
+    /// Enclosure of the values.
+    pub(crate) v: Interval,
+    /// Enclosure of the derivative.
+    pub(crate) d: Interval,
 }
 
 impl Slope {

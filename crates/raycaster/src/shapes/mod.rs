@@ -14,6 +14,7 @@ pub mod plane;
 pub mod polygon;
 pub mod sphere;
 pub mod sphere_set;
+pub mod superquadric;
 pub mod transformed;
 pub mod triangle;
 
@@ -26,6 +27,7 @@ pub use plane::Plane;
 pub use polygon::Polygon;
 pub use sphere::Sphere;
 pub use sphere_set::SphereSet;
+pub use superquadric::Superquadric;
 pub use transformed::Transformed;
 pub use triangle::{Triangle, VertexAttributes};
 
