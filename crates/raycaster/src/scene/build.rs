@@ -12,8 +12,8 @@ use crate::math::{Transform, Vec2, Vec3};
 use crate::shading::{Light, Material, Texture};
 use crate::shapes::polygon::PolygonAttributes;
 use crate::shapes::{
-    AaBox, BezierPatches, Cone, Cylinder, Plane, Polygon, Quadric, Shape, Sphere, SphereSet, Surface, Torus,
-    Transformed, Triangle, VertexAttributes,
+    AaBox, BezierPatches, Cone, Cylinder, Implicit, Plane, Polygon, Quadric, Shape, Sphere, SphereSet, Superquadric,
+    Surface, Torus, Transformed, Triangle, VertexAttributes,
 };
 use glam::DMat4;
 use std::borrow::Cow;
@@ -560,7 +560,6 @@ fn surface(obj: &ObjectDesc) -> Result<Surface, String> {
         | ShapeDesc::BezierPatch { .. } => {
             return Err("cannot be a single surface (it is expanded by the scene builder)".into());
         }
-        // TEMPORARY until the shapes land (this session).
         ShapeDesc::Torus {
             major_radius,
             minor_radius,
@@ -569,7 +568,14 @@ fn surface(obj: &ObjectDesc) -> Result<Surface, String> {
             let q = Quadric::new(*coefficients, crate::geometry::Aabb::new(v3(*min), v3(*max)))?;
             Surface::Quadric(Box::new(q))
         }
-        ShapeDesc::Superquadric { .. } | ShapeDesc::Implicit { .. } => return Err("is not built yet".into()),
+        ShapeDesc::Superquadric { radii, exponents } => {
+            Surface::Superquadric(Box::new(Superquadric::new(v3(*radii), *exponents)))
+        }
+        ShapeDesc::Implicit { function, min, max } => {
+            let bounds = crate::geometry::Aabb::new(v3(*min), v3(*max));
+            let f = Implicit::new(function, bounds).map_err(|e| format!("`function`: {e}"))?;
+            Surface::Implicit(Arc::new(f))
+        }
         ShapeDesc::Ellipsoid { center, radii } => {
             let m = DMat4::from_translation(v3(*center)) * DMat4::from_scale(v3(*radii));
             let t = Transform::from_matrix(m).ok_or("radii must be positive")?;

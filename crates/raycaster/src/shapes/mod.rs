@@ -10,12 +10,14 @@ pub mod bezier_patch;
 mod box_clip;
 pub mod cone;
 pub mod cylinder;
+pub mod implicit;
 pub mod mesh;
 pub mod plane;
 pub mod polygon;
 pub mod quadric;
 pub mod sphere;
 pub mod sphere_set;
+pub mod superquadric;
 pub mod torus;
 pub mod transformed;
 pub mod triangle;
@@ -24,12 +26,14 @@ pub use aabox::AaBox;
 pub use bezier_patch::BezierPatches;
 pub use cone::Cone;
 pub use cylinder::Cylinder;
+pub use implicit::Implicit;
 pub use mesh::{Mesh, MeshError, MeshParts};
 pub use plane::Plane;
 pub use polygon::Polygon;
 pub use quadric::Quadric;
 pub use sphere::Sphere;
 pub use sphere_set::SphereSet;
+pub use superquadric::Superquadric;
 pub use torus::Torus;
 pub use transformed::Transformed;
 pub use triangle::{Triangle, VertexAttributes};
@@ -159,6 +163,10 @@ pub enum Surface {
     Spheres(Arc<SphereSet>),
     /// See [`Instance`] (boxed: it carries two matrices; its definition is shared).
     Instance(Box<Instance>),
+    /// See [`Implicit`].
+    Implicit(Arc<Implicit>),
+    /// See [`Superquadric`].
+    Superquadric(Box<Superquadric>),
     /// See [`BezierPatches`].
     Patches(Arc<BezierPatches>),
     /// See [`Quadric`].
@@ -182,6 +190,8 @@ impl Shape for Surface {
             Surface::Mesh(s) => s.intersect(ray),
             Surface::Spheres(s) => s.intersect(ray),
             Surface::Instance(s) => s.intersect(ray),
+            Surface::Implicit(s) => s.intersect(ray),
+            Surface::Superquadric(s) => s.intersect(ray),
             Surface::Patches(s) => s.intersect(ray),
             Surface::Quadric(s) => s.intersect(ray),
             Surface::Torus(s) => s.intersect(ray),
@@ -202,6 +212,8 @@ impl Shape for Surface {
             Surface::Mesh(s) => s.intersect_t(ray),
             Surface::Spheres(s) => s.intersect_t(ray),
             Surface::Instance(s) => s.intersect_t(ray),
+            Surface::Implicit(s) => s.intersect_t(ray),
+            Surface::Superquadric(s) => s.intersect_t(ray),
             Surface::Patches(s) => s.intersect_t(ray),
             Surface::Quadric(s) => s.intersect_t(ray),
             Surface::Torus(s) => s.intersect_t(ray),
@@ -222,6 +234,8 @@ impl Shape for Surface {
             Surface::Mesh(s) => s.occluded(ray),
             Surface::Spheres(s) => s.occluded(ray),
             Surface::Instance(s) => s.occluded(ray),
+            Surface::Implicit(s) => s.occluded(ray),
+            Surface::Superquadric(s) => s.occluded(ray),
             Surface::Patches(s) => s.occluded(ray),
             Surface::Quadric(s) => s.occluded(ray),
             Surface::Torus(s) => s.occluded(ray),
@@ -236,6 +250,8 @@ impl Shape for Surface {
             Surface::Spheres(s) => return s.intersect_candidate(ray),
             Surface::Transformed(s) => return s.intersect_candidate(ray),
             Surface::Instance(s) => return s.intersect_candidate(ray),
+            Surface::Implicit(s) => return s.intersect_candidate(ray),
+            Surface::Superquadric(s) => return s.intersect_candidate(ray),
             Surface::Patches(s) => return s.intersect_candidate(ray),
             Surface::Quadric(s) => return s.intersect_candidate(ray),
             Surface::Torus(s) => return s.intersect_candidate(ray),
@@ -257,6 +273,8 @@ impl Shape for Surface {
             Surface::Spheres(s) => s.hit_from(ray, candidate),
             Surface::Transformed(s) => s.hit_from(ray, candidate),
             Surface::Instance(s) => s.hit_from(ray, candidate),
+            Surface::Implicit(s) => s.hit_from(ray, candidate),
+            Surface::Superquadric(s) => s.hit_from(ray, candidate),
             Surface::Patches(s) => s.hit_from(ray, candidate),
             Surface::Quadric(s) => s.hit_from(ray, candidate),
             Surface::Torus(s) => s.hit_from(ray, candidate),
@@ -278,6 +296,8 @@ impl Shape for Surface {
             Surface::Mesh(s) => s.crossings(ray),
             Surface::Spheres(s) => s.crossings(ray),
             Surface::Instance(s) => s.crossings(ray),
+            Surface::Implicit(s) => s.crossings(ray),
+            Surface::Superquadric(s) => s.crossings(ray),
             Surface::Patches(s) => s.crossings(ray),
             Surface::Quadric(s) => s.crossings(ray),
             Surface::Torus(s) => s.crossings(ray),
@@ -292,6 +312,8 @@ impl Shape for Surface {
             Surface::Cone(s) => s.is_closed(),
             Surface::Transformed(s) => s.is_closed(),
             Surface::Instance(s) => s.is_closed(),
+            Surface::Implicit(s) => s.is_closed(),
+            Surface::Superquadric(s) => s.is_closed(),
             Surface::Patches(s) => s.is_closed(),
             Surface::Quadric(s) => s.is_closed(),
             Surface::Torus(s) => s.is_closed(),
@@ -312,6 +334,8 @@ impl Shape for Surface {
             Surface::Mesh(s) => s.bounds(),
             Surface::Spheres(s) => s.bounds(),
             Surface::Instance(s) => s.bounds(),
+            Surface::Implicit(s) => s.bounds(),
+            Surface::Superquadric(s) => s.bounds(),
             Surface::Patches(s) => s.bounds(),
             Surface::Quadric(s) => s.bounds(),
             Surface::Torus(s) => s.bounds(),
