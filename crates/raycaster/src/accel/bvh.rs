@@ -16,6 +16,7 @@
 //! the nearer first, and skips any node whose entry distance is beyond the
 //! closest hit found so far. Shadow rays stop at the first hit.
 
+use super::lanes::F4;
 use crate::geometry::{Aabb, Ray};
 use crate::math::Vec3;
 use std::mem::MaybeUninit;
@@ -38,64 +39,36 @@ struct Node {
     count: u32,
 }
 
-/// An inner node as traversal sees it: both children's boxes stored in the
-/// parent, lane by lane, so that one visit tests the two boxes together.
-/// The lanes are `f64` for small trees (no conversion per visit) and `f32`
-/// for large ones, where one node is then one 64-byte cache line instead of
-/// two; either way the boxes are the build's `f32` boxes, rounded outwards.
+/// An inner node as traversal sees it: the boxes of up to four children,
+/// lane by lane, so that one visit tests all four with one SIMD slab test
+/// (Embree's and pbrt-v4's layout; the binary build tree is collapsed into
+/// it, each node absorbing the grandchildren of its largest inner child).
+/// 128 bytes, two cache lines. The boxes are the build's `f32` boxes,
+/// rounded outwards; unused lanes hold an empty box, which no ray meets.
 #[derive(Clone, Copy, Debug)]
 #[repr(C, align(64))]
-struct PairNode<T> {
-    min: [[T; 2]; 3],
-    max: [[T; 2]; 3],
-    /// Per child: the index of its `PairNode` (inner) or its first primitive (leaf).
-    child: [u32; 2],
-    /// Per child: 0 for an inner node, else its number of primitives.
-    count: [u32; 2],
+struct Node4 {
+    /// Min x, max x, min y, max y, min z, max z; lane `k` is child `k`.
+    planes: [[f32; 4]; 6],
+    /// Per child: the index of its `Node4` (inner) or its first primitive (leaf).
+    child: [u32; 4],
+    /// Per child: 0 for an inner node (or an unused lane), else its number of primitives.
+    count: [u32; 4],
 }
 
-/// A lane type of [`PairNode`]: exact from `f32`, read as `f64`.
-trait Lane: Copy + Default + std::fmt::Debug {
-    fn from_f32(x: f32) -> Self;
-    fn get(self) -> f64;
-}
-
-impl Lane for f32 {
-    #[inline(always)]
-    fn from_f32(x: f32) -> Self {
-        x
-    }
-    #[inline(always)]
-    fn get(self) -> f64 {
-        self as f64
-    }
-}
-
-impl Lane for f64 {
-    #[inline(always)]
-    fn from_f32(x: f32) -> Self {
-        x as f64
-    }
-    #[inline(always)]
-    fn get(self) -> f64 {
-        self
-    }
-}
-
-/// Trees with at least this many primitives store `f32` lanes.
-const NARROW_LANES_FROM: usize = 1 << 16;
-
-/// The traversal nodes, in one of the two lane types.
-#[derive(Clone, Debug)]
-enum Pairs {
-    Wide(Vec<PairNode<f64>>),
-    Narrow(Vec<PairNode<f32>>),
-}
-
-impl Default for Pairs {
-    fn default() -> Self {
-        Pairs::Wide(Vec::new())
-    }
+impl Node4 {
+    const EMPTY: Self = Self {
+        planes: [
+            [f32::INFINITY; 4],
+            [f32::NEG_INFINITY; 4],
+            [f32::INFINITY; 4],
+            [f32::NEG_INFINITY; 4],
+            [f32::INFINITY; 4],
+            [f32::NEG_INFINITY; 4],
+        ],
+        child: [0; 4],
+        count: [0; 4],
+    };
 }
 
 /// The largest `f32` not above `x` (−∞ below the `f32` range).
@@ -129,7 +102,7 @@ pub struct Bvh {
     /// How many nodes the build made.
     node_count: usize,
     /// The inner nodes in traversal layout, depth first; the root is 0.
-    pairs: Pairs,
+    nodes: Vec<Node4>,
     /// Threads of the rayon pool the build ran in.
     build_threads: usize,
 }
@@ -205,27 +178,17 @@ impl Bvh {
         let mut bvh = Bvh {
             root: None,
             node_count: 0,
-            pairs: Pairs::default(),
+            nodes: Vec::new(),
             build_threads: rayon::current_num_threads(),
         };
         if !items.is_empty() {
             let nodes = build_subtree(&mut items, 0, 0);
-            bvh.pack(&nodes);
+            bvh.nodes = collapsed(&nodes);
             bvh.root = Some(nodes[0]);
             bvh.node_count = nodes.len();
         }
         let order = items.iter().map(|it| it.index).collect();
         (bvh, order)
-    }
-
-    /// Fills `pairs` from `nodes`, depth first so that a node's first child
-    /// usually follows it in memory.
-    fn pack(&mut self, nodes: &[Node]) {
-        self.pairs = if nodes.len() / 2 >= NARROW_LANES_FROM {
-            Pairs::Narrow(packed(nodes))
-        } else {
-            Pairs::Wide(packed(nodes))
-        };
     }
 
     /// Number of threads in the rayon pool the build ran in (0 for a
@@ -236,11 +199,7 @@ impl Bvh {
 
     /// Bytes held by the tree (both node arrays).
     pub fn memory_bytes(&self) -> usize {
-        std::mem::size_of::<Self>()
-            + match &self.pairs {
-                Pairs::Wide(p) => std::mem::size_of_val(&p[..]),
-                Pairs::Narrow(p) => std::mem::size_of_val(&p[..]),
-            }
+        std::mem::size_of::<Self>() + std::mem::size_of_val(&self.nodes[..])
     }
 
     /// Number of nodes.
@@ -258,17 +217,29 @@ impl Bvh {
     /// return true. With `any_hit` the walk stops at the first hit.
     /// Returns whether anything was hit.
     #[inline]
-    pub fn traverse<F: FnMut(usize, &mut Ray) -> bool>(&self, ray: &mut Ray, any_hit: bool, test: F) -> bool {
-        match &self.pairs {
-            Pairs::Wide(p) => self.walk(p, ray, any_hit, test),
-            Pairs::Narrow(p) => self.walk(p, ray, any_hit, test),
-        }
+    pub fn traverse<F: FnMut(usize, &mut Ray) -> bool>(&self, ray: &mut Ray, any_hit: bool, mut test: F) -> bool {
+        self.traverse_leaves(ray, any_hit, |first, count, ray| {
+            let mut hit = false;
+            for i in first..first + count {
+                if test(i, ray) {
+                    hit = true;
+                    if any_hit {
+                        break;
+                    }
+                }
+            }
+            hit
+        })
     }
 
-    #[inline(always)]
-    fn walk<T: Lane, F: FnMut(usize, &mut Ray) -> bool>(
+    /// Like [`Bvh::traverse`], handing over whole leaves: `test(first,
+    /// count, ray)` must test primitives `first .. first + count` (at most
+    /// `MAX_LEAF`), shorten `ray.t_max` to the closest hit among them and
+    /// return whether there was one, so that a leaf's primitives can be
+    /// tested together (SIMD).
+    #[inline]
+    pub fn traverse_leaves<F: FnMut(usize, usize, &mut Ray) -> bool>(
         &self,
-        pairs: &[PairNode<T>],
         ray: &mut Ray,
         any_hit: bool,
         mut test: F,
@@ -276,114 +247,147 @@ impl Bvh {
         let Some(root) = &self.root else {
             return false;
         };
-        let pre = RayBoxTest::new(ray);
-        if pre.entry(&root.bounds.to_aabb(), ray.t_max).is_none() {
+        if RayBoxTest::new(ray).entry(&root.bounds.to_aabb(), ray.t_max).is_none() {
             return false;
         }
-        let mut hit = false;
         if root.count > 0 {
             // The whole tree is one leaf.
-            for i in root.first as usize..(root.first + root.count) as usize {
-                if test(i, ray) {
-                    hit = true;
-                    if any_hit {
-                        return true;
-                    }
-                }
-            }
-            return hit;
+            return test(root.first as usize, root.count as usize, ray);
         }
+        let mut hit = false;
+        let lanes = RayLanes::new(ray);
+        let mut t_max = lanes.t_max(ray.t_max);
         // Pending children (index, primitive count, entry distance): a popped
         // child is skipped when the closest hit found meanwhile lies before it.
         let mut stack = Stack::new();
-        // The child to visit next: (index, count); count 0 means a PairNode.
-        let mut next: Option<(u32, u32)> = Some((0, 0));
+        // The child to visit next: (index, count); count 0 means a Node4.
+        let (mut index, mut count) = (0u32, 0u32);
         loop {
-            match next {
-                Some((index, 0)) => {
-                    let node = &pairs[index as usize];
-                    let [(hit0, near0), (hit1, near1)] = pre.entry_pair(node, ray.t_max);
-                    next = match (hit0, hit1) {
-                        (true, true) => {
-                            let (a, b, far) = if near0 <= near1 { (0, 1, near1) } else { (1, 0, near0) };
-                            stack.push((node.child[b], node.count[b], far));
-                            Some((node.child[a], node.count[a]))
-                        }
-                        (true, false) => Some((node.child[0], node.count[0])),
-                        (false, true) => Some((node.child[1], node.count[1])),
-                        (false, false) => None,
-                    };
-                }
-                Some((first, count)) => {
-                    for i in first as usize..(first + count) as usize {
-                        if test(i, ray) {
-                            hit = true;
-                            if any_hit {
-                                return true;
-                            }
-                        }
+            if count == 0 {
+                // SAFETY: the build stores only indices of existing nodes.
+                let node = unsafe { self.nodes.get_unchecked(index as usize) };
+                let (mask, near) = lanes.entries(node, t_max);
+                match mask.count_ones() {
+                    0 => {}
+                    1 => {
+                        let k = mask.trailing_zeros() as usize;
+                        (index, count) = (node.child[k], node.count[k]);
+                        continue;
                     }
-                    next = None;
-                }
-                None => loop {
-                    let Some((index, count, entry)) = stack.pop() else {
-                        return hit;
-                    };
-                    if entry < ray.t_max {
-                        next = Some((index, count));
-                        break;
+                    _ => {
+                        // Push every child met, nearest last, and go on with it.
+                        let base = stack.len;
+                        let mut m = mask;
+                        while m != 0 {
+                            let k = m.trailing_zeros() as usize;
+                            m &= m - 1;
+                            stack.push((node.child[k], node.count[k], near[k]));
+                        }
+                        stack.sort_top_far_to_near(base);
+                        let (i, c, _) = stack.pop().expect("just pushed");
+                        (index, count) = (i, c);
+                        continue;
                     }
-                },
+                }
+            } else {
+                if test(index as usize, count as usize, ray) {
+                    if any_hit {
+                        return true;
+                    }
+                    hit = true;
+                    t_max = lanes.t_max(ray.t_max);
+                }
+            }
+            loop {
+                let Some((i, c, entry)) = stack.pop() else {
+                    return hit;
+                };
+                if (entry as f64) < ray.t_max {
+                    (index, count) = (i, c);
+                    break;
+                }
             }
         }
     }
 }
 
-/// The traversal nodes of the built tree `nodes`, depth first.
-fn packed<T: Lane>(nodes: &[Node]) -> Vec<PairNode<T>> {
-    fn visit<T: Lane>(nodes: &[Node], pairs: &mut Vec<PairNode<T>>, n: usize) -> u32 {
-        let index = pairs.len();
+/// The traversal nodes of the built binary tree `nodes`, depth first: each
+/// 4-wide node takes its binary node's two children and, while it has room,
+/// replaces its inner child of largest surface area by that child's two.
+fn collapsed(nodes: &[Node]) -> Vec<Node4> {
+    fn area(b: &Box32) -> f32 {
+        let e = [0, 1, 2].map(|k| b.max[k] - b.min[k]);
+        e[0] * e[1] + e[1] * e[2] + e[2] * e[0]
+    }
+    /// The up to four binary nodes that become node `n`'s children.
+    fn children(nodes: &[Node], n: usize) -> ([usize; 4], usize) {
         let l = nodes[n].first as usize;
-        let mut pair = PairNode {
-            min: [[T::default(); 2]; 3],
-            max: [[T::default(); 2]; 3],
-            child: [0; 2],
-            count: [0; 2],
-        };
-        for (k, c) in [l, l + 1].into_iter().enumerate() {
+        let mut kids = [l, l + 1, 0, 0];
+        let mut len = 2;
+        while len < 4 {
+            let widest = (0..len)
+                .filter(|&k| nodes[kids[k]].count == 0)
+                .max_by(|&a, &b| area(&nodes[kids[a]].bounds).total_cmp(&area(&nodes[kids[b]].bounds)));
+            let Some(k) = widest else { break };
+            let first = nodes[kids[k]].first as usize;
+            kids[k] = first;
+            kids[len] = first + 1;
+            len += 1;
+        }
+        (kids, len)
+    }
+    /// How many 4-wide nodes the subtree of inner node `n` becomes.
+    fn count(nodes: &[Node], n: usize) -> usize {
+        let (kids, len) = children(nodes, n);
+        1 + kids[..len]
+            .iter()
+            .filter(|&&c| nodes[c].count == 0)
+            .map(|&c| count(nodes, c))
+            .sum::<usize>()
+    }
+    fn visit(nodes: &[Node], out: &mut Vec<Node4>, n: usize) -> u32 {
+        let (kids, len) = children(nodes, n);
+        let index = out.len();
+        let mut node = Node4::EMPTY;
+        for (k, &c) in kids[..len].iter().enumerate() {
             let b = nodes[c].bounds;
             for axis in 0..3 {
-                pair.min[axis][k] = T::from_f32(b.min[axis]);
-                pair.max[axis][k] = T::from_f32(b.max[axis]);
+                node.planes[2 * axis][k] = b.min[axis];
+                node.planes[2 * axis + 1][k] = b.max[axis];
             }
         }
-        pairs.push(pair);
-        for (k, c) in [l, l + 1].into_iter().enumerate() {
+        out.push(node);
+        for (k, &c) in kids[..len].iter().enumerate() {
             let (child, count) = if nodes[c].count > 0 {
                 (nodes[c].first, nodes[c].count)
             } else {
-                (visit(nodes, pairs, c), 0)
+                (visit(nodes, out, c), 0)
             };
-            pairs[index].child[k] = child;
-            pairs[index].count[k] = count;
+            out[index].child[k] = child;
+            out[index].count[k] = count;
         }
         index as u32
     }
-    // One pair per inner node, and a binary tree of n nodes has (n − 1) / 2
-    // inner ones: allocate exactly, never grow.
-    let mut pairs = Vec::with_capacity((nodes.len() - 1) / 2);
-    if nodes[0].count == 0 {
-        visit(nodes, &mut pairs, 0);
+    if nodes[0].count > 0 {
+        return Vec::new();
     }
-    pairs
+    // Counted first, so that the array is allocated once, exactly: growing
+    // it would briefly hold twice its size next to the binary tree.
+    let mut out = Vec::with_capacity(count(nodes, 0));
+    visit(nodes, &mut out, 0);
+    out
 }
+
+/// Deepest traversal stack: every level of the (at most `MAX_DEPTH` deep)
+/// tree leaves at most three children pending.
+const STACK_SIZE: usize = 3 * MAX_DEPTH + 4;
 
 /// The traversal stack: pending (child, primitive count, entry distance).
 ///
 /// It lives on the machine stack and is deliberately left uninitialised: a
 /// zeroed 1 KiB array cost a `memset` per ray, about 8 % of a render.
 struct Stack {
-    items: [MaybeUninit<(u32, u32, f64)>; MAX_DEPTH],
+    items: [MaybeUninit<(u32, u32, f32)>; STACK_SIZE],
     len: usize,
 }
 
@@ -391,22 +395,22 @@ impl Stack {
     #[inline(always)]
     fn new() -> Self {
         Self {
-            items: [const { MaybeUninit::uninit() }; MAX_DEPTH],
+            items: [const { MaybeUninit::uninit() }; STACK_SIZE],
             len: 0,
         }
     }
 
-    /// Pushes an item. The tree is at most `MAX_DEPTH` deep and each level
-    /// pushes at most one item, so the stack cannot overflow; the index
-    /// check is kept anyway (it panics rather than writing out of bounds).
+    /// Pushes an item. The stack cannot overflow (see [`STACK_SIZE`]); the
+    /// index check is kept anyway (it panics rather than writing out of
+    /// bounds).
     #[inline(always)]
-    fn push(&mut self, item: (u32, u32, f64)) {
+    fn push(&mut self, item: (u32, u32, f32)) {
         self.items[self.len] = MaybeUninit::new(item);
         self.len += 1;
     }
 
     #[inline(always)]
-    fn pop(&mut self) -> Option<(u32, u32, f64)> {
+    fn pop(&mut self) -> Option<(u32, u32, f32)> {
         if self.len == 0 {
             return None;
         }
@@ -414,6 +418,104 @@ impl Stack {
         // SAFETY: every slot below `len` was written by `push`, and `len`
         // only decreases past slots that were written.
         Some(unsafe { self.items[self.len].assume_init() })
+    }
+
+    /// Sorts the items from `base` up (at most four) by entry distance,
+    /// farthest first, so that the nearest is popped first.
+    #[inline(always)]
+    fn sort_top_far_to_near(&mut self, base: usize) {
+        for i in base + 1..self.len {
+            // SAFETY: slots below `len` were written by `push`.
+            let item = unsafe { self.items[i].assume_init() };
+            let mut j = i;
+            while j > base && unsafe { self.items[j - 1].assume_init() }.2 < item.2 {
+                self.items[j] = self.items[j - 1];
+                j -= 1;
+            }
+            self.items[j] = MaybeUninit::new(item);
+        }
+    }
+}
+
+/// `1 + 2γ₃` in `f32` (pbrt-v4): widening a box's exit distance by it
+/// covers the rounding of the three `f32` operations behind each slab
+/// distance (the reciprocal, the difference, the product) at both ends.
+const WIDEN_F32: f32 = 1.0 + 2.0 * (3.0 * f32::EPSILON / 2.0) / (1.0 - 3.0 * f32::EPSILON / 2.0);
+
+/// A ray prepared for 4-wide `f32` slab tests. Per axis: which of a
+/// node's planes is the near one (by the ray's sign, Williams et al.), the
+/// reciprocal direction, and the origin rounded to `f32` twice: in the
+/// direction that makes the near distance smaller and the far one larger,
+/// so that converting the `f64` ray never culls a box it meets.
+struct RayLanes {
+    near_plane: [usize; 3],
+    far_plane: [usize; 3],
+    inv: [F4; 3],
+    origin_near: [F4; 3],
+    origin_far: [F4; 3],
+    t_min: F4,
+}
+
+impl RayLanes {
+    #[inline(always)]
+    fn new(ray: &Ray) -> Self {
+        let mut s = Self {
+            near_plane: [0, 2, 4],
+            far_plane: [1, 3, 5],
+            inv: [F4::splat(0.0); 3],
+            origin_near: [F4::splat(0.0); 3],
+            origin_far: [F4::splat(0.0); 3],
+            t_min: F4::splat(f32_down(ray.t_min)),
+        };
+        for axis in 0..3 {
+            // One rounding: the reciprocal in f64, then to f32 (±∞ for a
+            // zero component, with the zero's sign).
+            let inv = (1.0 / ray.dir[axis]) as f32;
+            let o = ray.origin[axis];
+            let (up, down) = (f32_up(o), f32_down(o));
+            let negative = inv.is_sign_negative();
+            s.near_plane[axis] = 2 * axis + usize::from(negative);
+            s.far_plane[axis] = 2 * axis + 1 - usize::from(negative);
+            s.inv[axis] = F4::splat(inv);
+            // Towards +: the near distance (plane − o)·inv shrinks as o grows.
+            let (near, far) = if negative { (down, up) } else { (up, down) };
+            s.origin_near[axis] = F4::splat(near);
+            s.origin_far[axis] = F4::splat(far);
+        }
+        s
+    }
+
+    /// The lanes' `t_max` for `t`, pre-divided by [`WIDEN_F32`] (see [`Self::entries`]).
+    #[inline(always)]
+    fn t_max(&self, t: f64) -> F4 {
+        F4::splat(f32_up(t) / WIDEN_F32)
+    }
+
+    /// For the four children of `n`: the mask of those the ray meets before
+    /// `t_max` (from [`Self::t_max`]), and their entry distances (never
+    /// above the exact ones). A NaN slab distance (a ray lying in a slab's
+    /// plane) leaves the interval unchanged on that axis: conservative.
+    #[inline(always)]
+    fn entries(&self, n: &Node4, t_max: F4) -> (u32, [f32; 4]) {
+        let p = &n.planes;
+        // SAFETY (all six loads): the plane indices are below 6 by construction.
+        let plane = |k: usize| F4::load(unsafe { p.get_unchecked(k) });
+        let near_t = |axis: usize| {
+            plane(self.near_plane[axis])
+                .sub(self.origin_near[axis])
+                .mul(self.inv[axis])
+        };
+        let far_t = |axis: usize| {
+            plane(self.far_plane[axis])
+                .sub(self.origin_far[axis])
+                .mul(self.inv[axis])
+        };
+        // The accumulator is the second operand: a NaN distance loses.
+        let near = near_t(0).max(near_t(1).max(near_t(2).max(self.t_min)));
+        let far = far_t(0)
+            .min(far_t(1).min(far_t(2).min(t_max)))
+            .mul(F4::splat(WIDEN_F32));
+        (near.le_mask(far), near.to_array())
     }
 }
 
@@ -463,29 +565,6 @@ impl RayBoxTest {
             neg: [inv_dir.x < 0.0, inv_dir.y < 0.0, inv_dir.z < 0.0],
             t_min: ray.t_min,
         }
-    }
-
-    /// For both children of `n`: whether the ray meets the box before
-    /// `t_max`, and its entry distance. The same arithmetic as [`Self::entry`],
-    /// lane by lane.
-    #[inline(always)]
-    fn entry_pair<T: Lane>(&self, n: &PairNode<T>, t_max: f64) -> [(bool, f64); 2] {
-        const WIDEN: f64 = 1.0 + 4.0 * f64::EPSILON;
-        let mut near = [self.t_min; 2];
-        let mut far = [t_max; 2];
-        for axis in 0..3 {
-            let (o, inv) = (self.origin[axis], self.inv_dir[axis]);
-            let (lo, hi) = if self.neg[axis] {
-                (n.max[axis], n.min[axis])
-            } else {
-                (n.min[axis], n.max[axis])
-            };
-            for k in 0..2 {
-                near[k] = raise(near[k], (lo[k].get() - o) * inv);
-                far[k] = lower(far[k], (hi[k].get() - o) * inv * WIDEN);
-            }
-        }
-        [(near[0] <= far[0], near[0]), (near[1] <= far[1], near[1])]
     }
 
     /// Entry distance into `b` when the ray meets it before `t_max`. Exit
@@ -745,21 +824,17 @@ mod tests {
         }
     }
 
-    /// Boxes on a lattice of quarter units, two in three of them flat (zero
-    /// thickness on one axis), and rays that lie in the lattice's planes,
-    /// which are the slab planes of primitive and node boxes alike. More than
-    /// PARALLEL_BUILD boxes, so that the parallel build path runs too.
-    /// A tree big enough for `f32` lanes finds exactly what testing every
-    /// box finds, also far from the origin (where `f32` rounding is coarse).
+    /// A large tree far from the origin (where `f32` rounding is coarse)
+    /// finds exactly what testing every box finds.
     #[test]
-    fn narrow_lanes_agree_with_brute_force() {
+    fn far_from_the_origin_agrees_with_brute_force() {
         let mut s = 42u64;
         let mut rnd = || {
             s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
             (s >> 11) as f64 / (1u64 << 53) as f64
         };
         let far = Vec3::new(1e6, -2e6, 3e6);
-        let boxes: Vec<AaBox> = (0..3 * NARROW_LANES_FROM)
+        let boxes: Vec<AaBox> = (0..200_000)
             .map(|_| {
                 let lo = far + Vec3::new(rnd(), rnd(), rnd()) * 100.0;
                 AaBox::new(lo, lo + Vec3::new(rnd(), rnd(), rnd()) * 0.3 + Vec3::splat(1e-3))
@@ -767,7 +842,6 @@ mod tests {
             .collect();
         let bounds: Vec<_> = boxes.iter().map(|b| b.bounds()).collect();
         let (bvh, order) = Bvh::build(&bounds);
-        assert!(matches!(bvh.pairs, Pairs::Narrow(_)));
         let ordered: Vec<_> = order.iter().map(|&i| boxes[i as usize]).collect();
         let mut hits = 0;
         for _ in 0..300 {
@@ -793,6 +867,10 @@ mod tests {
         assert!(hits > 50, "only {hits} of 300 rays hit a box");
     }
 
+    /// Boxes on a lattice of quarter units, two in three of them flat (zero
+    /// thickness on one axis), and rays that lie in the lattice's planes,
+    /// which are the slab planes of primitive and node boxes alike. More than
+    /// PARALLEL_BUILD boxes, so that the parallel build path runs too.
     #[test]
     fn agrees_with_brute_force_on_flat_boxes_and_rays_in_slab_planes() {
         let mut s = 987654321u64;
@@ -901,9 +979,9 @@ mod layout_tests {
     use super::*;
 
     #[test]
-    fn a_pair_node_is_one_cache_line() {
-        assert_eq!(std::mem::size_of::<PairNode<f32>>(), 64);
-        assert_eq!(std::mem::size_of::<PairNode<f64>>(), 128);
+    fn a_node_is_two_cache_lines() {
+        assert_eq!(std::mem::size_of::<Node4>(), 128);
+        assert_eq!(std::mem::align_of::<Node4>(), 64);
     }
 
     /// Rounding outwards keeps every f64 box inside its f32 copy, also far

@@ -1,5 +1,6 @@
 //! Acceleration structures.
 
 pub mod bvh;
+mod lanes;
 
 pub use bvh::Bvh;
