@@ -72,6 +72,30 @@ fn spd_rings_cylinders() {
     check(formats::read(&data("spd/rings-1.nff")).unwrap(), "rings-1", 96, 96);
 }
 
+/// Every surface type at once (examples/scenes/gallery.toml, the README's
+/// picture): quadric, torus, superquadrics, the teapot's Bézier patches, an
+/// implicit surface and instances, beside the closed-form shapes.
+#[test]
+fn gallery_every_surface_type() {
+    check(formats::read(&data("gallery.toml")).unwrap(), "gallery", 160, 90);
+}
+
+/// tests/data/gallery.toml is examples/scenes/gallery.toml with the patch
+/// file's path pointing into tests/data: keep the two the same.
+#[test]
+fn gallery_copy_matches_the_example() {
+    let example = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../examples/scenes/gallery.toml");
+    let Ok(example) = std::fs::read_to_string(&example) else {
+        return; // not in a full checkout (a packaged crate)
+    };
+    let copy = std::fs::read_to_string(data("gallery.toml")).unwrap();
+    assert_eq!(
+        copy,
+        example.replace("file = \"teapot.bpt\"", "file = \"meshes/teapot.bpt\""),
+        "tests/data/gallery.toml differs from examples/scenes/gallery.toml"
+    );
+}
+
 /// A wrong image must fail: guards against a comparison that cannot fail.
 #[test]
 fn a_different_image_fails_the_comparison() {
