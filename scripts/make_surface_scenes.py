@@ -1,7 +1,8 @@
 #!/usr/bin/env python3
 """Writes one benchmark scene per numerical surface type, in both our TOML and
 POV-Ray 3.7's language, so that the two renderers draw the same objects with
-the same camera and lights (docs/performance.md, "Surfaces against POV-Ray").
+the same camera and lights (docs/performance.md, "Surface catalogue against POV-Ray 3.7
+(issue 7)"; timed by scripts/surfaces_vs_povray.py).
 
 Usage: scripts/make_surface_scenes.py OUT_DIR [--teapot PATH]
 
