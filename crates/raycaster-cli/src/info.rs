@@ -18,11 +18,11 @@ pub fn run(args: InfoArgs) -> Result<(), Failure> {
     let scene = crate::thread_pool(args.threads)?.install(|| load_scene(Some(&args.scene), |_| {}))?;
     let s = &scene.settings;
     let mut by_type: BTreeMap<&str, usize> = BTreeMap::new();
-    for t in &scene.object_types {
-        *by_type.entry(t).or_default() += 1;
+    for (t, n) in &scene.object_types {
+        *by_type.entry(t).or_default() += n;
     }
     crate::outln!("scene: {}", args.scene.display());
-    crate::outln!("objects: {}", scene.object_types.len());
+    crate::outln!("objects: {}", by_type.values().sum::<usize>());
     for (t, n) in &by_type {
         crate::outln!("  {t}: {n}");
     }

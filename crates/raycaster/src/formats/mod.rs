@@ -110,7 +110,9 @@ fn parse_without_includes(source: String, file: &Path) -> Result<LoadedScene, Sc
     };
     Ok(LoadedScene {
         description,
-        source,
+        // Only the path locator of TOML and JSON needs the text later; an
+        // NFF file's errors name their lines from `object_lines`.
+        source: if syntax.is_some() { source } else { String::new() },
         syntax,
         object_lines,
         file: file.to_path_buf(),

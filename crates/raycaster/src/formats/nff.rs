@@ -48,6 +48,15 @@
 //!   its radii are equal and an open cone otherwise, again with |radius|.
 //!   `p` is a triangle (3 vertices) or polygon (more, concave allowed), `pp`
 //!   the same with per-vertex shading normals.
+//! - **Sphere runs.** Many spheres in a row with one opaque material (a
+//!   particle cloud, the SPD's `balls`) are read into one
+//!   [`ShapeDesc::SphereList`] instead of an object each: 16 bytes a sphere
+//!   when the file's numbers allow that exactly (see [`SphereStore`]), with
+//!   no per-sphere description, material name or line. Each of its spheres
+//!   still counts as one object, so the AOV ids are the same. Short runs
+//!   (under 16) and spheres of a transparent material stay `sphere`
+//!   objects (their shadow rays then multiply the transmittances in the
+//!   same order as before).
 //! - **Sidedness.** NFF polygons are one-sided, yet SPD scenes such as the
 //!   teapot need both sides drawn and their `pp` normals disagree with the
 //!   winding; facing and double-sided shading are the renderer's job, so
@@ -65,9 +74,11 @@ use std::fmt;
 use std::path::Path;
 
 use crate::error::SceneError;
+use crate::math::Vec3;
 use crate::scene::description::{
     CameraDesc, ImageDesc, LightDesc, MaterialDesc, ObjectDesc, RenderDesc, SceneDescription, ShapeDesc, VertexData, V3,
 };
+use crate::shapes::{Sphere, SphereStore};
 
 /// The keywords that may start an NFF entity, for error messages.
 const KEYWORDS: &str = "v, b, l, f, c, s, p, pp";
@@ -84,7 +95,8 @@ const CHANNELS: [&str; 3] = ["red", "green", "blue"];
 ///
 /// Every primitive becomes one [`ObjectDesc`] in file order, with the
 /// material of the `f` before it (`nff_f1`, `nff_f2`, …, or `None` before
-/// the first `f`) and no transform. See the [module documentation](self)
+/// the first `f`) and no transform, except that a run of spheres becomes
+/// one [`ShapeDesc::SphereList`] (each of its spheres one object). See the [module documentation](self)
 /// for how NFF's camera, lights and materials are mapped.
 ///
 /// # Errors
@@ -115,6 +127,9 @@ pub fn parse_nff_with_lines(source: &str, file: &Path) -> Result<(SceneDescripti
     let mut lights: Vec<(V3, V3)> = Vec::new();
     let mut materials = BTreeMap::new();
     let mut material: Option<String> = None;
+    // Whether the current material is opaque (spheres then go to runs).
+    let mut opaque = true;
+    let mut run = SphereRun::default();
     let mut objects = Vec::new();
     let mut object_lines = Vec::new();
     let mut previous: Option<Ctx> = None;
@@ -155,12 +170,20 @@ pub fn parse_nff_with_lines(source: &str, file: &Path) -> Result<(SceneDescripti
                 None
             }
             "f" => {
+                run.flush(&mut objects, &mut object_lines, &material);
                 let name = format!("nff_f{}", materials.len() + 1);
-                materials.insert(name.clone(), p.fill(ctx)?);
+                let fill = p.fill(ctx)?;
+                opaque = fill.transmit == 0.0;
+                materials.insert(name.clone(), fill);
                 material = Some(name);
                 None
             }
             "c" => Some(p.cylinder_or_cone(ctx)?),
+            "s" if opaque => {
+                let (center, radius) = p.sphere_values(ctx)?;
+                run.push(center, radius, ctx.line);
+                None
+            }
             "s" => Some(p.sphere(ctx)?),
             _ => {
                 // "p" or "pp".
@@ -171,6 +194,7 @@ pub fn parse_nff_with_lines(source: &str, file: &Path) -> Result<(SceneDescripti
             }
         };
         if let Some(shape) = shape {
+            run.flush(&mut objects, &mut object_lines, &material);
             objects.push(ObjectDesc {
                 shape,
                 material: material.clone(),
@@ -180,6 +204,10 @@ pub fn parse_nff_with_lines(source: &str, file: &Path) -> Result<(SceneDescripti
         }
         previous = Some(ctx);
     }
+
+    run.flush(&mut objects, &mut object_lines, &material);
+    objects.shrink_to_fit();
+    object_lines.shrink_to_fit();
 
     let Some((view, _)) = view else {
         return Err(SceneError::new(
@@ -222,6 +250,69 @@ pub fn parse_nff_with_lines(source: &str, file: &Path) -> Result<(SceneDescripti
         defines: BTreeMap::new(),
     };
     Ok((description, object_lines))
+}
+
+/// Runs shorter than this stay one `sphere` object per sphere.
+const MIN_RUN: usize = 16;
+
+/// The spheres read since the last other primitive or material: kept one
+/// by one while few, then in a compact [`SphereStore`] (16 bytes a sphere
+/// when the file's numbers allow it exactly; no per-sphere object, name or
+/// line).
+#[derive(Default)]
+struct SphereRun {
+    /// The first few, with their lines.
+    few: Vec<(V3, f64, usize)>,
+    /// All of them, once there are `MIN_RUN`.
+    many: Option<SphereStore>,
+    /// The line of the first.
+    line: usize,
+}
+
+impl SphereRun {
+    fn push(&mut self, center: V3, radius: f64, line: usize) {
+        let sphere = Sphere::new(Vec3::from_array(center), radius);
+        if let Some(store) = &mut self.many {
+            store.push(sphere);
+            return;
+        }
+        if self.few.is_empty() {
+            self.line = line;
+        }
+        self.few.push((center, radius, line));
+        if self.few.len() == MIN_RUN {
+            let mut store = SphereStore::with_capacity(4 * MIN_RUN);
+            for &(c, r, _) in &self.few {
+                store.push(Sphere::new(Vec3::from_array(c), r));
+            }
+            self.few.clear();
+            self.many = Some(store);
+        }
+    }
+
+    /// Appends the run to `objects` (with the current `material`) and
+    /// starts a new one.
+    fn flush(&mut self, objects: &mut Vec<ObjectDesc>, lines: &mut Vec<usize>, material: &Option<String>) {
+        if let Some(mut store) = self.many.take() {
+            store.shrink_to_fit();
+            objects.push(ObjectDesc {
+                shape: ShapeDesc::SphereList {
+                    spheres: std::sync::Arc::new(store),
+                },
+                material: material.clone(),
+                transform: Vec::new(),
+            });
+            lines.push(self.line);
+        }
+        for (center, radius, line) in self.few.drain(..) {
+            objects.push(ObjectDesc {
+                shape: ShapeDesc::Sphere { center, radius },
+                material: material.clone(),
+                transform: Vec::new(),
+            });
+            lines.push(line);
+        }
+    }
 }
 
 /// The relative intensity of each of `light_count` NFF lights, also used for
@@ -301,11 +392,96 @@ struct Token<'a> {
     line: usize,
 }
 
+/// The words of one line: split at ASCII whitespace byte by byte when the
+/// line is ASCII (NFF files are), else by `split_whitespace` (Unicode
+/// whitespace), which gives the same words on ASCII text.
+enum Words<'a> {
+    Ascii(&'a str),
+    Unicode(std::str::SplitWhitespace<'a>),
+}
+
+impl<'a> Iterator for Words<'a> {
+    type Item = &'a str;
+
+    #[inline]
+    fn next(&mut self) -> Option<&'a str> {
+        match self {
+            Words::Ascii(rest) => {
+                let bytes = rest.as_bytes();
+                let start = bytes.iter().position(|&b| !is_space(b))?;
+                let len = bytes[start..]
+                    .iter()
+                    .position(|&b| is_space(b))
+                    .unwrap_or(bytes.len() - start);
+                // ASCII: every byte boundary is a char boundary.
+                let word = &rest[start..start + len];
+                *rest = &rest[start + len..];
+                Some(word)
+            }
+            Words::Unicode(words) => words.next(),
+        }
+    }
+}
+
+/// Whether the ASCII byte `b` is whitespace as `char::is_whitespace` sees
+/// it (tab, line feed, vertical tab, form feed, carriage return, space).
+#[inline(always)]
+fn is_space(b: u8) -> bool {
+    matches!(b, b'\t' | b'\n' | b'\x0B' | b'\x0C' | b'\r' | b' ')
+}
+
+/// `10^k`, exact, for the fast path of [`parse_number`].
+const POW10: [f64; 23] = [
+    1e0, 1e1, 1e2, 1e3, 1e4, 1e5, 1e6, 1e7, 1e8, 1e9, 1e10, 1e11, 1e12, 1e13, 1e14, 1e15, 1e16, 1e17, 1e18, 1e19, 1e20,
+    1e21, 1e22,
+];
+
+/// `text` as `str::parse::<f64>` reads it, with a fast path for plain
+/// decimals (`-12.345678`): when the digits, as an integer, are exact in
+/// `f64` (at most 2^53) and there are at most 22 decimals, the value is
+/// that integer divided by a power of ten, both exact, in one correctly
+/// rounded division, which is the correctly rounded value of the text
+/// (Clinger's fast path); anything else goes to the standard parser.
+#[inline]
+fn parse_number(text: &str) -> Option<f64> {
+    let b = text.as_bytes();
+    let (negative, digits) = match b.first() {
+        Some(b'-') => (true, &b[1..]),
+        Some(b'+') => (false, &b[1..]),
+        _ => (false, b),
+    };
+    let mut mantissa: u64 = 0;
+    let mut count = 0usize;
+    let mut decimals = None;
+    for (i, &c) in digits.iter().enumerate() {
+        match c {
+            b'0'..=b'9' => {
+                count += 1;
+                if count > 19 {
+                    return text.parse().ok();
+                }
+                mantissa = mantissa * 10 + (c - b'0') as u64;
+            }
+            b'.' if decimals.is_none() => decimals = Some(i),
+            _ => return text.parse().ok(),
+        }
+    }
+    let decimals = match decimals {
+        Some(dot) => digits.len() - dot - 1,
+        None => 0,
+    };
+    if count == 0 || mantissa > 1 << 53 || decimals > 22 {
+        return text.parse().ok();
+    }
+    let x = mantissa as f64 / POW10[decimals];
+    Some(if negative { -x } else { x })
+}
+
 /// The token stream: words of each line up to its `#`, with one token of
 /// look-ahead.
 struct Tokens<'a> {
     lines: std::iter::Enumerate<std::str::Lines<'a>>,
-    words: std::str::SplitWhitespace<'a>,
+    words: Words<'a>,
     /// Line of the words in `words`.
     line: usize,
     /// Line of the last token taken from `words` (1 before any).
@@ -317,7 +493,7 @@ impl<'a> Tokens<'a> {
     fn new(source: &'a str) -> Self {
         Self {
             lines: source.lines().enumerate(),
-            words: "".split_whitespace(),
+            words: Words::Ascii(""),
             line: 1,
             last_line: 1,
             peeked: None,
@@ -339,7 +515,11 @@ impl<'a> Tokens<'a> {
                 Some(hash) => &line[..hash],
                 None => line,
             };
-            self.words = code.split_whitespace();
+            self.words = if code.is_ascii() {
+                Words::Ascii(code)
+            } else {
+                Words::Unicode(code.split_whitespace())
+            };
         }
     }
 
@@ -439,8 +619,8 @@ impl<'a> Parser<'a> {
         let Some(tok) = self.tokens.next() else {
             return Err(self.eof(ctx, what));
         };
-        match tok.text.parse::<f64>() {
-            Ok(x) if x.is_finite() => Ok(x),
+        match parse_number(tok.text) {
+            Some(x) if x.is_finite() => Ok(x),
             _ => Err(self.error(
                 tok.line,
                 format!("expected a number ({what}), found `{}`; {ctx}", shown(tok.text)),
@@ -587,6 +767,12 @@ impl<'a> Parser<'a> {
 
     /// The body of `s`.
     fn sphere(&mut self, ctx: Ctx) -> Result<ShapeDesc, SceneError> {
+        let (center, radius) = self.sphere_values(ctx)?;
+        Ok(ShapeDesc::Sphere { center, radius })
+    }
+
+    /// The centre and (positive) radius of `s`.
+    fn sphere_values(&mut self, ctx: Ctx) -> Result<(V3, f64), SceneError> {
         let center = self.vec3(ctx, format_args!("the sphere's centre"))?;
         let radius = self.number(ctx, format_args!("the sphere's radius"))?;
         if radius == 0.0 {
@@ -594,10 +780,7 @@ impl<'a> Parser<'a> {
         }
         // A negative radius ("only the inside is visible") is drawn as an
         // ordinary sphere.
-        Ok(ShapeDesc::Sphere {
-            center,
-            radius: radius.abs(),
-        })
+        Ok((center, radius.abs()))
     }
 
     /// The body of `c`: an open cylinder (equal radii) or cone.
@@ -1020,6 +1203,68 @@ pp 3
         fails_at(&format!("{VIEW}pp"), 8, "missing: the vertex count");
     }
 
+    /// The fast number path reads what the standard parser reads, bit for
+    /// bit, and refuses what it refuses.
+    #[test]
+    fn numbers_parse_as_the_standard_parser_does() {
+        let mut words: Vec<String> = [
+            "0",
+            "-0",
+            "+0",
+            "1",
+            "-1",
+            "1.",
+            ".5",
+            "-.5",
+            "+.5",
+            ".",
+            "-",
+            "+",
+            "",
+            "1.2.3",
+            "1e5",
+            "-2.5E-3",
+            "inf",
+            "-infinity",
+            "NaN",
+            "0x10",
+            "1_0",
+            "9007199254740992",
+            "9007199254740993",
+            "12345678901234567890",
+            "0.0000000000000000000001",
+            "0.00000000000000000000001",
+            "00000000000000000000.5",
+            "3.14159265358979",
+            "5.14416e-18",
+            "0.0555556",
+            "1e999",
+            "٣",
+        ]
+        .iter()
+        .map(|w| w.to_string())
+        .collect();
+        let mut rng = Rng(0x1234_5678_9abc_def1);
+        for _ in 0..20000 {
+            let int = rng.next() % 10u64.pow((rng.next() % 12) as u32 + 1);
+            let dec = (rng.next() % 18) as usize;
+            let frac = rng.next() % 10u64.pow(dec.min(19) as u32).max(1);
+            let sign = if rng.next() & 1 == 0 { "-" } else { "" };
+            words.push(format!("{sign}{int}.{frac:0dec$}"));
+            words.push(format!("{sign}{int}"));
+        }
+        for w in &words {
+            let (fast, std) = (parse_number(w), w.parse::<f64>().ok());
+            assert_eq!(fast.map(f64::to_bits), std.map(f64::to_bits), "{w:?}");
+        }
+        // Words split as `split_whitespace` splits them.
+        let line = " a\tb\x0Bc\x0Cd\re  f ";
+        assert_eq!(
+            Words::Ascii(line).collect::<Vec<_>>(),
+            line.split_whitespace().collect::<Vec<_>>()
+        );
+    }
+
     #[test]
     fn view_errors() {
         assert!(fail("").message.starts_with("no `v` view found"));
@@ -1257,6 +1502,10 @@ pp 3
             let (n, data) = match &object.shape {
                 ShapeDesc::Sphere { .. } => {
                     c.spheres += 1;
+                    continue;
+                }
+                ShapeDesc::SphereList { spheres } => {
+                    c.spheres += spheres.len();
                     continue;
                 }
                 ShapeDesc::Cylinder { .. } => {

@@ -12,8 +12,8 @@ use crate::math::{Transform, Vec2, Vec3};
 use crate::shading::{Light, Material, Texture};
 use crate::shapes::polygon::PolygonAttributes;
 use crate::shapes::{
-    AaBox, BezierPatches, Cone, Cylinder, Implicit, Plane, Polygon, Quadric, Shape, Sphere, SphereSet, Superquadric,
-    Surface, Torus, Transformed, Triangle, VertexAttributes,
+    AaBox, BezierPatches, Cone, Cylinder, Implicit, Plane, Polygon, Quadric, Shape, Sphere, SphereSet, SphereStore,
+    Superquadric, Surface, Torus, Transformed, Triangle, VertexAttributes,
 };
 use glam::DMat4;
 use std::borrow::Cow;
@@ -125,7 +125,14 @@ impl Scene {
             .map(|(i, l)| light(l).map_err(|m| err(format!("lights[{i}]"), m)))
             .collect::<Result<Vec<_>, _>>()?;
 
-        let object_types = desc.objects.iter().map(|o| o.shape.type_name()).collect();
+        let mut object_types: Vec<(&'static str, usize)> = Vec::new();
+        for o in &desc.objects {
+            let (name, n) = (o.shape.type_name(), o.shape.object_count());
+            match object_types.last_mut() {
+                Some((last, count)) if *last == name => *count += n,
+                _ => object_types.push((name, n)),
+            }
+        }
         let mut builder = Builder {
             desc,
             materials,
@@ -180,10 +187,12 @@ impl<'a> Builder<'a> {
     /// (`objects`, or `define.NAME.objects`). The lights of included scenes
     /// go to `lights`; a definition (`lights` = `None`) places geometry only.
     ///
-    /// In the scene, a surface's tag is its object's index and, for an
+    /// In the scene, a surface's tag is its object's number and, for an
     /// included scene, its member's; in a definition, the primitive number
     /// runs on over the whole definition (a mesh counts its triangles), so
-    /// that an instance's `prim` names one primitive of its definition.
+    /// that an instance's `prim` names one primitive of its definition. An
+    /// object's number is its index, except that a sphere list counts as
+    /// one object (or member) per sphere.
     fn objects(
         &mut self,
         objects: &'a [ObjectDesc],
@@ -192,6 +201,7 @@ impl<'a> Builder<'a> {
     ) -> Result<(Surfaces, u32), BuildError> {
         let running = lights.is_none();
         let mut next_primitive = 0u32;
+        let mut next_object = 0u32;
         let mut bounded: Vec<(Surface, SurfaceTag)> = Vec::with_capacity(objects.len());
         let mut unbounded = Vec::new();
         for (i, obj) in objects.iter().enumerate() {
@@ -237,13 +247,27 @@ impl<'a> Builder<'a> {
                     format!("{prefix}[{i}]")
                 }
             };
-            for (primitive, member) in members.iter().enumerate() {
-                let (surface, material) = self.member(member, &|| path(primitive))?;
+            let object = next_object;
+            next_object = next_object.saturating_add(u32::try_from(obj.shape.object_count()).unwrap_or(u32::MAX));
+            let mut next_member = 0u32;
+            for (j, member) in members.iter().enumerate() {
+                let (surface, material) = self.member(member, &|| path(j))?;
+                let list = matches!(member.shape, ShapeDesc::SphereList { .. });
                 let tag = SurfaceTag {
-                    object: i as u32,
-                    primitive: if running { next_primitive } else { primitive as u32 },
+                    object,
+                    primitive: if running {
+                        next_primitive
+                    } else if is_group {
+                        next_member
+                    } else {
+                        0
+                    },
                     material,
+                    // A list of spheres at the top of a scene numbers objects.
+                    objects_per_primitive: list && !running && !is_group,
                 };
+                next_member =
+                    next_member.saturating_add(u32::try_from(member.shape.object_count()).unwrap_or(u32::MAX));
                 next_primitive = next_primitive.saturating_add(primitive_count(&surface));
                 if surface.bounds().is_finite() {
                     bounded.push((surface, tag));
@@ -298,6 +322,13 @@ impl<'a> Builder<'a> {
                     .ok_or_else(|| err(path(), format!("the point cloud `{file}` was not read in")))?;
                 let s = sphere_set(data, *radius).map_err(|m| err(path(), format!("spheres `{file}`: {m}")))?;
                 (placed_surface(s, placed("spheres")?), material)
+            }
+            ShapeDesc::SphereList { spheres } => {
+                let set = SphereSet::from_store(spheres, &[]).ok_or_else(|| err(path(), "an empty sphere list"))?;
+                (
+                    placed_surface(Surface::Spheres(Arc::new(set)), placed("sphere")?),
+                    material,
+                )
             }
             ShapeDesc::BezierPatch { file, patches } => {
                 let patches = patches.as_ref().ok_or_else(|| {
@@ -556,6 +587,7 @@ fn surface(obj: &ObjectDesc) -> Result<Surface, String> {
         | ShapeDesc::Group { .. }
         | ShapeDesc::Mesh { .. }
         | ShapeDesc::Spheres { .. }
+        | ShapeDesc::SphereList { .. }
         | ShapeDesc::Instance { .. }
         | ShapeDesc::BezierPatch { .. } => {
             return Err("cannot be a single surface (it is expanded by the scene builder)".into());
@@ -594,11 +626,11 @@ fn surface(obj: &ObjectDesc) -> Result<Surface, String> {
 
 /// The sphere set of a point cloud: the file's radii, or `radius` for all.
 fn sphere_set(points: &crate::formats::ply::PlyPoints, radius: Option<f64>) -> Result<Surface, String> {
-    let n = points.centers.len();
     if radius.is_none() && points.radii.is_empty() {
         return Err("the file's vertices have no `radius` property: give the object a `radius`".into());
     }
-    let mut spheres = Vec::with_capacity(n);
+    // The file's `f32` values, kept in `f32` (exact) unless `radius` needs more.
+    let mut spheres = SphereStore::default();
     for (k, c) in points.centers.iter().enumerate() {
         let r = radius.unwrap_or_else(|| points.radii[k] as f64);
         if r.is_nan() || r <= 0.0 {
@@ -606,6 +638,6 @@ fn sphere_set(points: &crate::formats::ply::PlyPoints, radius: Option<f64>) -> R
         }
         spheres.push(Sphere::new(Vec3::new(c[0] as f64, c[1] as f64, c[2] as f64), r));
     }
-    let set = SphereSet::new(spheres, points.colors.clone()).ok_or("the file has no vertices")?;
+    let set = SphereSet::from_store(&spheres, &points.colors).ok_or("the file has no vertices")?;
     Ok(Surface::Spheres(std::sync::Arc::new(set)))
 }

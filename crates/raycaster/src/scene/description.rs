@@ -547,6 +547,15 @@ pub enum ShapeDesc {
         /// The file's points, once read.
         data: Option<std::sync::Arc<crate::formats::ply::PlyPoints>>,
     },
+    /// Spheres read in bulk (the `s` lines of an NFF file between two other
+    /// primitives, with one material): sphere `k` stands for what a
+    /// `sphere` object would be in its place, so it numbers object (in a
+    /// scene) or primitive (in an included scene's group) `k` after the
+    /// list's own. Readers make it; scene files have no such type.
+    SphereList {
+        /// The spheres, in file order.
+        spheres: std::sync::Arc<crate::shapes::SphereStore>,
+    },
     /// General quadric Ax²+By²+Cz²+Dxy+Exz+Fyz+Gx+Hy+Iz+J = 0 clipped to a box.
     Quadric {
         /// [A, B, C, D, E, F, G, H, I, J].
@@ -604,10 +613,19 @@ pub enum ShapeDesc {
 }
 
 impl ShapeDesc {
+    /// How many objects (or group members) this shape stands for: one,
+    /// except for a [`ShapeDesc::SphereList`], one per sphere.
+    pub fn object_count(&self) -> usize {
+        match self {
+            ShapeDesc::SphereList { spheres } => spheres.len(),
+            _ => 1,
+        }
+    }
+
     /// The type name used in scene files.
     pub fn type_name(&self) -> &'static str {
         match self {
-            ShapeDesc::Sphere { .. } => "sphere",
+            ShapeDesc::Sphere { .. } | ShapeDesc::SphereList { .. } => "sphere",
             ShapeDesc::Plane { .. } => "plane",
             ShapeDesc::Triangle { .. } => "triangle",
             ShapeDesc::Polygon { .. } => "polygon",

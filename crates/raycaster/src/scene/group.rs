@@ -115,8 +115,13 @@ impl Group {
                 (h, tag.material)
             }
         };
-        h.object = tag.object;
-        h.primitive = tag.primitive + candidate.primitive;
+        if tag.objects_per_primitive {
+            h.object = tag.object + candidate.primitive;
+            h.primitive = tag.primitive;
+        } else {
+            h.object = tag.object;
+            h.primitive = tag.primitive + candidate.primitive;
+        }
         Some((h, material))
     }
 
@@ -149,7 +154,7 @@ impl Group {
         let mut r = *ray;
         self.bvh.traverse(&mut r, true, |i, r| {
             let hit = surfaces[i].occluded(r);
-            if hit {
+            if hit && worth_caching(&surfaces[i]) {
                 *last = i as u32;
             }
             hit
@@ -207,7 +212,7 @@ impl Group {
             let t = transmit(tags[i].material);
             if t == 0.0 {
                 let blocks = surfaces[i].occluded(r);
-                if blocks {
+                if blocks && worth_caching(&surfaces[i]) {
                     // Only opaque surfaces are remembered: a cached
                     // transparent one would wrongly block the next ray.
                     *last = i as u32;
@@ -257,6 +262,14 @@ impl Group {
     pub fn bounded_bounds(&self) -> Aabb {
         self.bvh.bounds()
     }
+}
+
+/// Whether a surface that blocked a shadow ray is worth trying first for
+/// the next: not a sphere set, whose test is a walk of its own BVH that a
+/// ray it misses would then repeat (its blocker was one of its spheres).
+#[inline]
+fn worth_caching(s: &Surface) -> bool {
+    !matches!(s, Surface::Spheres(_))
 }
 
 /// A member's material, or the enclosing instance's when it has none.

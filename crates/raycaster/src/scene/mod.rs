@@ -29,6 +29,10 @@ pub struct SurfaceTag {
     pub primitive: u32,
     /// Index into [`Scene::materials`].
     pub material: u32,
+    /// Whether each primitive of the surface is an object of its own,
+    /// numbered on from `object` (an NFF file's run of spheres), rather
+    /// than a primitive numbered on from `primitive`.
+    pub objects_per_primitive: bool,
 }
 
 /// Image and integrator settings.
@@ -66,8 +70,9 @@ pub struct Scene {
     /// Whether any material transmits light (shadow rays must then look
     /// past the first blocker).
     has_transmissive: bool,
-    /// Per-object type names, for `info`.
-    pub object_types: Vec<&'static str>,
+    /// The objects' type names, for `info`: runs of (name, how many
+    /// objects in a row have it), in object order.
+    pub object_types: Vec<(&'static str, usize)>,
 }
 
 impl Scene {

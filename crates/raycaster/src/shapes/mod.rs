@@ -32,7 +32,7 @@ pub use plane::Plane;
 pub use polygon::Polygon;
 pub use quadric::Quadric;
 pub use sphere::Sphere;
-pub use sphere_set::SphereSet;
+pub use sphere_set::{SphereSet, SphereStore};
 pub use superquadric::Superquadric;
 pub use torus::Torus;
 pub use transformed::Transformed;

@@ -1,8 +1,20 @@
 //! Many spheres in one array with a BVH of their own (a point cloud, a
-//! molecule): 32 bytes a sphere, plus 4 for its number in the file and 12
-//! for its colour when the file has colours, and no per-sphere object, tag
-//! or string. Like a [`super::Mesh`] it answers the questions of any shape,
+//! molecule, the `s` lines of an NFF file): no per-sphere object, tag or
+//! string. Like a [`super::Mesh`] it answers the questions of any shape,
 //! so the scene holds the whole set as one primitive.
+//!
+//! Storage ([`SphereStore`]) is 16 bytes a sphere when that loses nothing,
+//! else 32: each sphere is kept in the first of these that gives back its
+//! `f64` centre and radius bit for bit —
+//! - **decimal fixed point**: four `i32` `m` with one scale `10^k` for the
+//!   whole set, the value being `m / 10^k` (one correctly rounded `f64`
+//!   division, which is what parsing the decimal text gives: a text file
+//!   written with a fixed number of decimals, like most NFF files);
+//! - **`f32`**: four `f32` (a binary PLY's values);
+//! - **`f64`**: the [`Sphere`] itself.
+//!
+//! The check is on the values, not on the text, so the spheres, and the
+//! images, are exactly those of the `f64` values read.
 //!
 //! Each member is intersected by [`Sphere`]'s own closed-form code, so the
 //! guarantees are the sphere's (cancellation-free roots, error-bounded hit
@@ -12,12 +24,228 @@
 use super::{Candidate, Shape, Sphere};
 use crate::accel::Bvh;
 use crate::geometry::{Aabb, Hit, Ray};
+use crate::math::Vec3;
+
+/// Largest decimal exponent of the fixed-point form (`10^22` is the
+/// largest power of ten that is exact in `f64`).
+const MAX_DECIMALS: usize = 22;
+
+/// `10^k` for `k` in `0..=MAX_DECIMALS`, exact.
+const POW10: [f64; MAX_DECIMALS + 1] = [
+    1e0, 1e1, 1e2, 1e3, 1e4, 1e5, 1e6, 1e7, 1e8, 1e9, 1e10, 1e11, 1e12, 1e13, 1e14, 1e15, 1e16, 1e17, 1e18, 1e19, 1e20,
+    1e21, 1e22,
+];
+
+/// Spheres in one of three exact encodings (see the module docs), in some
+/// order (a file's, or a BVH's).
+#[derive(Clone, Debug, PartialEq)]
+pub enum SphereStore {
+    /// `[x, y, z, r]` = `m / 10^decimals`.
+    Fixed {
+        /// The decimal exponent `k` of the scale.
+        decimals: u8,
+        /// `[x, y, z, r]` times `10^k`, exactly.
+        values: Vec<[i32; 4]>,
+    },
+    /// `[x, y, z, r]` in `f32`, exactly.
+    Single(Vec<[f32; 4]>),
+    /// The spheres as they are.
+    Double(Vec<Sphere>),
+}
+
+impl Default for SphereStore {
+    fn default() -> Self {
+        SphereStore::Fixed {
+            decimals: 0,
+            values: Vec::new(),
+        }
+    }
+}
+
+/// `x · 10^k` as an `i32` when `m / 10^k` gives `x` back exactly.
+#[inline]
+fn fixed(x: f64, k: usize) -> Option<i32> {
+    let m = (x * POW10[k]).round();
+    // Bits, not `==`: −0 must not come back as +0.
+    (m.abs() < 2_147_483_648.0 && (m as i32 as f64 / POW10[k]).to_bits() == x.to_bits()).then_some(m as i32)
+}
+
+/// The fewest decimals, from `from` up, that hold `x` exactly.
+#[inline]
+fn decimals_for(x: f64, from: usize) -> Option<usize> {
+    (from..=MAX_DECIMALS).find(|&k| fixed(x, k).is_some())
+}
+
+/// `x` as an `f32` when that is exact.
+#[inline]
+fn single(x: f64) -> Option<f32> {
+    let y = x as f32;
+    ((y as f64).to_bits() == x.to_bits()).then_some(y)
+}
+
+impl SphereStore {
+    /// An empty store with room for `n` spheres in the fixed-point form.
+    pub fn with_capacity(n: usize) -> Self {
+        SphereStore::Fixed {
+            decimals: 0,
+            values: Vec::with_capacity(n),
+        }
+    }
+
+    /// Number of spheres.
+    #[inline]
+    pub fn len(&self) -> usize {
+        match self {
+            SphereStore::Fixed { values, .. } => values.len(),
+            SphereStore::Single(v) => v.len(),
+            SphereStore::Double(v) => v.len(),
+        }
+    }
+
+    /// Whether there are none.
+    #[inline]
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Bytes a sphere takes.
+    pub fn bytes_per_sphere(&self) -> usize {
+        match self {
+            SphereStore::Fixed { .. } => 16,
+            SphereStore::Single(_) => 16,
+            SphereStore::Double(_) => std::mem::size_of::<Sphere>(),
+        }
+    }
+
+    /// Sphere `i`, exactly as it was pushed.
+    #[inline(always)]
+    pub fn get(&self, i: usize) -> Sphere {
+        match self {
+            SphereStore::Fixed { decimals, values } => {
+                let s = POW10[*decimals as usize];
+                let m = values[i];
+                Sphere::new(
+                    Vec3::new(m[0] as f64 / s, m[1] as f64 / s, m[2] as f64 / s),
+                    m[3] as f64 / s,
+                )
+            }
+            SphereStore::Single(v) => {
+                let m = v[i];
+                Sphere::new(Vec3::new(m[0] as f64, m[1] as f64, m[2] as f64), m[3] as f64)
+            }
+            SphereStore::Double(v) => v[i],
+        }
+    }
+
+    /// Appends `s` (finite centre, positive radius), moving the store to a
+    /// wider form when the current one cannot hold it exactly.
+    pub fn push(&mut self, s: Sphere) {
+        let c = [s.center.x, s.center.y, s.center.z, s.radius];
+        match self {
+            SphereStore::Fixed { decimals, values } => {
+                let mut k = *decimals as usize;
+                for &x in &c {
+                    match decimals_for(x, k) {
+                        Some(d) => k = d,
+                        None => return self.widen_and_push(s),
+                    }
+                }
+                if k > *decimals as usize {
+                    let factor = POW10[k - *decimals as usize];
+                    // Rescaling is exact while the products fit in i32.
+                    let fits = values
+                        .iter()
+                        .all(|m| m.iter().all(|&x| (x as f64 * factor).abs() < 2_147_483_648.0));
+                    if !fits {
+                        return self.widen_and_push(s);
+                    }
+                    for m in values.iter_mut() {
+                        *m = m.map(|x| (x as f64 * factor) as i32);
+                    }
+                    *decimals = k as u8;
+                }
+                let m = c.map(|x| fixed(x, k).expect("decimals_for checked it"));
+                values.push(m);
+            }
+            SphereStore::Single(v) => match (single(c[0]), single(c[1]), single(c[2]), single(c[3])) {
+                (Some(x), Some(y), Some(z), Some(r)) => v.push([x, y, z, r]),
+                _ => self.widen_and_push(s),
+            },
+            SphereStore::Double(v) => v.push(s),
+        }
+    }
+
+    /// Moves to the next wider form that holds everything so far and `s`,
+    /// then appends `s`.
+    fn widen_and_push(&mut self, s: Sphere) {
+        let n = self.len() + 1;
+        let all = (0..self.len()).map(|i| self.get(i)).chain([s]);
+        let as_single: Option<Vec<[f32; 4]>> = if matches!(self, SphereStore::Fixed { .. }) {
+            let mut v = Vec::with_capacity(n);
+            let mut ok = true;
+            for t in all.clone() {
+                match (
+                    single(t.center.x),
+                    single(t.center.y),
+                    single(t.center.z),
+                    single(t.radius),
+                ) {
+                    (Some(x), Some(y), Some(z), Some(r)) => v.push([x, y, z, r]),
+                    _ => {
+                        ok = false;
+                        break;
+                    }
+                }
+            }
+            ok.then_some(v)
+        } else {
+            None
+        };
+        *self = match as_single {
+            Some(v) => SphereStore::Single(v),
+            None => SphereStore::Double(all.collect()),
+        };
+    }
+
+    /// The same spheres in the order `order` (position `i` holds sphere
+    /// `order[i]`), in the same form.
+    fn permuted(&self, order: &[u32]) -> Self {
+        match self {
+            SphereStore::Fixed { decimals, values } => SphereStore::Fixed {
+                decimals: *decimals,
+                values: order.iter().map(|&i| values[i as usize]).collect(),
+            },
+            SphereStore::Single(v) => SphereStore::Single(order.iter().map(|&i| v[i as usize]).collect()),
+            SphereStore::Double(v) => SphereStore::Double(order.iter().map(|&i| v[i as usize]).collect()),
+        }
+    }
+
+    /// Frees unused capacity.
+    pub fn shrink_to_fit(&mut self) {
+        match self {
+            SphereStore::Fixed { values, .. } => values.shrink_to_fit(),
+            SphereStore::Single(v) => v.shrink_to_fit(),
+            SphereStore::Double(v) => v.shrink_to_fit(),
+        }
+    }
+}
+
+impl FromIterator<Sphere> for SphereStore {
+    fn from_iter<I: IntoIterator<Item = Sphere>>(iter: I) -> Self {
+        let mut s = SphereStore::default();
+        for x in iter {
+            s.push(x);
+        }
+        s.shrink_to_fit();
+        s
+    }
+}
 
 /// A set of spheres (see the module docs).
 #[derive(Clone, Debug)]
 pub struct SphereSet {
     /// The spheres in BVH order.
-    spheres: Vec<Sphere>,
+    spheres: SphereStore,
     /// The file's number of each stored sphere.
     ids: Vec<u32>,
     /// Per stored sphere: its colour, or empty.
@@ -30,19 +258,22 @@ impl SphereSet {
     /// one per sphere). Every radius must be positive and every centre
     /// finite; `None` when there are no spheres.
     pub fn new(spheres: Vec<Sphere>, colors: Vec<[f32; 3]>) -> Option<Self> {
-        if spheres.is_empty() {
+        Self::from_store(&spheres.into_iter().collect(), &colors)
+    }
+
+    /// The set of the spheres of `store` (file order), coloured by
+    /// `colors` (empty, or one per sphere), kept in the same form; `None`
+    /// when there are no spheres.
+    pub fn from_store(store: &SphereStore, colors: &[[f32; 3]]) -> Option<Self> {
+        if store.is_empty() {
             return None;
         }
-        debug_assert!(colors.is_empty() || colors.len() == spheres.len());
-        let (bvh, order) = Bvh::build_with(spheres.len(), |i| spheres[i].bounds());
-        let stored = order.iter().map(|&i| spheres[i as usize]).collect();
-        let colors = if colors.is_empty() {
-            colors
-        } else {
-            order.iter().map(|&i| colors[i as usize]).collect()
-        };
+        debug_assert!(colors.is_empty() || colors.len() == store.len());
+        let (bvh, order) = Bvh::build_with(store.len(), |i| store.get(i).bounds());
+        let spheres = store.permuted(&order);
+        let colors = order.iter().filter_map(|&i| colors.get(i as usize).copied()).collect();
         Some(Self {
-            spheres: stored,
+            spheres,
             ids: order,
             colors,
             bvh,
@@ -58,6 +289,19 @@ impl SphereSet {
     pub fn is_empty(&self) -> bool {
         self.spheres.is_empty()
     }
+
+    /// Bytes held: the spheres, their numbers and colours, and the BVH.
+    pub fn memory_bytes(&self) -> usize {
+        std::mem::size_of::<Self>()
+            + self.len() * (self.spheres.bytes_per_sphere() + 4)
+            + std::mem::size_of_val(&self.colors[..])
+            + self.bvh.memory_bytes()
+    }
+
+    /// Bytes a sphere takes in the set's form (16 or 32).
+    pub fn bytes_per_sphere(&self) -> usize {
+        self.spheres.bytes_per_sphere()
+    }
 }
 
 impl Shape for SphereSet {
@@ -71,7 +315,7 @@ impl Shape for SphereSet {
         let mut r = *ray;
         let mut best = None;
         self.bvh
-            .traverse(&mut r, false, |k, r| match self.spheres[k].intersect_t(r) {
+            .traverse(&mut r, false, |k, r| match self.spheres.get(k).intersect_t(r) {
                 Some(t) => {
                     r.t_max = t;
                     best = Some(Candidate {
@@ -96,14 +340,14 @@ impl Shape for SphereSet {
     #[inline]
     fn occluded(&self, ray: &Ray) -> bool {
         let mut r = *ray;
-        self.bvh.traverse(&mut r, true, |k, r| self.spheres[k].occluded(r))
+        self.bvh.traverse(&mut r, true, |k, r| self.spheres.get(k).occluded(r))
     }
 
     /// Every member's crossings, added up.
     fn crossings(&self, ray: &Ray) -> u32 {
         let (mut r, mut n) = (*ray, 0);
         self.bvh.traverse(&mut r, false, |k, r| {
-            n += self.spheres[k].crossings(r);
+            n += self.spheres.get(k).crossings(r);
             false
         });
         n
@@ -111,7 +355,7 @@ impl Shape for SphereSet {
 
     fn hit_from(&self, ray: &Ray, c: &Candidate) -> Option<Hit> {
         let k = c.slot as usize;
-        let mut hit = self.spheres[k].intersect(ray)?;
+        let mut hit = self.spheres.get(k).intersect(ray)?;
         hit.primitive = c.primitive;
         if let Some(col) = self.colors.get(k) {
             hit.vertex_color = Some(crate::math::Color::new(col[0] as f64, col[1] as f64, col[2] as f64));
@@ -138,6 +382,57 @@ mod tests {
                 Sphere::new(c, 0.05 + 0.2 * rng.next_f64())
             })
             .collect()
+    }
+
+    /// Each form gives back exactly what was pushed, and a store moves to
+    /// a wider form only when it must.
+    #[test]
+    fn stores_give_back_the_exact_values() {
+        let s = |x: f64, y: f64, z: f64, r: f64| Sphere::new(Vec3::new(x, y, z), r);
+        let decimal = [s(12.345678, -0.000001, 19.999999, 0.0555556), s(0.0, -0.5, 3.0, 0.01)];
+        let store: SphereStore = decimal.iter().copied().collect();
+        assert!(matches!(store, SphereStore::Fixed { decimals: 7, .. }), "{store:?}");
+        for (i, x) in decimal.iter().enumerate() {
+            assert_eq!(store.get(i), *x);
+        }
+        // −0 is kept as −0 (the fixed form cannot, the f32 form can).
+        let store: SphereStore = [s(-0.0, 1.0, 2.0, 0.5)].into_iter().collect();
+        assert!(matches!(store, SphereStore::Single(_)));
+        assert_eq!(store.get(0).center.x.to_bits(), (-0.0f64).to_bits());
+        // f32 values (a binary PLY) stay f32; one value that is neither
+        // short decimal nor f32 moves everything to f64.
+        let f = |x: f32| x as f64;
+        let mut store: SphereStore = [s(f(1.1), f(2.2), f(3.3), f(0.1))].into_iter().collect();
+        assert!(matches!(store, SphereStore::Single(_)));
+        store.push(s(1e-30, 0.1, 0.2, 0.3));
+        assert!(matches!(store, SphereStore::Double(_)));
+        assert_eq!(store.get(0), s(f(1.1), f(2.2), f(3.3), f(0.1)));
+        assert_eq!(store.get(1), s(1e-30, 0.1, 0.2, 0.3));
+        // Random decimals with 6 places: fixed, exact after rescaling.
+        let mut rng = PixelRng::for_pixel(3, 3);
+        let mut store = SphereStore::default();
+        let mut all = Vec::new();
+        for i in 0..2000 {
+            let d = |x: f64, k: i32| (x * 10f64.powi(k)).round() / 10f64.powi(k);
+            let k = if i < 100 { 2 } else { 6 };
+            let t = s(
+                d(20.0 * rng.next_f64(), k),
+                d(rng.next_f64() - 0.5, k),
+                d(-7.0, k),
+                d(0.01 + 0.04 * rng.next_f64(), k),
+            );
+            store.push(t);
+            all.push(t);
+        }
+        assert!(
+            matches!(store, SphereStore::Fixed { decimals: 6, .. }),
+            "{:?}",
+            store.bytes_per_sphere()
+        );
+        assert!(all.iter().enumerate().all(|(i, x)| store.get(i) == *x));
+        // The set keeps the form, in BVH order.
+        let a = SphereSet::from_store(&store, &[]).unwrap();
+        assert_eq!(a.spheres, store.permuted(&a.ids));
     }
 
     /// The set finds the same closest sphere, distance and hit as testing
