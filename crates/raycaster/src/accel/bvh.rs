@@ -32,7 +32,7 @@ const MAX_LEAF: usize = 8;
 #[derive(Clone, Copy, Debug)]
 struct Node {
     bounds: Box32,
-    /// Inner: index of the left child (right is `first + 1`).
+    /// Inner: index of the right child (the left one follows the node).
     /// Leaf: index of the first primitive.
     first: u32,
     /// 0 for inner nodes, else the number of primitives.
@@ -131,11 +131,6 @@ struct Box32 {
 }
 
 impl Box32 {
-    const EMPTY: Self = Self {
-        min: [f32::INFINITY; 3],
-        max: [f32::NEG_INFINITY; 3],
-    };
-
     #[inline]
     fn outward(b: &Aabb) -> Self {
         Self {
@@ -181,13 +176,24 @@ impl Bvh {
             nodes: Vec::new(),
             build_threads: rayon::current_num_threads(),
         };
-        if !items.is_empty() {
-            let nodes = build_subtree(&mut items, 0, 0);
-            bvh.nodes = collapsed(&nodes);
-            bvh.root = Some(nodes[0]);
-            bvh.node_count = nodes.len();
+        if items.is_empty() {
+            return (bvh, Vec::new());
         }
-        let order = items.iter().map(|it| it.index).collect();
+        // A binary tree over n primitives has at most 2n − 1 nodes: each
+        // subtree gets exactly that many slots, so that the two halves of
+        // a split fill disjoint parts of one array, in parallel, with no
+        // copy. Slots a subtree does not use (leaves of several
+        // primitives) are never written, and their pages never become
+        // resident.
+        let mut slots: Vec<MaybeUninit<Node>> = Vec::with_capacity(2 * items.len() - 1);
+        // SAFETY: `MaybeUninit` needs no initialisation.
+        unsafe { slots.set_len(2 * items.len() - 1) };
+        bvh.node_count = build_subtree(&mut items, 0, 0, &mut slots, 0);
+        let order: Vec<u32> = items.iter().map(|it| it.index).collect();
+        drop(items);
+        let tree = BuildTree { slots: &slots };
+        bvh.root = Some(*tree.node(0));
+        bvh.nodes = collapsed(&tree);
         (bvh, order)
     }
 
@@ -314,43 +320,41 @@ impl Bvh {
 /// The traversal nodes of the built binary tree `nodes`, depth first: each
 /// 4-wide node takes its binary node's two children and, while it has room,
 /// replaces its inner child of largest surface area by that child's two.
-fn collapsed(nodes: &[Node]) -> Vec<Node4> {
+fn collapsed(tree: &BuildTree) -> Vec<Node4> {
     fn area(b: &Box32) -> f32 {
         let e = [0, 1, 2].map(|k| b.max[k] - b.min[k]);
         e[0] * e[1] + e[1] * e[2] + e[2] * e[0]
     }
     /// The up to four binary nodes that become node `n`'s children.
-    fn children(nodes: &[Node], n: usize) -> ([usize; 4], usize) {
-        let l = nodes[n].first as usize;
-        let mut kids = [l, l + 1, 0, 0];
+    fn children(tree: &BuildTree, n: usize) -> ([usize; 4], usize) {
+        let [l, r] = tree.children(n);
+        let mut kids = [l, r, 0, 0];
         let mut len = 2;
         while len < 4 {
             let widest = (0..len)
-                .filter(|&k| nodes[kids[k]].count == 0)
-                .max_by(|&a, &b| area(&nodes[kids[a]].bounds).total_cmp(&area(&nodes[kids[b]].bounds)));
+                .filter(|&k| tree.node(kids[k]).count == 0)
+                .max_by(|&a, &b| area(&tree.node(kids[a]).bounds).total_cmp(&area(&tree.node(kids[b]).bounds)));
             let Some(k) = widest else { break };
-            let first = nodes[kids[k]].first as usize;
-            kids[k] = first;
-            kids[len] = first + 1;
+            [kids[k], kids[len]] = tree.children(kids[k]);
             len += 1;
         }
         (kids, len)
     }
     /// How many 4-wide nodes the subtree of inner node `n` becomes.
-    fn count(nodes: &[Node], n: usize) -> usize {
-        let (kids, len) = children(nodes, n);
+    fn count(tree: &BuildTree, n: usize) -> usize {
+        let (kids, len) = children(tree, n);
         1 + kids[..len]
             .iter()
-            .filter(|&&c| nodes[c].count == 0)
-            .map(|&c| count(nodes, c))
+            .filter(|&&c| tree.node(c).count == 0)
+            .map(|&c| count(tree, c))
             .sum::<usize>()
     }
-    fn visit(nodes: &[Node], out: &mut Vec<Node4>, n: usize) -> u32 {
-        let (kids, len) = children(nodes, n);
+    fn visit(tree: &BuildTree, out: &mut Vec<Node4>, n: usize) -> u32 {
+        let (kids, len) = children(tree, n);
         let index = out.len();
         let mut node = Node4::EMPTY;
         for (k, &c) in kids[..len].iter().enumerate() {
-            let b = nodes[c].bounds;
+            let b = tree.node(c).bounds;
             for axis in 0..3 {
                 node.planes[2 * axis][k] = b.min[axis];
                 node.planes[2 * axis + 1][k] = b.max[axis];
@@ -358,23 +362,24 @@ fn collapsed(nodes: &[Node]) -> Vec<Node4> {
         }
         out.push(node);
         for (k, &c) in kids[..len].iter().enumerate() {
-            let (child, count) = if nodes[c].count > 0 {
-                (nodes[c].first, nodes[c].count)
+            let node = tree.node(c);
+            let (child, count) = if node.count > 0 {
+                (node.first, node.count)
             } else {
-                (visit(nodes, out, c), 0)
+                (visit(tree, out, c), 0)
             };
             out[index].child[k] = child;
             out[index].count[k] = count;
         }
         index as u32
     }
-    if nodes[0].count > 0 {
+    if tree.node(0).count > 0 {
         return Vec::new();
     }
     // Counted first, so that the array is allocated once, exactly: growing
     // it would briefly hold twice its size next to the binary tree.
-    let mut out = Vec::with_capacity(count(nodes, 0));
-    visit(nodes, &mut out, 0);
+    let mut out = Vec::with_capacity(count(tree, 0));
+    visit(tree, &mut out, 0);
     out
 }
 
@@ -609,80 +614,67 @@ fn split(items: &mut [BuildItem], bounds: &Aabb, depth: usize) -> Option<usize> 
     Some(if mid == 0 || mid == n { n / 2 } else { mid })
 }
 
-/// The subtree over `items` (whose first primitive will sit at `offset`),
-/// as a node array of its own: the root at 0 and every inner node's two
-/// children side by side, indices relative to this array.
-fn build_subtree(items: &mut [BuildItem], offset: usize, depth: usize) -> Vec<Node> {
-    let bounds = items.iter().fold(Aabb::EMPTY, |b, it| b.union(it.bounds.to_aabb()));
-    if items.len() < PARALLEL_BUILD {
-        let mut nodes = Vec::with_capacity(2 * items.len());
-        nodes.push(Node {
-            bounds: Box32::outward(&bounds),
-            first: 0,
-            count: 0,
-        });
-        build_serial(&mut nodes, 0, items, offset, depth);
-        return nodes;
+/// The build's binary tree: slots of which the reachable ones are written.
+struct BuildTree<'a> {
+    slots: &'a [MaybeUninit<Node>],
+}
+
+impl BuildTree<'_> {
+    /// Node `i`, which must be reachable from the root.
+    #[inline]
+    fn node(&self, i: usize) -> &Node {
+        // SAFETY: `build_subtree` writes every node it links: the root of
+        // each subtree, and a child index only after building that child.
+        unsafe { self.slots[i].assume_init_ref() }
     }
+
+    /// The children of inner node `i`.
+    #[inline]
+    fn children(&self, i: usize) -> [usize; 2] {
+        [i + 1, self.node(i).first as usize]
+    }
+}
+
+/// Builds the subtree over `items` (whose first primitive will sit at
+/// `offset`) into `slots` (exactly `2 · items.len() − 1` of them, the first
+/// being global slot `base`): its root in the first slot, the left subtree
+/// right after it, the right subtree after the left one's share. Halves of
+/// at least `PARALLEL_BUILD` primitives build their halves in parallel. Returns the
+/// number of nodes made.
+fn build_subtree(
+    items: &mut [BuildItem],
+    offset: usize,
+    depth: usize,
+    slots: &mut [MaybeUninit<Node>],
+    base: usize,
+) -> usize {
+    debug_assert_eq!(slots.len(), 2 * items.len() - 1);
+    let bounds = items.iter().fold(Aabb::EMPTY, |b, it| b.union(it.bounds.to_aabb()));
     let Some(mid) = split(items, &bounds, depth) else {
-        return vec![Node {
+        slots[0] = MaybeUninit::new(Node {
             bounds: Box32::outward(&bounds),
             first: offset as u32,
             count: items.len() as u32,
-        }];
+        });
+        return 1;
     };
-    let (l, r) = items.split_at_mut(mid);
-    let (left, right) = rayon::join(
-        || build_subtree(l, offset, depth + 1),
-        || build_subtree(r, offset + mid, depth + 1),
-    );
-    // Root, the two child roots, then the rest of each subtree.
-    let mut nodes = Vec::with_capacity(1 + left.len() + right.len());
-    let left_base = 3 - 1; // left[k] for k ≥ 1 goes to left_base + k
-    let right_base = 3 + (left.len() - 1) - 1;
-    // Inner nodes' child indices k (never 0: the root is no one's child)
-    // move to base + k.
-    let relocate = |node: &Node, base: usize| -> Node {
-        let mut n = *node;
-        if n.count == 0 {
-            n.first = (base + n.first as usize) as u32;
-        }
-        n
-    };
-    nodes.push(Node {
+    let right_base = base + 2 * mid;
+    slots[0] = MaybeUninit::new(Node {
         bounds: Box32::outward(&bounds),
-        first: 1,
+        first: right_base as u32,
         count: 0,
     });
-    nodes.push(relocate(&left[0], left_base));
-    nodes.push(relocate(&right[0], right_base));
-    nodes.extend(left[1..].iter().map(|n| relocate(n, left_base)));
-    nodes.extend(right[1..].iter().map(|n| relocate(n, right_base)));
-    nodes
-}
-
-/// Builds, in place in `nodes`, the subtree of node `node` over `items`.
-fn build_serial(nodes: &mut Vec<Node>, node: usize, items: &mut [BuildItem], offset: usize, depth: usize) {
-    let bounds = items.iter().fold(Aabb::EMPTY, |b, it| b.union(it.bounds.to_aabb()));
-    nodes[node].bounds = Box32::outward(&bounds);
-    let Some(mid) = split(items, &bounds, depth) else {
-        nodes[node].first = offset as u32;
-        nodes[node].count = items.len() as u32;
-        return;
-    };
-    let left = nodes.len();
-    nodes[node].first = left as u32;
-    nodes[node].count = 0;
-    let blank = Node {
-        bounds: Box32::EMPTY,
-        first: 0,
-        count: 0,
-    };
-    nodes.push(blank);
-    nodes.push(blank);
+    let parallel = items.len() >= PARALLEL_BUILD;
     let (l, r) = items.split_at_mut(mid);
-    build_serial(nodes, left, l, offset, depth + 1);
-    build_serial(nodes, left + 1, r, offset + mid, depth + 1);
+    let (left_slots, right_slots) = slots[1..].split_at_mut(2 * mid - 1);
+    let mut build_left = move || build_subtree(l, offset, depth + 1, left_slots, base + 1);
+    let mut build_right = move || build_subtree(r, offset + mid, depth + 1, right_slots, right_base);
+    let (nl, nr) = if parallel {
+        rayon::join(build_left, build_right)
+    } else {
+        (build_left(), build_right())
+    };
+    1 + nl + nr
 }
 
 /// Maps centroids to bins along each axis: `(c − min) · BINS / extent`.
