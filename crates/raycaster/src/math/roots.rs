@@ -127,6 +127,37 @@ pub fn quartic_roots_in(c: [f64; 5], lo: f64, hi: f64) -> ([f64; 4], usize) {
         let (r, n) = cubic_roots_in([c[1], c[2], c[3], c[4]], lo, hi);
         return (widen(r), n);
     }
+    let (crit, m) = quartic_critical_points(&c, lo, hi);
+    let n = roots_on_monotone_pieces(&c, &crit[..m], lo, hi, &mut out);
+    (out, n)
+}
+
+/// The smallest root in `[lo, hi]` of the quartic `c` for which `accept`
+/// holds (as [`quartic_roots_in`] would list it), solving no piece beyond
+/// it: what a closest-hit query needs.
+pub fn first_quartic_root_in(c: [f64; 5], lo: f64, hi: f64, accept: impl Fn(f64) -> bool) -> Option<f64> {
+    if lo.is_nan() || hi.is_nan() || lo > hi {
+        return None;
+    }
+    let c = normalized(c);
+    if c[0] == 0.0 {
+        let (r, n) = cubic_roots_in([c[1], c[2], c[3], c[4]], lo, hi);
+        return r[..n].iter().copied().find(|&x| accept(x));
+    }
+    let crit = quartic_critical_points(&c, lo, hi);
+    let mut found = None;
+    each_root_on_monotone_pieces(&c, &crit.0[..crit.1], lo, hi, |x| {
+        if accept(x) {
+            found = Some(x);
+        }
+        found.is_none()
+    });
+    found
+}
+
+/// The distinct critical points of the quartic `c` (non-zero leading
+/// coefficient) strictly inside `(lo, hi)`, ascending.
+fn quartic_critical_points(c: &[f64; 5], lo: f64, hi: f64) -> ([f64; 3], usize) {
     let derivative = [4.0 * c[0], 3.0 * c[1], 2.0 * c[2], c[3]];
     let (all, k) = cubic_roots_in(derivative, lo, hi);
     // Strictly inside and distinct (the cubic reports double roots twice).
@@ -138,8 +169,7 @@ pub fn quartic_roots_in(c: [f64; 5], lo: f64, hi: f64) -> ([f64; 4], usize) {
             m += 1;
         }
     }
-    let n = roots_on_monotone_pieces(&c, &crit[..m], lo, hi, &mut out);
-    (out, n)
+    (crit, m)
 }
 
 /// A bound `B` with every root in `(−B, B)` (Fujiwara's, widened by 1 %),
@@ -236,13 +266,27 @@ fn sign_at(c: &[f64], t: f64) -> i8 {
 
 /// The roots of `c` in `[lo, hi]`, given its critical points in `(lo, hi)`
 /// (sorted, distinct), into `out` (ascending); returns the count.
+fn roots_on_monotone_pieces(c: &[f64], crit: &[f64], lo: f64, hi: f64, out: &mut [f64]) -> usize {
+    let mut n = 0;
+    each_root_on_monotone_pieces(c, crit, lo, hi, |x| {
+        out[n] = x;
+        n += 1;
+        n < out.len()
+    });
+    n
+}
+
+/// Hands the roots of `c` in `[lo, hi]` to `emit` in ascending order, given
+/// its critical points in `(lo, hi)` (sorted, distinct), until `emit`
+/// returns false.
 ///
 /// Between consecutive knots (`lo`, the critical points, `hi`) the
 /// polynomial is monotone: a piece whose ends have opposite signs holds one
 /// root, found by [`bracketed_newton`]; a knot whose value is zero within
-/// rounding is a root itself, counted twice at a critical point where the
-/// sign does not change across it (a double root).
-fn roots_on_monotone_pieces(c: &[f64], crit: &[f64], lo: f64, hi: f64, out: &mut [f64]) -> usize {
+/// rounding is a root itself, emitted twice at a critical point where the
+/// sign does not change across it (a double root). Pieces after the one
+/// where `emit` stops are not solved.
+fn each_root_on_monotone_pieces(c: &[f64], crit: &[f64], lo: f64, hi: f64, mut emit: impl FnMut(f64) -> bool) {
     let mut knots = [0.0; 5];
     let mut signs = [0i8; 5];
     let mut k = 0;
@@ -258,25 +302,20 @@ fn roots_on_monotone_pieces(c: &[f64], crit: &[f64], lo: f64, hi: f64, out: &mut
     if hi > lo {
         add(hi, &mut knots, &mut signs);
     }
-    let mut n = 0;
-    let mut push = |x: f64, n: &mut usize| {
-        if *n < out.len() {
-            out[*n] = x;
-            *n += 1;
-        }
-    };
     for i in 0..k {
         if signs[i] == 0 {
-            push(knots[i], &mut n);
-            let interior = i > 0 && i + 1 < k;
-            if interior && signs[i - 1] != 0 && signs[i - 1] == signs[i + 1] {
-                push(knots[i], &mut n);
+            if !emit(knots[i]) {
+                return;
             }
-        } else if i + 1 < k && signs[i + 1] == -signs[i] {
-            push(bracketed_newton(c, knots[i], knots[i + 1], signs[i]), &mut n);
+            let interior = i > 0 && i + 1 < k;
+            if interior && signs[i - 1] != 0 && signs[i - 1] == signs[i + 1] && !emit(knots[i]) {
+                return;
+            }
+        } else if i + 1 < k && signs[i + 1] == -signs[i] && !emit(bracketed_newton(c, knots[i], knots[i + 1], signs[i]))
+        {
+            return;
         }
     }
-    n
 }
 
 /// Most iterations of [`bracketed_newton`]. Its bisection ([`split`]), done
@@ -327,9 +366,14 @@ fn bracketed_newton(c: &[f64], mut a: f64, mut b: f64, sign_a: i8) -> f64 {
             a = x;
         }
         let newton = x - p / dp;
+        let inside = newton > a && newton < b;
+        // A Newton step of an ulp or two: converged.
+        if inside && (newton - x).abs() <= 2.0 * f64::EPSILON * x.abs() {
+            return newton;
+        }
         // Every third step splits regardless: far from a root Newton may
         // creep (halving x each step on t⁴), and the split bounds the count.
-        let step_ok = i % 3 != 2 && newton > a && newton < b && (2.0 * (newton - x)).abs() <= last_step.abs();
+        let step_ok = i % 3 != 2 && inside && (2.0 * (newton - x)).abs() <= last_step.abs();
         let next = if step_ok { newton } else { split(a, b) };
         last_step = next - x;
         if next == x || next <= a || next >= b {
@@ -516,5 +560,15 @@ mod tests {
                 prev = (x, h);
             }
         }
+    }
+
+    #[test]
+    fn first_root_is_the_first_accepted_in_the_list() {
+        let c = quartic([1.0, 1.0, 3.0, -2.0]);
+        assert_eq!(first_quartic_root_in(c, -5.0, 5.0, |_| true), Some(-2.0));
+        assert_eq!(first_quartic_root_in(c, -5.0, 5.0, |x| x > -2.0), Some(1.0));
+        assert_eq!(first_quartic_root_in(c, -5.0, 5.0, |x| x > 1.0), Some(3.0));
+        assert_eq!(first_quartic_root_in(c, -5.0, 2.5, |x| x > 1.0), None);
+        assert_eq!(first_quartic_root_in(c, 5.0, 2.5, |_| true), None);
     }
 }

@@ -45,7 +45,7 @@
 use super::box_clip::clipped_interval;
 use super::{Shape, MAX_CROSSINGS};
 use crate::geometry::{Aabb, Hit, Ray};
-use crate::math::roots::quartic_roots_in;
+use crate::math::roots::{first_quartic_root_in, quartic_roots_in};
 use crate::math::{max_abs, Vec2, Vec3, ERROR_SCALE};
 use std::f64::consts::TAU;
 
@@ -76,7 +76,7 @@ impl Torus {
         self.major + self.minor
     }
 
-    /// All roots in the ray's interval, as (t, local point), nearest first.
+    /// All roots in the clipped interval, as local parameters `u`, ascending.
     #[inline]
     fn roots(&self, ray: &Ray) -> Option<(LocalRay, [f64; 4], usize)> {
         let local = LocalRay::new(self, ray)?;
@@ -84,14 +84,14 @@ impl Torus {
         Some((local, u, n))
     }
 
-    /// The nearest root in `(t_min, t_max)`: its `t` and the hit point.
+    /// The nearest root in `(t_min, t_max)`: its `t` and the hit point
+    /// (the quartic's later pieces are not solved).
     #[inline]
     fn closest(&self, ray: &Ray) -> Option<(f64, Vec3)> {
-        let (local, u, n) = self.roots(ray)?;
-        u[..n].iter().find_map(|&u| {
-            let t = local.t_at(u);
-            ray.accepts(t).then(|| (t, local.point_at(u) * self.size()))
-        })
+        let local = LocalRay::new(self, ray)?;
+        let accepted = |u: f64| ray.accepts(local.t_at(u));
+        let u = first_quartic_root_in(local.quartic(self), 0.0, local.u_end, accepted)?;
+        Some((local.t_at(u), local.point_at(u) * self.size()))
     }
 
     /// The point `p` (near the surface) moved onto it, and the outward unit
@@ -557,9 +557,12 @@ mod tests {
                 }
                 prev = (x, h);
             }
+            // The early-exit closest hit is the first accepted root of the full list.
+            let first = u[..n].iter().map(|&u| local.t_at(u)).find(|&t| ray.accepts(t));
+            prop_assert_eq!(t.intersect_t(&ray), first);
             if let Some(h) = t.intersect(&ray) {
                 assert_on_surface(&t, &h);
-                prop_assert_eq!(Some(h.t), t.intersect_t(&ray));
+                prop_assert_eq!(Some(h.t), first);
             }
         }
     }
