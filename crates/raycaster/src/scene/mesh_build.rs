@@ -7,6 +7,7 @@ use crate::formats::mesh_data::{MeshData, MeshMaterial};
 use crate::math::{Color, Transform, Vec3};
 use crate::shading::{Material, Texture};
 use crate::shapes::{Mesh, MeshParts, Surface};
+use std::borrow::Cow;
 use std::sync::Arc;
 
 /// The mesh surface of `data` placed by `transform`. With `material`
@@ -50,10 +51,10 @@ pub fn mesh_surface(
     // A mirroring transform turns the winding inside out: swap two corners
     // so that the geometric normal still points outwards.
     let mirrored = transform.is_some_and(|t| t.world_from_object.determinant() < 0.0);
-    let triangles = if mirrored {
+    let triangles: Cow<[[u32; 3]]> = if mirrored {
         data.triangles.iter().map(|&[a, b, c]| [a, c, b]).collect()
     } else {
-        data.triangles.clone()
+        Cow::Borrowed(&data.triangles)
     };
     // Smooth shading of a file without normals: area-weighted vertex
     // normals, as most renderers make them.

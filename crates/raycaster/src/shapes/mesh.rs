@@ -26,6 +26,7 @@ use super::{Candidate, Shape};
 use crate::accel::Bvh;
 use crate::geometry::{Aabb, Hit, Ray};
 use crate::math::{max_abs, Vec2, Vec3, ERROR_SCALE};
+use std::borrow::Cow;
 
 /// A triangle mesh ready to intersect (see the module docs).
 #[derive(Clone, Debug)]
@@ -83,7 +84,7 @@ pub enum MeshError {
 
 /// The geometry and attributes a mesh is built from (see [`Mesh::new`]).
 #[derive(Clone, Debug, Default)]
-pub struct MeshParts {
+pub struct MeshParts<'a> {
     /// Vertex positions.
     pub positions: Vec<[f32; 3]>,
     /// Per-vertex shading normals, or empty (flat shading).
@@ -92,8 +93,9 @@ pub struct MeshParts {
     pub uvs: Vec<[f32; 2]>,
     /// Per-vertex colours, or empty.
     pub colors: Vec<[f32; 3]>,
-    /// Triangles, in file order.
-    pub triangles: Vec<[u32; 3]>,
+    /// Triangles, in file order; borrowed where the caller keeps them
+    /// anyway (the mesh stores its own copy, in BVH order).
+    pub triangles: Cow<'a, [[u32; 3]]>,
     /// Per-triangle scene material, or empty.
     pub materials: Vec<u32>,
     /// Check whether the mesh is closed (every edge shared by exactly two
@@ -198,7 +200,7 @@ impl ShearedRay {
 impl Mesh {
     /// Builds the mesh and its BVH. Attribute lists must be empty or have
     /// one entry per position; every index must name a finite vertex.
-    pub fn new(parts: MeshParts) -> Result<Self, MeshError> {
+    pub fn new(parts: MeshParts<'_>) -> Result<Self, MeshError> {
         let MeshParts {
             positions,
             normals,
@@ -425,7 +427,7 @@ pub(crate) mod tests {
 
     /// A closed unit sphere: an octahedron subdivided `levels` times, with
     /// shared vertices (each edge's midpoint made once), pushed out to radius 1.
-    pub(crate) fn geosphere(levels: u32) -> MeshParts {
+    pub(crate) fn geosphere(levels: u32) -> MeshParts<'static> {
         let mut positions: Vec<[f32; 3]> = vec![
             [1.0, 0.0, 0.0],
             [-1.0, 0.0, 0.0],
@@ -467,7 +469,7 @@ pub(crate) mod tests {
         }
         MeshParts {
             positions,
-            triangles,
+            triangles: triangles.into(),
             ..Default::default()
         }
     }
@@ -514,7 +516,7 @@ pub(crate) mod tests {
     fn agrees_with_brute_force_over_its_triangles() {
         let mut parts = geosphere(2);
         // Shuffle the file order so that ids and BVH slots differ.
-        parts.triangles.reverse();
+        parts.triangles.to_mut().reverse();
         let mesh = Mesh::new(parts.clone()).unwrap();
         let singles: Vec<Triangle> = parts
             .triangles
@@ -562,7 +564,7 @@ pub(crate) mod tests {
     fn closedness_is_checked_when_asked() {
         let sphere = geosphere(2);
         let mut open = sphere.clone();
-        open.triangles.pop();
+        open.triangles.to_mut().pop();
         assert!(Mesh::new(MeshParts {
             check_closed: true,
             ..sphere
@@ -583,7 +585,7 @@ pub(crate) mod tests {
         let mesh = Mesh::new(MeshParts {
             positions: vec![[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [2.0, 0.0, 0.0], [0.0, 1.0, 0.0]],
             // Collinear, a repeated vertex, and one real triangle far away.
-            triangles: vec![[0, 1, 2], [0, 0, 3], [1, 1, 1]],
+            triangles: vec![[0, 1, 2], [0, 0, 3], [1, 1, 1]].into(),
             ..Default::default()
         })
         .unwrap();
@@ -603,7 +605,7 @@ pub(crate) mod tests {
             normals: vec![[0.0, 0.0, 1.0], [1.0, 0.0, 1.0], [0.0, 0.0, 0.0]],
             colors: vec![[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
             uvs: vec![[0.0, 0.0], [1.0, 0.0], [0.0, 2.0]],
-            triangles: vec![[0, 1, 2]],
+            triangles: vec![[0, 1, 2]].into(),
             materials: Vec::new(),
             check_closed: false,
         })
@@ -623,7 +625,7 @@ pub(crate) mod tests {
         assert_eq!(Mesh::new(MeshParts::default()).unwrap_err(), MeshError::Empty);
         let bad = MeshParts {
             positions: vec![[0.0; 3], [1.0, 0.0, 0.0], [0.0, f32::NAN, 0.0]],
-            triangles: vec![[0, 1, 3]],
+            triangles: vec![[0, 1, 3]].into(),
             ..Default::default()
         };
         assert!(matches!(
@@ -631,7 +633,7 @@ pub(crate) mod tests {
             Err(MeshError::IndexOutOfRange { index: 3, .. })
         ));
         let nan = MeshParts {
-            triangles: vec![[0, 1, 2]],
+            triangles: vec![[0, 1, 2]].into(),
             ..bad
         };
         assert!(matches!(Mesh::new(nan), Err(MeshError::NotFinite { index: 2, .. })));
