@@ -30,19 +30,21 @@ import shutil
 import subprocess
 import sys
 import tempfile
-import time
 
 SCENES = ["quadrics", "tori", "superquadrics", "teapots", "implicits"]
 HERE = os.path.dirname(os.path.abspath(__file__))
 
 
-def wall(cmd, cwd=None):
-    t = time.perf_counter()
-    r = subprocess.run(cmd, cwd=cwd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-    dt = time.perf_counter() - t
-    if r.returncode != 0:
-        sys.exit(f"failed ({r.returncode}): {' '.join(cmd)}\n{r.stderr.decode(errors='replace')}")
-    return dt
+def sibling(name):
+    """The module scripts/NAME.py (these scripts are not a package)."""
+    spec = importlib.util.spec_from_file_location(name, os.path.join(HERE, name + ".py"))
+    m = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(m)
+    return m
+
+
+# The whole-process timer of the SPD comparison, so both time alike.
+wall = sibling("spd_vs_povray").wall
 
 
 def load_avg():
@@ -61,9 +63,7 @@ def ours_cmd(rc, scene_dir, name, out):
 
 def sphere_twin(name, out_dir):
     """Writes NAME-spheres.toml: NAME's layout with spheres in place of its objects."""
-    spec = importlib.util.spec_from_file_location("make_surface_scenes", os.path.join(HERE, "make_surface_scenes.py"))
-    m = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(m)
+    m = sibling("make_surface_scenes")
     m.GRID, m.SPACING, m.SIZE, lights, m.REFLECT = m.LAYOUT[name]
     m.LIGHTS = m.ALL_LIGHTS[:lights]
     body = ""
