@@ -164,6 +164,13 @@ impl Bvh {
     /// `bounds_of(i)` gives, so that callers need not hold a box array.
     /// Only the traversal nodes are kept once the tree is packed.
     pub fn build_with(count: usize, bounds_of: impl Fn(usize) -> Aabb) -> (Bvh, Vec<u32>) {
+        Self::build_blocked(count, 1, bounds_of)
+    }
+
+    /// Like [`Bvh::build_with`], for primitives tested `block` at a time
+    /// (SIMD lanes): the SAH charges a leaf one test per started block, so
+    /// that it prefers leaves that fill their blocks.
+    pub fn build_blocked(count: usize, block: usize, bounds_of: impl Fn(usize) -> Aabb) -> (Bvh, Vec<u32>) {
         let mut items: Vec<BuildItem> = (0..count)
             .map(|i| BuildItem {
                 bounds: Box32::outward(&bounds_of(i)),
@@ -188,13 +195,49 @@ impl Bvh {
         let mut slots: Vec<MaybeUninit<Node>> = Vec::with_capacity(2 * items.len() - 1);
         // SAFETY: `MaybeUninit` needs no initialisation.
         unsafe { slots.set_len(2 * items.len() - 1) };
-        bvh.node_count = build_subtree(&mut items, 0, 0, &mut slots, 0);
+        bvh.node_count = build_subtree(&mut items, 0, 0, &mut slots, 0, block);
         let order: Vec<u32> = items.iter().map(|it| it.index).collect();
         drop(items);
         let tree = BuildTree { slots: &slots };
         bvh.root = Some(*tree.node(0));
         bvh.nodes = collapsed(&tree);
         (bvh, order)
+    }
+
+    /// Moves every leaf to start at a multiple of `width` in the primitive
+    /// array, so that a caller can store a leaf's primitives in whole
+    /// blocks of `width` (SIMD lanes). Returns the new array's layout:
+    /// entry `j` is the (build-order) position whose primitive goes to `j`,
+    /// or `u32::MAX` for a padding slot. Leaves keep their counts.
+    pub fn pad_leaves(&mut self, width: usize) -> Vec<u32> {
+        let Some(root) = &self.root else {
+            return Vec::new();
+        };
+        let pad = |count: usize| count.div_ceil(width) * width;
+        // Leaves partition 0..n in the order of their first primitive.
+        let mut leaves: Vec<(u32, u32, u32)> = Vec::new();
+        if root.count > 0 {
+            leaves.push((root.first, root.count, u32::MAX));
+        }
+        for (n, node) in self.nodes.iter().enumerate() {
+            for k in 0..4 {
+                if node.count[k] > 0 {
+                    leaves.push((node.child[k], node.count[k], (n * 4 + k) as u32));
+                }
+            }
+        }
+        leaves.sort_unstable_by_key(|l| l.0);
+        let total = leaves.iter().map(|l| pad(l.1 as usize)).sum();
+        let mut layout = Vec::with_capacity(total);
+        for (first, count, lane) in leaves {
+            let new_first = layout.len() as u32;
+            layout.extend(first..first + count);
+            layout.resize(layout.len() + pad(count as usize) - count as usize, u32::MAX);
+            if lane != u32::MAX {
+                self.nodes[lane as usize / 4].child[lane as usize % 4] = new_first;
+            }
+        }
+        layout
     }
 
     /// Number of threads in the rayon pool the build ran in (0 for a
@@ -243,13 +286,21 @@ impl Bvh {
     /// `MAX_LEAF`), shorten `ray.t_max` to the closest hit among them and
     /// return whether there was one, so that a leaf's primitives can be
     /// tested together (SIMD).
-    #[inline]
+    #[inline(always)]
     pub fn traverse_leaves<F: FnMut(usize, usize, &mut Ray) -> bool>(
         &self,
         ray: &mut Ray,
         any_hit: bool,
-        mut test: F,
+        test: F,
     ) -> bool {
+        self.walk(ray, any_hit, test)
+    }
+
+    /// [`Bvh::traverse_leaves`] with any [`LeafTest`]. Always inlined, so
+    /// that a caller compiled for wider SIMD (see `shapes::mesh`) gets the
+    /// walk compiled the same way.
+    #[inline(always)]
+    pub fn walk<T: LeafTest>(&self, ray: &mut Ray, any_hit: bool, mut test: T) -> bool {
         let Some(root) = &self.root else {
             return false;
         };
@@ -258,7 +309,7 @@ impl Bvh {
         }
         if root.count > 0 {
             // The whole tree is one leaf.
-            return test(root.first as usize, root.count as usize, ray);
+            return test.test(root.first as usize, root.count as usize, ray);
         }
         let mut hit = false;
         let lanes = RayLanes::new(ray);
@@ -296,7 +347,7 @@ impl Bvh {
                     }
                 }
             } else {
-                if test(index as usize, count as usize, ray) {
+                if test.test(index as usize, count as usize, ray) {
                     if any_hit {
                         return true;
                     }
@@ -314,6 +365,21 @@ impl Bvh {
                 }
             }
         }
+    }
+}
+
+/// What a walk does at a leaf (see [`Bvh::traverse_leaves`]); any
+/// `FnMut(first, count, ray) -> bool` is one. A type of its own can mark
+/// its method `#[inline(always)]`, which a closure cannot.
+pub trait LeafTest {
+    /// Tests primitives `first .. first + count` against `ray`.
+    fn test(&mut self, first: usize, count: usize, ray: &mut Ray) -> bool;
+}
+
+impl<F: FnMut(usize, usize, &mut Ray) -> bool> LeafTest for F {
+    #[inline(always)]
+    fn test(&mut self, first: usize, count: usize, ray: &mut Ray) -> bool {
+        self(first, count, ray)
     }
 }
 
@@ -599,14 +665,16 @@ pub const PARALLEL_BUILD: usize = 4096;
 /// Where to split `items` (sorted in place so that the first part comes
 /// first), or `None` for a leaf. Binned SAH; a leaf is kept when it is
 /// cheaper than any split and holds at most `MAX_LEAF` primitives.
-fn split(items: &mut [BuildItem], bounds: &Aabb, depth: usize) -> Option<usize> {
+fn split(items: &mut [BuildItem], bounds: &Aabb, depth: usize, block: usize) -> Option<usize> {
     let n = items.len();
     if n <= 1 || depth + 1 >= MAX_DEPTH {
         return None;
     }
     let centroid_bounds = Aabb::from_points(items.iter().map(|it| it.centroid()));
-    let mid = match best_split(items, &centroid_bounds, bounds.surface_area()) {
-        Some((axis, bin, cost)) if cost < n as f64 || n > MAX_LEAF => partition(items, axis, bin, &centroid_bounds),
+    let mid = match best_split(items, &centroid_bounds, bounds.surface_area(), block) {
+        Some((axis, bin, cost)) if cost < n.div_ceil(block) as f64 || n > MAX_LEAF => {
+            partition(items, axis, bin, &centroid_bounds)
+        }
         // All centroids coincide: split the list in half.
         None if n > MAX_LEAF => n / 2,
         _ => return None,
@@ -647,10 +715,11 @@ fn build_subtree(
     depth: usize,
     slots: &mut [MaybeUninit<Node>],
     base: usize,
+    block: usize,
 ) -> usize {
     debug_assert_eq!(slots.len(), 2 * items.len() - 1);
     let bounds = items.iter().fold(Aabb::EMPTY, |b, it| b.union(it.bounds.to_aabb()));
-    let Some(mid) = split(items, &bounds, depth) else {
+    let Some(mid) = split(items, &bounds, depth, block) else {
         slots[0] = MaybeUninit::new(Node {
             bounds: Box32::outward(&bounds),
             first: offset as u32,
@@ -667,8 +736,8 @@ fn build_subtree(
     let parallel = items.len() >= PARALLEL_BUILD;
     let (l, r) = items.split_at_mut(mid);
     let (left_slots, right_slots) = slots[1..].split_at_mut(2 * mid - 1);
-    let mut build_left = move || build_subtree(l, offset, depth + 1, left_slots, base + 1);
-    let mut build_right = move || build_subtree(r, offset + mid, depth + 1, right_slots, right_base);
+    let mut build_left = move || build_subtree(l, offset, depth + 1, left_slots, base + 1, block);
+    let mut build_right = move || build_subtree(r, offset + mid, depth + 1, right_slots, right_base, block);
     let (nl, nr) = if parallel {
         rayon::join(build_left, build_right)
     } else {
@@ -702,7 +771,7 @@ impl Binning {
 /// The cheapest binned SAH split: (axis, last bin of the left side, cost
 /// in units of primitive tests). One pass over the items fills the bins of
 /// all three axes.
-fn best_split(items: &[BuildItem], centroids: &Aabb, parent_area: f64) -> Option<(usize, usize, f64)> {
+fn best_split(items: &[BuildItem], centroids: &Aabb, parent_area: f64, block: usize) -> Option<(usize, usize, f64)> {
     let binning = Binning::new(centroids);
     let mut bin_bounds = [[Aabb::EMPTY; BINS]; 3];
     let mut bin_count = [[0usize; BINS]; 3];
@@ -739,7 +808,8 @@ fn best_split(items: &[BuildItem], centroids: &Aabb, parent_area: f64) -> Option
                 continue;
             }
             let cost = TRAVERSAL_COST
-                + (acc.surface_area() * cnt as f64 + right_area[b + 1] * right_count[b + 1] as f64)
+                + (acc.surface_area() * cnt.div_ceil(block) as f64
+                    + right_area[b + 1] * right_count[b + 1].div_ceil(block) as f64)
                     / parent_area.max(f64::MIN_POSITIVE);
             if best.is_none_or(|(_, _, c)| cost < c) {
                 best = Some((axis, b, cost));

@@ -3,4 +3,4 @@
 pub mod bvh;
 mod lanes;
 
-pub use bvh::Bvh;
+pub use bvh::{Bvh, LeafTest};

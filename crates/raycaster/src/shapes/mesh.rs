@@ -1,27 +1,35 @@
-//! Triangle mesh: shared `f32` vertex positions, three indices per
-//! triangle, optional per-vertex normals, colours and texture coordinates,
-//! and a BVH of its own over its triangles. A mesh answers the same
+//! Triangle mesh: `f32` triangles in blocks of four, optional per-vertex
+//! normals, colours and texture coordinates, and a BVH of its own over its
+//! triangles. A mesh answers the same
 //! questions as any shape, so the scene's BVH holds it as one primitive (a
 //! two-level BVH, the pattern instancing builds on).
 //!
-//! Storage (per triangle): 12 bytes of indices and 4 of the triangle's
-//! number in the file (the BVH reorders the triangles); per vertex 12 bytes
-//! of position and, when present, 12 of normal, 8 of (u, v) and 12 of colour.
-//! A material index per triangle is kept only when the file uses several.
+//! Storage: the triangles' vertices in BVH leaf order, four to a
+//! `TriangleBlock` (36 bytes a slot, each leaf padded to whole blocks),
+//! and the file's number of each slot's triangle (4 bytes). Vertex
+//! positions are not kept apart: a block holds what the test reads, with
+//! no gather through an index list (Embree's `Triangle4`). Three indices a
+//! slot and the per-vertex normals, colours and (u, v) are kept only when
+//! the file has attributes; a material index a slot only when it uses
+//! several.
 //!
 //! Intersection is two-phase: the walk finds the closest triangle's
-//! [`Candidate`] (t, the triangle, its barycentrics); the full [`Hit`] is
-//! built once, for the winner, by [`Shape::hit_from`].
+//! [`Candidate`] (t, the slot, its barycentrics); the full [`Hit`] is
+//! built once, for the winner, by [`Shape::hit_from`]. The walk is compiled
+//! twice (see `dispatch`): the portable one tests a block's triangles
+//! one after another, the AVX2 one all four at once.
 //!
 //! Guarantees: the ray–triangle test is Woop, Benthin and Wald's watertight
-//! algorithm (JCGT 2013), in `f64` on vertices that are exact in `f64`. The
-//! ray's permutation and shear are computed once per ray; each vertex is
-//! transformed the same way in every triangle that shares it, so the 2-D
-//! edge function of a shared edge is exactly negated between its two
-//! triangles: a ray through a shared edge or vertex hits at least one of
-//! them, and a degenerate triangle (zero determinant) is never hit. The hit
-//! point's error bound is pbrt-v4's γ₇·Σ|bᵢ pᵢ|.
+//! algorithm (JCGT 2013), in `f64` on vertices that are exact in `f64`
+//! (see `triangle_block.rs`). The ray's permutation and shear are
+//! computed once per ray; each vertex is transformed the same way in every
+//! triangle that shares it, so the 2-D edge function of a shared edge is
+//! exactly negated between its two triangles: a ray through a shared edge
+//! or vertex hits at least one of them, and a degenerate triangle (zero
+//! determinant) is never hit. Both walks give bit-identical results. The
+//! hit point's error bound is pbrt-v4's γ₇·Σ|bᵢ pᵢ|.
 
+use super::triangle_block::{Sheared, TriangleBlock, LANES};
 use super::{Candidate, Shape};
 use crate::accel::Bvh;
 use crate::geometry::{Aabb, Hit, Ray};
@@ -31,15 +39,17 @@ use std::borrow::Cow;
 /// A triangle mesh ready to intersect (see the module docs).
 #[derive(Clone, Debug)]
 pub struct Mesh {
-    positions: Vec<[f32; 3]>,
+    /// The triangles' vertices, in BVH leaf order, each leaf in whole blocks.
+    blocks: Vec<TriangleBlock>,
     normals: Vec<[f32; 3]>,
     uvs: Vec<[f32; 2]>,
     colors: Vec<[f32; 3]>,
-    /// Triangles in BVH order.
+    /// Vertex indices of each slot of `blocks`, for the attributes; empty
+    /// when there are none.
     triangles: Vec<[u32; 3]>,
-    /// The file's number of each stored triangle.
+    /// The file's number of the triangle in each slot (`u32::MAX`: padding).
     ids: Vec<u32>,
-    /// Scene material of each stored triangle; empty when they share one.
+    /// Scene material of each slot; empty when the triangles share one.
     materials: Vec<u32>,
     /// Whether the mesh bounds a solid (see [`MeshParts::check_closed`]).
     closed: bool,
@@ -133,70 +143,6 @@ fn v3(p: [f32; 3]) -> Vec3 {
     Vec3::new(p[0] as f64, p[1] as f64, p[2] as f64)
 }
 
-/// The ray in Woop–Benthin–Wald form: the axis permutation that makes the
-/// largest direction component z, and the shear that maps the ray onto +z.
-#[derive(Clone, Copy)]
-struct ShearedRay {
-    k: [usize; 3],
-    shear: Vec3,
-    origin: Vec3,
-}
-
-impl ShearedRay {
-    #[inline]
-    fn new(ray: &Ray) -> Self {
-        let d = ray.dir;
-        let kz = d.abs().max_position();
-        let kx = (kz + 1) % 3;
-        let ky = (kx + 1) % 3;
-        let dz = d[kz];
-        Self {
-            k: [kx, ky, kz],
-            shear: Vec3::new(-d[kx] / dz, -d[ky] / dz, 1.0 / dz),
-            origin: ray.origin,
-        }
-    }
-
-    /// Vertex `p` relative to the origin, permuted and sheared (x, y); z is
-    /// left unscaled (it is scaled once, for t).
-    #[inline]
-    fn transform(&self, p: [f32; 3]) -> Vec3 {
-        let q = v3(p) - self.origin;
-        let z = q[self.k[2]];
-        Vec3::new(q[self.k[0]] + self.shear.x * z, q[self.k[1]] + self.shear.y * z, z)
-    }
-
-    /// The watertight test of triangle (a, b, c): t and the barycentrics of
-    /// vertices 1 and 2, when the ray meets it within (t_min, t_max).
-    #[inline]
-    fn hit(&self, a: [f32; 3], b: [f32; 3], c: [f32; 3], ray: &Ray) -> Option<(f64, f64, f64)> {
-        let (p0, p1, p2) = (self.transform(a), self.transform(b), self.transform(c));
-        // Edge functions; e_i is the signed area opposite vertex i. Plain
-        // products: each is exactly the negation of the shared edge's in
-        // the neighbouring triangle, which is what watertightness needs.
-        let e0 = p1.x * p2.y - p1.y * p2.x;
-        let e1 = p2.x * p0.y - p2.y * p0.x;
-        let e2 = p0.x * p1.y - p0.y * p1.x;
-        if (e0 < 0.0 || e1 < 0.0 || e2 < 0.0) && (e0 > 0.0 || e1 > 0.0 || e2 > 0.0) {
-            return None;
-        }
-        let det = e0 + e1 + e2;
-        if det == 0.0 {
-            return None;
-        }
-        let t_scaled = (e0 * p0.z + e1 * p1.z + e2 * p2.z) * self.shear.z;
-        // Reject on the scaled t before dividing (det may be negative).
-        if det < 0.0 && (t_scaled >= ray.t_min * det || t_scaled <= ray.t_max * det)
-            || det > 0.0 && (t_scaled <= ray.t_min * det || t_scaled >= ray.t_max * det)
-        {
-            return None;
-        }
-        let inv = 1.0 / det;
-        let t = t_scaled * inv;
-        ray.accepts(t).then_some((t, e1 * inv, e2 * inv))
-    }
-}
-
 impl Mesh {
     /// Builds the mesh and its BVH. Attribute lists must be empty or have
     /// one entry per position; every index must name a finite vertex.
@@ -231,24 +177,53 @@ impl Mesh {
                 }
             }
         }
-        let (bvh, order) = Bvh::build_with(triangles.len(), |i| {
+        let (mut bvh, order) = Bvh::build_blocked(triangles.len(), LANES, |i| {
             Aabb::from_points(triangles[i].iter().map(|&k| v3(positions[k as usize])))
         });
         let closed = !check_closed || is_closed(&triangles, &positions);
-        let stored: Vec<[u32; 3]> = order.iter().map(|&i| triangles[i as usize]).collect();
+        // Slot j holds triangle `file[j]` (u32::MAX: padding).
+        let file: Vec<u32> = bvh
+            .pad_leaves(LANES)
+            .into_iter()
+            .map(|k| if k == u32::MAX { k } else { order[k as usize] })
+            .collect();
+        drop(order);
+        // A padding lane repeats lane 0 of its block (padding ends a leaf,
+        // which starts a block) rather than holding an empty triangle: the
+        // repeat never wins, since of equal hits the first lane is kept,
+        // and unlike an empty triangle, which lies on the edge lines of
+        // every ray, it lets a block that the ray misses be rejected early.
+        let mut blocks = vec![TriangleBlock::default(); file.len() / LANES];
+        for (j, &i) in file.iter().enumerate() {
+            let i = if i == u32::MAX { file[j - j % LANES] } else { i };
+            let tri = triangles[i as usize].map(|k| positions[k as usize]);
+            blocks[j / LANES].set(j % LANES, tri);
+        }
+        drop(positions);
+        let has_attributes = !(normals.is_empty() && uvs.is_empty() && colors.is_empty());
+        let stored = if has_attributes {
+            let t = &triangles;
+            file.iter()
+                .map(|&i| if i == u32::MAX { [0; 3] } else { t[i as usize] })
+                .collect()
+        } else {
+            Vec::new()
+        };
         drop(triangles);
         let materials = if materials.is_empty() {
             materials
         } else {
-            order.iter().map(|&i| materials[i as usize]).collect()
+            file.iter()
+                .map(|&i| if i == u32::MAX { 0 } else { materials[i as usize] })
+                .collect()
         };
         Ok(Self {
-            positions,
+            blocks,
             normals,
             uvs,
             colors,
             triangles: stored,
-            ids: order,
+            ids: file,
             materials,
             closed,
             bvh,
@@ -257,18 +232,13 @@ impl Mesh {
 
     /// Number of triangles.
     pub fn triangle_count(&self) -> usize {
-        self.triangles.len()
-    }
-
-    /// Number of vertices.
-    pub fn vertex_count(&self) -> usize {
-        self.positions.len()
+        self.ids.iter().filter(|&&i| i != u32::MAX).count()
     }
 
     /// Bytes held by the mesh and its BVH.
     pub fn memory_bytes(&self) -> usize {
         use std::mem::size_of_val;
-        size_of_val(&self.positions[..])
+        size_of_val(&self.blocks[..])
             + size_of_val(&self.normals[..])
             + size_of_val(&self.uvs[..])
             + size_of_val(&self.colors[..])
@@ -299,16 +269,24 @@ impl Mesh {
     /// passes along the segment `ray`, the product of `transmit(material)`
     /// over the triangles it crosses (0 as soon as one is opaque).
     pub fn transmittance(&self, ray: &Ray, transmit: impl Fn(u32) -> f64) -> f64 {
-        let sheared = ShearedRay::new(ray);
+        let sheared = Sheared::new(ray);
         let (mut r, mut through) = (*ray, 1.0);
-        let blocked = self.bvh.traverse(&mut r, true, |k, r| {
-            let [a, b, c] = self.vertices(k);
-            if sheared.hit(a, b, c, r).is_none() {
-                return false;
+        let blocked = self.bvh.traverse_leaves(&mut r, true, |first, count, r| {
+            for b in Self::leaf_blocks(first, count) {
+                let mut m = sheared.hit4_portable(&self.blocks[b], r).mask;
+                while m != 0 {
+                    let slot = b * LANES + m.trailing_zeros() as usize;
+                    m &= m - 1;
+                    if self.ids[slot] == u32::MAX {
+                        continue; // a padding repeat
+                    }
+                    through *= transmit(self.materials.get(slot).copied().unwrap_or(0));
+                    if through == 0.0 {
+                        return true;
+                    }
+                }
             }
-            let material = self.materials.get(k).copied().unwrap_or(0);
-            through *= transmit(material);
-            through == 0.0
+            false
         });
         if blocked {
             0.0
@@ -317,14 +295,95 @@ impl Mesh {
         }
     }
 
+    /// The blocks of leaf `first .. first + count`.
+    #[inline(always)]
+    fn leaf_blocks(first: usize, count: usize) -> std::ops::Range<usize> {
+        first / LANES..(first + count).div_ceil(LANES)
+    }
+
     #[inline]
-    fn vertices(&self, k: usize) -> [[f32; 3]; 3] {
-        let [a, b, c] = self.triangles[k];
-        [
-            self.positions[a as usize],
-            self.positions[b as usize],
-            self.positions[c as usize],
-        ]
+    fn vertices(&self, slot: usize) -> [[f32; 3]; 3] {
+        self.blocks[slot / LANES].get(slot % LANES)
+    }
+}
+
+/// The closest-hit and any-hit walks, written once for the leaf tests
+/// `$closest` and `$any` (methods of [`Sheared`]) and compiled once per kind
+/// of CPU.
+macro_rules! mesh_walks {
+    ($closest_walk:ident, $occluded_walk:ident, $closest:ident, $any:ident $(, #[$attr:meta])*) => {
+        $(#[$attr])*
+        #[allow(unused_unsafe)]
+        fn $closest_walk(mesh: &Mesh, ray: &Ray) -> Option<Candidate> {
+            let sheared = Sheared::new(ray);
+            let mut best = None;
+            mesh.bvh.traverse_leaves(&mut ray.clone(), false, |first, count, r| {
+                let blocks = Mesh::leaf_blocks(first, count);
+                let base = blocks.start * LANES;
+                // SAFETY: leaves name whole blocks (`Bvh::pad_leaves`); the
+                // AVX2 copy runs only where the CPU has AVX2.
+                let Some(h) = (unsafe { sheared.$closest(mesh.blocks.get_unchecked(blocks), r) }) else {
+                    return false;
+                };
+                let slot = base + h.slot;
+                best = Some(Candidate {
+                    t: h.t,
+                    primitive: mesh.ids[slot],
+                    slot: slot as u32,
+                    barycentrics: [h.b1, h.b2],
+                    member: 0,
+                });
+                true
+            });
+            best
+        }
+
+        $(#[$attr])*
+        #[allow(unused_unsafe)]
+        fn $occluded_walk(mesh: &Mesh, ray: &Ray) -> bool {
+            let sheared = Sheared::new(ray);
+            mesh.bvh.traverse_leaves(&mut ray.clone(), true, |first, count, r| {
+                // SAFETY: as in the closest-hit walk.
+                unsafe { sheared.$any(mesh.blocks.get_unchecked(Mesh::leaf_blocks(first, count)), r) }
+            })
+        }
+    };
+}
+
+/// The mesh walks for the portable baseline and, on x86-64, for AVX2
+/// (which tests a block's four `f64` lanes in one register), chosen at
+/// run time by what the CPU has.
+mod dispatch {
+    use super::*;
+
+    mesh_walks!(closest_portable, occluded_portable, closest_portable, any_portable);
+    #[cfg(target_arch = "x86_64")]
+    mesh_walks!(closest_avx2, occluded_avx2, closest_avx2, any_avx2, #[target_feature(enable = "avx2,fma")]);
+
+    #[cfg(target_arch = "x86_64")]
+    #[inline(always)]
+    fn has_avx2() -> bool {
+        std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
+    }
+
+    #[inline]
+    pub fn closest(mesh: &Mesh, ray: &Ray) -> Option<Candidate> {
+        #[cfg(target_arch = "x86_64")]
+        if has_avx2() {
+            // SAFETY: the CPU has the features `closest_avx2` is compiled for.
+            return unsafe { closest_avx2(mesh, ray) };
+        }
+        closest_portable(mesh, ray)
+    }
+
+    #[inline]
+    pub fn occluded(mesh: &Mesh, ray: &Ray) -> bool {
+        #[cfg(target_arch = "x86_64")]
+        if has_avx2() {
+            // SAFETY: as above.
+            return unsafe { occluded_avx2(mesh, ray) };
+        }
+        occluded_portable(mesh, ray)
     }
 }
 
@@ -336,27 +395,7 @@ impl Shape for Mesh {
 
     #[inline]
     fn intersect_candidate(&self, ray: &Ray) -> Option<Candidate> {
-        let sheared = ShearedRay::new(ray);
-        let mut r = *ray;
-        let mut best = None;
-        self.bvh.traverse(&mut r, false, |k, r| {
-            let [a, b, c] = self.vertices(k);
-            match sheared.hit(a, b, c, r) {
-                Some((t, b1, b2)) => {
-                    r.t_max = t;
-                    best = Some(Candidate {
-                        t,
-                        primitive: self.ids[k],
-                        slot: k as u32,
-                        barycentrics: [b1, b2],
-                        member: 0,
-                    });
-                    true
-                }
-                None => false,
-            }
-        });
-        best
+        dispatch::closest(self, ray)
     }
 
     #[inline]
@@ -366,12 +405,7 @@ impl Shape for Mesh {
 
     #[inline]
     fn occluded(&self, ray: &Ray) -> bool {
-        let sheared = ShearedRay::new(ray);
-        let mut r = *ray;
-        self.bvh.traverse(&mut r, true, |k, r| {
-            let [a, b, c] = self.vertices(k);
-            sheared.hit(a, b, c, r).is_some()
-        })
+        dispatch::occluded(self, ray)
     }
 
     fn hit_from(&self, _ray: &Ray, c: &Candidate) -> Option<Hit> {
@@ -390,7 +424,10 @@ impl Shape for Mesh {
         };
         let mut hit = Hit::new(c.t, point, error, normal, Vec2::new(b1, b2));
         hit.primitive = c.primitive;
-        let idx = self.triangles[k].map(|i| i as usize);
+        let Some(&idx) = self.triangles.get(k) else {
+            return Some(hit);
+        };
+        let idx = idx.map(|i| i as usize);
         let blend3 = |a: &[[f32; 3]]| b[0] * v3(a[idx[0]]) + b[1] * v3(a[idx[1]]) + b[2] * v3(a[idx[2]]);
         if !self.normals.is_empty() {
             let ns = blend3(&self.normals);

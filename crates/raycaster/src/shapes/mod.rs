@@ -21,6 +21,7 @@ pub mod superquadric;
 pub mod torus;
 pub mod transformed;
 pub mod triangle;
+mod triangle_block;
 
 pub use aabox::AaBox;
 pub use bezier_patch::BezierPatches;
