@@ -304,11 +304,13 @@ impl Bvh {
         let Some(root) = &self.root else {
             return false;
         };
-        if RayBoxTest::new(ray).entry(&root.bounds.to_aabb(), ray.t_max).is_none() {
-            return false;
-        }
         if root.count > 0 {
-            // The whole tree is one leaf.
+            // The whole tree is one leaf: its box is the only cull. (An
+            // inner root's box needs no test: the first node tests its
+            // children's.)
+            if RayBoxTest::new(ray).entry(&root.bounds.to_aabb(), ray.t_max).is_none() {
+                return false;
+            }
             return test.test(root.first as usize, root.count as usize, ray);
         }
         let mut hit = false;
@@ -329,6 +331,15 @@ impl Bvh {
                     1 => {
                         let k = mask.trailing_zeros() as usize;
                         (index, count) = (node.child[k], node.count[k]);
+                        continue;
+                    }
+                    2 => {
+                        // Go on with the nearer child, push the farther.
+                        let a = mask.trailing_zeros() as usize;
+                        let b = (mask & (mask - 1)).trailing_zeros() as usize;
+                        let (near_k, far_k) = if near[b] < near[a] { (b, a) } else { (a, b) };
+                        stack.push((node.child[far_k], node.count[far_k], near[far_k]));
+                        (index, count) = (node.child[near_k], node.count[near_k]);
                         continue;
                     }
                     _ => {
