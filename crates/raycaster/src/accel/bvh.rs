@@ -851,6 +851,51 @@ mod tests {
 
     /// Spheres on a jittered grid; the BVH must agree with a plain loop.
     #[test]
+    fn padded_leaves_start_on_blocks_and_keep_every_primitive_once() {
+        let mut s = 99u64;
+        let mut rnd = || {
+            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (s >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let spheres: Vec<_> = (0..2 * PARALLEL_BUILD + 37)
+            .map(|_| Sphere::new(Vec3::new(rnd(), rnd(), rnd()) * 20.0, 0.05 + rnd() * 0.3))
+            .collect();
+        let bounds: Vec<_> = spheres.iter().map(|s| s.bounds()).collect();
+        let (mut bvh, order) = Bvh::build_blocked(bounds.len(), 4, |i| bounds[i]);
+        let layout = bvh.pad_leaves(4);
+        assert_eq!(layout.len() % 4, 0);
+        let mut seen: Vec<u32> = layout.iter().copied().filter(|&k| k != u32::MAX).collect();
+        seen.sort_unstable();
+        assert_eq!(seen, (0..bounds.len() as u32).collect::<Vec<_>>());
+        // Every leaf starts on a block and names the primitives it held;
+        // the walk, through the new layout, agrees with brute force.
+        let mut leaves = 0;
+        for _ in 0..300 {
+            let o = Vec3::new(rnd(), rnd(), rnd()) * 30.0 - Vec3::splat(5.0);
+            let ray = Ray::new(o, Vec3::new(rnd() - 0.5, rnd() - 0.5, rnd() - 0.5).normalize());
+            let brute = spheres
+                .iter()
+                .filter_map(|s| s.intersect_t(&ray))
+                .fold(f64::INFINITY, f64::min);
+            let (mut r, mut best) = (ray, f64::INFINITY);
+            bvh.traverse_leaves(&mut r, false, |first, count, r| {
+                leaves += 1;
+                assert_eq!(first % 4, 0);
+                assert!(layout[first..first + count].iter().all(|&k| k != u32::MAX));
+                let mut hit = false;
+                for &k in &layout[first..first + count] {
+                    if let Some(t) = spheres[order[k as usize] as usize].intersect_t(r) {
+                        (r.t_max, best, hit) = (t, t, true);
+                    }
+                }
+                hit
+            });
+            assert_eq!(best, brute);
+        }
+        assert!(leaves > 0);
+    }
+
+    #[test]
     fn agrees_with_brute_force() {
         let mut spheres = Vec::new();
         let mut s = 12345u64;
