@@ -9,12 +9,14 @@
 //! bit for bit the results of testing its triangles one by one, and the
 //! watertightness argument carries over (a shared edge's edge function is
 //! computed from the same transformed vertices, exactly negated, in every
-//! lane of every block). Padding lanes are zero-area triangles at the
-//! origin, which the test never hits (their determinant is 0).
+//! lane of every block). An empty lane (zero-area triangle) is never hit
+//! (its determinant is 0); the mesh pads with repeats instead, which keep
+//! the early rejection of missed blocks working (see `mesh.rs`).
 //!
-//! The lanes are plain arrays: the compiler turns them into two SSE2
-//! registers in the portable build and one AVX register in the clones that
-//! [`super::mesh`] compiles for CPUs that have it.
+//! Two versions of the four-lane test: the portable one runs the
+//! one-triangle test on each lane; on x86-64 CPUs with AVX2 the mesh's
+//! walk, compiled for them, runs all four lanes in one register per
+//! quantity (`hit4_avx2!`).
 
 use crate::geometry::Ray;
 use crate::math::Vec3;
@@ -113,7 +115,7 @@ macro_rules! closest_in {
     }};
 }
 
-/// The AVX2 block test's body (see [`Sheared::hit4_avx2`]), a macro so
+/// The AVX2 block test's body (see `Sheared::hit4_avx2`), a macro so
 /// that the functions that loop over blocks contain it and need no call
 /// per block (a function with target features cannot be forced inline).
 /// Only for use inside functions compiled with AVX2 and FMA.
@@ -221,7 +223,7 @@ impl Sheared {
 
     /// The watertight test of one triangle: t and the barycentrics of
     /// vertices 1 and 2, when the ray meets it within (t_min, t_max). The
-    /// reference that [`Self::hit4_avx2`] must equal, lane by lane.
+    /// reference that `hit4_avx2` must equal, lane by lane.
     #[inline(always)]
     pub fn hit(&self, [a, b, c]: [[f32; 3]; 3], ray: &Ray) -> Option<(f64, f64, f64)> {
         let (p0, p1, p2) = (self.transform(a), self.transform(b), self.transform(c));
