@@ -33,12 +33,12 @@ struct Record {
 }
 
 fn record(scene: &Scene, ray: &Ray) -> Record {
-    match scene.intersect(ray) {
-        Some((h, _)) => Record {
-            t: h.t as f32,
-            prim: h.primitive,
-            u: h.barycentrics.x as f32,
-            v: h.barycentrics.y as f32,
+    match scene.intersect_primitive(ray) {
+        Some((t, prim, [u, v])) => Record {
+            t: t as f32,
+            prim,
+            u: u as f32,
+            v: v as f32,
             hit: true,
         },
         None => Record {

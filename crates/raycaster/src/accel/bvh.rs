@@ -39,58 +39,68 @@ struct Node {
     count: u32,
 }
 
-/// An inner node as traversal sees it: the boxes of up to four children,
-/// lane by lane, so that one visit tests all four with one SIMD slab test
-/// (Embree's and pbrt-v4's layout; the binary build tree is collapsed into
-/// it, each node absorbing the grandchildren of its largest inner child).
-/// 128 bytes, two cache lines. The boxes are the build's `f32` boxes,
-/// rounded outwards; unused lanes hold an empty box, which no ray meets.
+/// Children of one traversal node.
+const WIDTH: usize = 8;
+
+/// An inner node as traversal sees it: the boxes of up to eight children,
+/// lane by lane, so that one visit tests all eight with one SIMD slab test
+/// (Embree's BVH8 layout; the binary build tree is collapsed into it, each
+/// node absorbing the grandchildren of its largest inner child). 256
+/// bytes, four cache lines. With AVX2 the eight lanes are one register;
+/// the portable test takes them as two halves of four. The boxes are the
+/// build's `f32` boxes, rounded outwards; unused lanes hold an empty box,
+/// which no ray meets.
 #[derive(Clone, Copy, Debug)]
 #[repr(C, align(64))]
-struct Node4 {
+struct Node8 {
     /// Min x, max x, min y, max y, min z, max z; lane `k` is child `k`.
-    planes: [[f32; 4]; 6],
-    /// Per child: the index of its `Node4` (inner) or its first primitive (leaf).
-    child: [u32; 4],
+    planes: [[f32; WIDTH]; 6],
+    /// Per child: the index of its `Node8` (inner) or its first primitive (leaf).
+    child: [u32; WIDTH],
     /// Per child: 0 for an inner node (or an unused lane), else its number of primitives.
-    count: [u32; 4],
+    count: [u32; WIDTH],
 }
 
-impl Node4 {
+impl Node8 {
     const EMPTY: Self = Self {
         planes: [
-            [f32::INFINITY; 4],
-            [f32::NEG_INFINITY; 4],
-            [f32::INFINITY; 4],
-            [f32::NEG_INFINITY; 4],
-            [f32::INFINITY; 4],
-            [f32::NEG_INFINITY; 4],
+            [f32::INFINITY; WIDTH],
+            [f32::NEG_INFINITY; WIDTH],
+            [f32::INFINITY; WIDTH],
+            [f32::NEG_INFINITY; WIDTH],
+            [f32::INFINITY; WIDTH],
+            [f32::NEG_INFINITY; WIDTH],
         ],
-        child: [0; 4],
-        count: [0; 4],
+        child: [0; WIDTH],
+        count: [0; WIDTH],
     };
 }
 
 /// The largest `f32` not above `x` (−∞ below the `f32` range).
-#[inline]
+///
+/// Branch-free (the ray setup calls it for each origin component, and the
+/// comparison goes either way at random): rounded to nearest, then moved
+/// one step down where that rounded up. One step down is one less on the
+/// bits of a positive value and one more on those of a negative one (from
+/// −0, which a small negative `x` rounds to, that gives the smallest
+/// negative subnormal; from +∞ it gives `f32::MAX`).
+#[inline(always)]
 fn f32_down(x: f64) -> f32 {
     let y = x as f32;
-    if (y as f64) > x {
-        y.next_down()
-    } else {
-        y
-    }
+    let step = u32::from((y as f64) > x);
+    let negative = y.to_bits() >> 31;
+    f32::from_bits(y.to_bits().wrapping_sub(step).wrapping_add((negative * step) << 1))
 }
 
-/// The smallest `f32` not below `x` (+∞ above the `f32` range).
-#[inline]
+/// The smallest `f32` not below `x` (+∞ above the `f32` range); the mirror
+/// of [`f32_down`] (from +0, which a small positive `x` rounds to, one step
+/// up is the smallest subnormal; from −∞ it is `−f32::MAX`).
+#[inline(always)]
 fn f32_up(x: f64) -> f32 {
     let y = x as f32;
-    if (y as f64) < x {
-        y.next_up()
-    } else {
-        y
-    }
+    let step = u32::from((y as f64) < x);
+    let negative = y.to_bits() >> 31;
+    f32::from_bits(y.to_bits().wrapping_add(step).wrapping_sub((negative * step) << 1))
 }
 
 /// A BVH over primitives given by their bounding boxes.
@@ -102,7 +112,7 @@ pub struct Bvh {
     /// How many nodes the build made.
     node_count: usize,
     /// The inner nodes in traversal layout, depth first; the root is 0.
-    nodes: Vec<Node4>,
+    nodes: Vec<Node8>,
     /// Threads of the rayon pool the build ran in.
     build_threads: usize,
 }
@@ -220,9 +230,9 @@ impl Bvh {
             leaves.push((root.first, root.count, u32::MAX));
         }
         for (n, node) in self.nodes.iter().enumerate() {
-            for k in 0..4 {
+            for k in 0..WIDTH {
                 if node.count[k] > 0 {
-                    leaves.push((node.child[k], node.count[k], (n * 4 + k) as u32));
+                    leaves.push((node.child[k], node.count[k], (n * WIDTH + k) as u32));
                 }
             }
         }
@@ -234,7 +244,7 @@ impl Bvh {
             layout.extend(first..first + count);
             layout.resize(layout.len() + pad(count as usize) - count as usize, u32::MAX);
             if lane != u32::MAX {
-                self.nodes[lane as usize / 4].child[lane as usize % 4] = new_first;
+                self.nodes[lane as usize / WIDTH].child[lane as usize % WIDTH] = new_first;
             }
         }
         layout
@@ -297,35 +307,64 @@ impl Bvh {
     }
 
     /// [`Bvh::traverse_leaves`] with any [`LeafTest`]. Always inlined, so
-    /// that a caller compiled for wider SIMD (see `shapes::mesh`) gets the
-    /// walk compiled the same way.
+    /// that the leaf test is inlined into the walk.
     #[inline(always)]
-    pub fn walk<T: LeafTest>(&self, ray: &mut Ray, any_hit: bool, mut test: T) -> bool {
+    pub fn walk<T: LeafTest>(&self, ray: &mut Ray, any_hit: bool, test: T) -> bool {
+        self.walk_with::<T, false>(ray, any_hit, test)
+    }
+
+    /// [`Bvh::walk`] testing a node's eight boxes in one AVX2 register.
+    /// Meant to be inlined into a caller compiled with
+    /// `#[target_feature(enable = "avx2")]` (see `shapes::mesh`), so that
+    /// the walk and the leaf test are compiled for AVX2 too.
+    ///
+    /// # Safety
+    /// The CPU must have AVX2.
+    #[cfg(target_arch = "x86_64")]
+    #[inline(always)]
+    pub unsafe fn walk_avx2<T: LeafTest>(&self, ray: &mut Ray, any_hit: bool, test: T) -> bool {
+        self.walk_with::<T, true>(ray, any_hit, test)
+    }
+
+    /// The walk; `AVX2` picks the node test (both give the same bits).
+    #[inline(always)]
+    fn walk_with<T: LeafTest, const AVX2: bool>(&self, ray: &mut Ray, any_hit: bool, mut test: T) -> bool {
         let Some(root) = &self.root else {
             return false;
         };
-        if root.count > 0 {
-            // The whole tree is one leaf: its box is the only cull. (An
-            // inner root's box needs no test: the first node tests its
-            // children's.)
+        // The child to visit next: (index, count); count 0 means a Node8.
+        // An inner root's box needs no test (its node tests its children's);
+        // a tree that is one leaf has its box as its only cull.
+        let (mut index, mut count) = (0u32, root.count);
+        if count > 0 {
             if RayBoxTest::new(ray).entry(&root.bounds.to_aabb(), ray.t_max).is_none() {
                 return false;
             }
-            return test.test(root.first as usize, root.count as usize, ray);
+            index = root.first;
         }
         let mut hit = false;
         let lanes = RayLanes::new(ray);
         let mut t_max = lanes.t_max(ray.t_max);
         // Pending children (index, primitive count, entry distance): a popped
         // child is skipped when the closest hit found meanwhile lies before it.
+        // (The leaf test is called from one place only, which lets the
+        // compiler inline it.)
         let mut stack = Stack::new();
-        // The child to visit next: (index, count); count 0 means a Node4.
-        let (mut index, mut count) = (0u32, 0u32);
         loop {
             if count == 0 {
                 // SAFETY: the build stores only indices of existing nodes.
                 let node = unsafe { self.nodes.get_unchecked(index as usize) };
-                let (mask, near) = lanes.entries(node, t_max);
+                let (mask, near) = if AVX2 {
+                    #[cfg(target_arch = "x86_64")]
+                    // SAFETY: `walk_avx2`'s caller guarantees AVX2.
+                    unsafe {
+                        lanes.entries_avx2(node, t_max)
+                    }
+                    #[cfg(not(target_arch = "x86_64"))]
+                    unreachable!("AVX2 walks exist only on x86-64")
+                } else {
+                    lanes.entries(node, t_max)
+                };
                 match mask.count_ones() {
                     0 => {}
                     1 => {
@@ -397,17 +436,18 @@ impl<F: FnMut(usize, usize, &mut Ray) -> bool> LeafTest for F {
 /// The traversal nodes of the built binary tree `nodes`, depth first: each
 /// 4-wide node takes its binary node's two children and, while it has room,
 /// replaces its inner child of largest surface area by that child's two.
-fn collapsed(tree: &BuildTree) -> Vec<Node4> {
+fn collapsed(tree: &BuildTree) -> Vec<Node8> {
     fn area(b: &Box32) -> f32 {
         let e = [0, 1, 2].map(|k| b.max[k] - b.min[k]);
         e[0] * e[1] + e[1] * e[2] + e[2] * e[0]
     }
-    /// The up to four binary nodes that become node `n`'s children.
-    fn children(tree: &BuildTree, n: usize) -> ([usize; 4], usize) {
+    /// The up to eight binary nodes that become node `n`'s children.
+    fn children(tree: &BuildTree, n: usize) -> ([usize; WIDTH], usize) {
         let [l, r] = tree.children(n);
-        let mut kids = [l, r, 0, 0];
+        let mut kids = [0; WIDTH];
+        [kids[0], kids[1]] = [l, r];
         let mut len = 2;
-        while len < 4 {
+        while len < WIDTH {
             let widest = (0..len)
                 .filter(|&k| tree.node(kids[k]).count == 0)
                 .max_by(|&a, &b| area(&tree.node(kids[a]).bounds).total_cmp(&area(&tree.node(kids[b]).bounds)));
@@ -417,7 +457,7 @@ fn collapsed(tree: &BuildTree) -> Vec<Node4> {
         }
         (kids, len)
     }
-    /// How many 4-wide nodes the subtree of inner node `n` becomes.
+    /// How many 8-wide nodes the subtree of inner node `n` becomes.
     fn count(tree: &BuildTree, n: usize) -> usize {
         let (kids, len) = children(tree, n);
         1 + kids[..len]
@@ -426,10 +466,10 @@ fn collapsed(tree: &BuildTree) -> Vec<Node4> {
             .map(|&c| count(tree, c))
             .sum::<usize>()
     }
-    fn visit(tree: &BuildTree, out: &mut Vec<Node4>, n: usize) -> u32 {
+    fn visit(tree: &BuildTree, out: &mut Vec<Node8>, n: usize) -> u32 {
         let (kids, len) = children(tree, n);
         let index = out.len();
-        let mut node = Node4::EMPTY;
+        let mut node = Node8::EMPTY;
         for (k, &c) in kids[..len].iter().enumerate() {
             let b = tree.node(c).bounds;
             for axis in 0..3 {
@@ -461,8 +501,8 @@ fn collapsed(tree: &BuildTree) -> Vec<Node4> {
 }
 
 /// Deepest traversal stack: every level of the (at most `MAX_DEPTH` deep)
-/// tree leaves at most three children pending.
-const STACK_SIZE: usize = 3 * MAX_DEPTH + 4;
+/// tree leaves at most seven children pending.
+const STACK_SIZE: usize = (WIDTH - 1) * MAX_DEPTH + WIDTH;
 
 /// The traversal stack: pending (child, primitive count, entry distance).
 ///
@@ -502,7 +542,7 @@ impl Stack {
         Some(unsafe { self.items[self.len].assume_init() })
     }
 
-    /// Sorts the items from `base` up (at most four) by entry distance,
+    /// Sorts the items from `base` up (at most eight) by entry distance,
     /// farthest first, so that the nearest is popped first.
     #[inline(always)]
     fn sort_top_far_to_near(&mut self, base: usize) {
@@ -524,18 +564,20 @@ impl Stack {
 /// distance (the reciprocal, the difference, the product) at both ends.
 const WIDEN_F32: f32 = 1.0 + 2.0 * (3.0 * f32::EPSILON / 2.0) / (1.0 - 3.0 * f32::EPSILON / 2.0);
 
-/// A ray prepared for 4-wide `f32` slab tests. Per axis: which of a
+/// A ray prepared for 8-wide `f32` slab tests. Per axis: which of a
 /// node's planes is the near one (by the ray's sign, Williams et al.), the
 /// reciprocal direction, and the origin rounded to `f32` twice: in the
 /// direction that makes the near distance smaller and the far one larger,
-/// so that converting the `f64` ray never culls a box it meets.
+/// so that converting the `f64` ray never culls a box it meets. Kept as
+/// scalars: each node test broadcasts them (the compiler hoists that out
+/// of the walk's loop).
 struct RayLanes {
     near_plane: [usize; 3],
     far_plane: [usize; 3],
-    inv: [F4; 3],
-    origin_near: [F4; 3],
-    origin_far: [F4; 3],
-    t_min: F4,
+    inv: [f32; 3],
+    origin_near: [f32; 3],
+    origin_far: [f32; 3],
+    t_min: f32,
 }
 
 impl RayLanes {
@@ -544,10 +586,10 @@ impl RayLanes {
         let mut s = Self {
             near_plane: [0, 2, 4],
             far_plane: [1, 3, 5],
-            inv: [F4::splat(0.0); 3],
-            origin_near: [F4::splat(0.0); 3],
-            origin_far: [F4::splat(0.0); 3],
-            t_min: F4::splat(f32_down(ray.t_min)),
+            inv: [0.0; 3],
+            origin_near: [0.0; 3],
+            origin_far: [0.0; 3],
+            t_min: f32_down(ray.t_min),
         };
         for axis in 0..3 {
             // One rounding: the reciprocal in f64, then to f32 (±∞ for a
@@ -558,46 +600,101 @@ impl RayLanes {
             let negative = inv.is_sign_negative();
             s.near_plane[axis] = 2 * axis + usize::from(negative);
             s.far_plane[axis] = 2 * axis + 1 - usize::from(negative);
-            s.inv[axis] = F4::splat(inv);
+            s.inv[axis] = inv;
             // Towards +: the near distance (plane − o)·inv shrinks as o grows.
             let (near, far) = if negative { (down, up) } else { (up, down) };
-            s.origin_near[axis] = F4::splat(near);
-            s.origin_far[axis] = F4::splat(far);
+            s.origin_near[axis] = near;
+            s.origin_far[axis] = far;
         }
         s
     }
 
     /// The lanes' `t_max` for `t`, pre-divided by [`WIDEN_F32`] (see [`Self::entries`]).
     #[inline(always)]
-    fn t_max(&self, t: f64) -> F4 {
-        F4::splat(f32_up(t) / WIDEN_F32)
+    fn t_max(&self, t: f64) -> f32 {
+        f32_up(t) / WIDEN_F32
     }
 
-    /// For the four children of `n`: the mask of those the ray meets before
-    /// `t_max` (from [`Self::t_max`]), and their entry distances (never
-    /// above the exact ones). A NaN slab distance (a ray lying in a slab's
-    /// plane) leaves the interval unchanged on that axis: conservative.
+    /// For the eight children of `n`: the mask of those the ray meets
+    /// before `t_max` (from [`Self::t_max`]), and their entry distances
+    /// (rounded to nearest, so within a few ulps of the exact ones; they
+    /// only order the children and skip a popped one that lies beyond the
+    /// closest hit, which can drop nothing but hits tied with it to a few
+    /// ulps). A NaN slab distance (a ray lying in a
+    /// slab's plane) leaves the interval unchanged on that axis:
+    /// conservative. Tests the lanes as two halves of four.
     #[inline(always)]
-    fn entries(&self, n: &Node4, t_max: F4) -> (u32, [f32; 4]) {
-        let p = &n.planes;
-        // SAFETY (all six loads): the plane indices are below 6 by construction.
-        let plane = |k: usize| F4::load(unsafe { p.get_unchecked(k) });
+    fn entries(&self, n: &Node8, t_max: f32) -> (u32, [f32; WIDTH]) {
+        let mut near_all = [0.0; WIDTH];
+        let mut mask = 0;
+        for half in 0..2 {
+            // SAFETY (all loads): the plane indices are below 6 by
+            // construction, and each half is four of a plane's eight lanes.
+            let plane = |k: usize| F4::load(unsafe { &*n.planes.get_unchecked(k).as_ptr().add(4 * half).cast() });
+            let near_t = |axis: usize| {
+                plane(self.near_plane[axis])
+                    .sub(F4::splat(self.origin_near[axis]))
+                    .mul(F4::splat(self.inv[axis]))
+            };
+            let far_t = |axis: usize| {
+                plane(self.far_plane[axis])
+                    .sub(F4::splat(self.origin_far[axis]))
+                    .mul(F4::splat(self.inv[axis]))
+            };
+            // The accumulator is the second operand: a NaN distance loses.
+            let near = near_t(0).max(near_t(1).max(near_t(2).max(F4::splat(self.t_min))));
+            let far = far_t(0)
+                .min(far_t(1).min(far_t(2).min(F4::splat(t_max))))
+                .mul(F4::splat(WIDEN_F32));
+            mask |= near.le_mask(far) << (4 * half);
+            near_all[4 * half..4 * half + 4].copy_from_slice(&near.to_array());
+        }
+        (mask, near_all)
+    }
+
+    /// [`Self::entries`] in one AVX2 pass over the eight lanes: the same
+    /// operations in the same order, so the same bits.
+    ///
+    /// # Safety
+    /// The CPU must have AVX2.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    unsafe fn entries_avx2(&self, n: &Node8, t_max: f32) -> (u32, [f32; WIDTH]) {
+        use std::arch::x86_64::*;
+        // SAFETY: the plane indices are below 6 by construction; the
+        // node is 64-byte aligned, so each plane row (32 bytes) is too.
+        let plane = |k: usize| unsafe { _mm256_load_ps(n.planes.get_unchecked(k).as_ptr()) };
         let near_t = |axis: usize| {
-            plane(self.near_plane[axis])
-                .sub(self.origin_near[axis])
-                .mul(self.inv[axis])
+            _mm256_mul_ps(
+                _mm256_sub_ps(plane(self.near_plane[axis]), _mm256_set1_ps(self.origin_near[axis])),
+                _mm256_set1_ps(self.inv[axis]),
+            )
         };
         let far_t = |axis: usize| {
-            plane(self.far_plane[axis])
-                .sub(self.origin_far[axis])
-                .mul(self.inv[axis])
+            _mm256_mul_ps(
+                _mm256_sub_ps(plane(self.far_plane[axis]), _mm256_set1_ps(self.origin_far[axis])),
+                _mm256_set1_ps(self.inv[axis]),
+            )
         };
-        // The accumulator is the second operand: a NaN distance loses.
-        let near = near_t(0).max(near_t(1).max(near_t(2).max(self.t_min)));
-        let far = far_t(0)
-            .min(far_t(1).min(far_t(2).min(t_max)))
-            .mul(F4::splat(WIDEN_F32));
-        (near.le_mask(far), near.to_array())
+        // `_mm256_max_ps(a, b)` returns `b` when either is NaN, like SSE:
+        // the accumulator is the second operand.
+        let near = _mm256_max_ps(
+            near_t(0),
+            _mm256_max_ps(near_t(1), _mm256_max_ps(near_t(2), _mm256_set1_ps(self.t_min))),
+        );
+        let far = _mm256_mul_ps(
+            _mm256_min_ps(
+                far_t(0),
+                _mm256_min_ps(far_t(1), _mm256_min_ps(far_t(2), _mm256_set1_ps(t_max))),
+            ),
+            _mm256_set1_ps(WIDEN_F32),
+        );
+        let mask = _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_LE_OQ>(near, far)) as u32;
+        let mut out = [0.0; WIDTH];
+        // SAFETY: `out` is eight writable f32s; unaligned store.
+        unsafe { _mm256_storeu_ps(out.as_mut_ptr(), near) };
+        (mask, out)
     }
 }
 
@@ -1097,9 +1194,9 @@ mod layout_tests {
     use super::*;
 
     #[test]
-    fn a_node_is_two_cache_lines() {
-        assert_eq!(std::mem::size_of::<Node4>(), 128);
-        assert_eq!(std::mem::align_of::<Node4>(), 64);
+    fn a_node_is_four_cache_lines() {
+        assert_eq!(std::mem::size_of::<Node8>(), 256);
+        assert_eq!(std::mem::align_of::<Node8>(), 64);
     }
 
     /// Rounding outwards keeps every f64 box inside its f32 copy, also far
@@ -1113,5 +1210,141 @@ mod layout_tests {
         assert_eq!(f32_down(3.0), 3.0);
         assert_eq!(f32_up(1e300), f32::INFINITY);
         assert_eq!(f32_down(-1e300), f32::NEG_INFINITY);
+    }
+}
+
+#[cfg(test)]
+mod node_test_tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    /// The obvious rounding, with the standard library's `next_up`/`next_down`.
+    fn reference_down(x: f64) -> f32 {
+        let y = x as f32;
+        if (y as f64) > x {
+            y.next_down()
+        } else {
+            y
+        }
+    }
+
+    fn reference_up(x: f64) -> f32 {
+        let y = x as f32;
+        if (y as f64) < x {
+            y.next_up()
+        } else {
+            y
+        }
+    }
+
+    #[test]
+    fn branch_free_rounding_matches_next_up_and_next_down_at_the_edges() {
+        let tiny = f32::from_bits(1) as f64;
+        for x in [
+            0.0,
+            -0.0,
+            tiny / 3.0,
+            -tiny / 3.0,
+            tiny,
+            -tiny,
+            1e-40,
+            -1e-40,
+            f32::MAX as f64,
+            -(f32::MAX as f64),
+            f32::MAX as f64 * 1.0000001,
+            -(f32::MAX as f64) * 1.0000001,
+            1e300,
+            -1e300,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            0.1,
+            -0.1,
+            1.0,
+            -1.0,
+        ] {
+            assert_eq!(f32_down(x).to_bits(), reference_down(x).to_bits(), "down {x:e}");
+            assert_eq!(f32_up(x).to_bits(), reference_up(x).to_bits(), "up {x:e}");
+        }
+        assert!(f32_down(f64::NAN).is_nan() && f32_up(f64::NAN).is_nan());
+    }
+
+    /// A node with random boxes in the first `used` lanes (the rest empty),
+    /// some of them flat, some sharing the ray's slab planes.
+    fn node(boxes: &[([f32; 3], [f32; 3])]) -> Node8 {
+        let mut n = Node8::EMPTY;
+        for (k, (lo, ext)) in boxes.iter().enumerate().take(WIDTH) {
+            for axis in 0..3 {
+                n.planes[2 * axis][k] = lo[axis];
+                n.planes[2 * axis + 1][k] = lo[axis] + ext[axis];
+            }
+        }
+        n
+    }
+
+    fn coordinate() -> impl Strategy<Value = f32> {
+        prop_oneof![-4.0f32..4.0, Just(0.0f32), Just(1.0f32), Just(-1.0f32)]
+    }
+
+    fn extent() -> impl Strategy<Value = f32> {
+        prop_oneof![0.0f32..3.0, Just(0.0f32)]
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(2000))]
+
+        /// The AVX2 node test gives the same mask and entry distances,
+        /// bit for bit, as the portable one, also for rays parallel to an
+        /// axis (NaN slab distances) and rays in a box's face plane.
+        #[test]
+        fn avx2_node_test_equals_the_portable_one(
+            boxes in proptest::collection::vec(
+                ([coordinate(), coordinate(), coordinate()], [extent(), extent(), extent()]), 1..=WIDTH),
+            origin in [coordinate(), coordinate(), coordinate()],
+            dir in [coordinate(), coordinate(), coordinate()],
+            t_max in prop_oneof![0.1f64..20.0, Just(f64::INFINITY)],
+        ) {
+            prop_assume!(dir.iter().any(|&d| d != 0.0));
+            let ray = Ray::new(
+                Vec3::new(origin[0] as f64, origin[1] as f64, origin[2] as f64),
+                Vec3::new(dir[0] as f64, dir[1] as f64, dir[2] as f64),
+            );
+            let n = node(&boxes);
+            let lanes = RayLanes::new(&ray);
+            let t = lanes.t_max(t_max);
+            let (mask, near) = lanes.entries(&n, t);
+            // Unused lanes are never met.
+            prop_assert_eq!(mask >> boxes.len(), 0);
+            // Every lane met by the exact f64 test is met by the f32 one.
+            let exact = RayBoxTest::new(&ray);
+            for (k, (lo, ext)) in boxes.iter().enumerate() {
+                let b = Aabb {
+                    min: Vec3::new(lo[0] as f64, lo[1] as f64, lo[2] as f64),
+                    max: Vec3::new(
+                        (lo[0] + ext[0]) as f64,
+                        (lo[1] + ext[1]) as f64,
+                        (lo[2] + ext[2]) as f64,
+                    ),
+                };
+                if let Some(entry) = exact.entry(&b, t_max) {
+                    prop_assert!(mask & (1 << k) != 0, "lane {} culled", k);
+                    // Rounded to nearest in f32: a few ulps either way.
+                    prop_assert!(
+                        (near[k] as f64 - entry).abs() <= 1e-6 * entry.abs().max(1e-3),
+                        "entry {} against {}", near[k], entry
+                    );
+                }
+            }
+            #[cfg(target_arch = "x86_64")]
+            if std::arch::is_x86_feature_detected!("avx2") {
+                // SAFETY: the CPU has AVX2.
+                let (mask2, near2) = unsafe { lanes.entries_avx2(&n, t) };
+                prop_assert_eq!(mask, mask2);
+                for k in 0..WIDTH {
+                    if mask & (1 << k) != 0 {
+                        prop_assert_eq!(near[k].to_bits(), near2[k].to_bits());
+                    }
+                }
+            }
+        }
     }
 }

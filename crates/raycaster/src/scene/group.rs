@@ -60,6 +60,9 @@ impl Group {
     /// The surface of the closest hit along `ray` and its candidate.
     #[inline]
     pub fn closest(&self, ray: &Ray) -> Option<(Member, Candidate)> {
+        if let Some(only) = self.only_surface() {
+            return only.intersect_candidate(ray).map(|c| (0, c));
+        }
         let mut r = *ray;
         let mut best: Option<(Member, Candidate)> = None;
         for (i, (s, _)) in self.unbounded.iter().enumerate() {
@@ -79,6 +82,32 @@ impl Group {
                 None => false,
             });
         best
+    }
+
+    /// The group's one surface, when it has a single bounded one and no
+    /// unbounded ones: the BVH's single leaf needs no walk (its box test
+    /// would repeat the surface's own culls, e.g. a mesh's first node).
+    #[inline(always)]
+    fn only_surface(&self) -> Option<&Surface> {
+        match (&self.surfaces[..], self.unbounded.is_empty()) {
+            ([only], true) => Some(only),
+            _ => None,
+        }
+    }
+
+    /// The primitive number and barycentrics of a candidate of
+    /// [`Group::closest`], where the candidate alone gives them (a mesh's
+    /// triangles, with no instance in between); `None` where only the full
+    /// [`Group::hit`] can tell.
+    #[inline]
+    pub fn primitive_of(&self, member: Member, candidate: &Candidate) -> Option<(u32, [f64; 2])> {
+        let (surface, tag) = self.entry(member);
+        match surface {
+            Surface::Mesh(_) if !tag.objects_per_primitive => {
+                Some((tag.primitive + candidate.primitive, candidate.barycentrics))
+            }
+            _ => None,
+        }
     }
 
     /// The surface and tag that [`Group::closest`] names.
@@ -128,6 +157,9 @@ impl Group {
     /// Whether anything lies along `ray` within its interval.
     #[inline]
     pub fn occluded(&self, ray: &Ray) -> bool {
+        if let Some(only) = self.only_surface() {
+            return only.occluded(ray);
+        }
         if self.unbounded.iter().any(|(s, _)| s.occluded(ray)) {
             return true;
         }

@@ -87,6 +87,21 @@ impl Scene {
         self.geometry.hit(ray, member, &candidate)
     }
 
+    /// What a ray-casting kernel's closest-hit query returns (Embree's
+    /// `rtcIntersect1`): the distance, the primitive's number and the
+    /// barycentrics of the closest hit, without the shading data of
+    /// [`Scene::intersect`] (taken only where the walk's candidate cannot
+    /// tell them).
+    #[inline]
+    pub fn intersect_primitive(&self, ray: &Ray) -> Option<(f64, u32, [f64; 2])> {
+        let (member, candidate) = self.geometry.closest(ray)?;
+        if let Some((primitive, b)) = self.geometry.primitive_of(member, &candidate) {
+            return Some((candidate.t, primitive, b));
+        }
+        let (h, _) = self.geometry.hit(ray, member, &candidate)?;
+        Some((h.t, h.primitive, [h.barycentrics.x, h.barycentrics.y]))
+    }
+
     /// Whether anything lies along `ray` within its interval.
     #[inline]
     pub fn occluded(&self, ray: &Ray) -> bool {

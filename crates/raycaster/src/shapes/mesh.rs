@@ -311,13 +311,14 @@ impl Mesh {
 /// `$closest` and `$any` (methods of [`Sheared`]) and compiled once per kind
 /// of CPU.
 macro_rules! mesh_walks {
-    ($closest_walk:ident, $occluded_walk:ident, $closest:ident, $any:ident $(, #[$attr:meta])*) => {
+    ($closest_walk:ident, $occluded_walk:ident, $walk:ident, $closest:ident, $any:ident $(, #[$attr:meta])*) => {
         $(#[$attr])*
         #[allow(unused_unsafe)]
         fn $closest_walk(mesh: &Mesh, ray: &Ray) -> Option<Candidate> {
             let sheared = Sheared::new(ray);
             let mut best = None;
-            mesh.bvh.traverse_leaves(&mut ray.clone(), false, |first, count, r| {
+            // SAFETY: the AVX2 walk runs only where the CPU has AVX2.
+            unsafe { mesh.bvh.$walk(&mut ray.clone(), false, |first, count: usize, r: &mut Ray| {
                 let blocks = Mesh::leaf_blocks(first, count);
                 let base = blocks.start * LANES;
                 // SAFETY: leaves name whole blocks (`Bvh::pad_leaves`); the
@@ -334,7 +335,7 @@ macro_rules! mesh_walks {
                     member: 0,
                 });
                 true
-            });
+            }) };
             best
         }
 
@@ -342,10 +343,10 @@ macro_rules! mesh_walks {
         #[allow(unused_unsafe)]
         fn $occluded_walk(mesh: &Mesh, ray: &Ray) -> bool {
             let sheared = Sheared::new(ray);
-            mesh.bvh.traverse_leaves(&mut ray.clone(), true, |first, count, r| {
-                // SAFETY: as in the closest-hit walk.
-                unsafe { sheared.$any(mesh.blocks.get_unchecked(Mesh::leaf_blocks(first, count)), r) }
-            })
+            // SAFETY: as in the closest-hit walk.
+            unsafe { mesh.bvh.$walk(&mut ray.clone(), true, |first, count: usize, r: &mut Ray| {
+                sheared.$any(mesh.blocks.get_unchecked(Mesh::leaf_blocks(first, count)), r)
+            }) }
         }
     };
 }
@@ -356,14 +357,22 @@ macro_rules! mesh_walks {
 mod dispatch {
     use super::*;
 
-    mesh_walks!(closest_portable, occluded_portable, closest_portable, any_portable);
+    mesh_walks!(
+        closest_portable,
+        occluded_portable,
+        walk,
+        closest_portable,
+        any_portable
+    );
     #[cfg(target_arch = "x86_64")]
-    mesh_walks!(closest_avx2, occluded_avx2, closest_avx2, any_avx2, #[target_feature(enable = "avx2,fma")]);
+    mesh_walks!(closest_avx2, occluded_avx2, walk_avx2, closest_avx2, any_avx2, #[target_feature(enable = "avx2,fma,bmi1,popcnt")]);
 
     #[cfg(target_arch = "x86_64")]
     #[inline(always)]
     fn has_avx2() -> bool {
-        std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
+        use std::arch::is_x86_feature_detected as has;
+        // Every CPU with AVX2 has the others too; checked all the same.
+        has!("avx2") && has!("fma") && has!("bmi1") && has!("popcnt")
     }
 
     #[inline]
