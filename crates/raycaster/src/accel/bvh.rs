@@ -39,6 +39,16 @@ struct Node {
     count: u32,
 }
 
+/// Whether the CPU has what the AVX2 walks are compiled for (every CPU
+/// with AVX2 has BMI1 and POPCNT too; checked all the same). The answer is
+/// cached by the standard library: one load and a bit test.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+pub fn has_avx2() -> bool {
+    use std::arch::is_x86_feature_detected as has;
+    has!("avx2") && has!("bmi1") && has!("popcnt")
+}
+
 /// Children of one traversal node.
 const WIDTH: usize = 8;
 
@@ -303,7 +313,23 @@ impl Bvh {
         any_hit: bool,
         test: F,
     ) -> bool {
+        #[cfg(target_arch = "x86_64")]
+        if has_avx2() {
+            // SAFETY: the CPU has the features the copy is compiled for.
+            return unsafe { self.walk_avx2_outlined(ray, any_hit, test) };
+        }
         self.walk(ray, any_hit, test)
+    }
+
+    /// The walk compiled for AVX2, with `test` inlined into it (a function
+    /// with fewer target features may be inlined into one with more).
+    ///
+    /// # Safety
+    /// The CPU must have AVX2, BMI1 and POPCNT.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,bmi1,popcnt")]
+    unsafe fn walk_avx2_outlined<T: LeafTest>(&self, ray: &mut Ray, any_hit: bool, test: T) -> bool {
+        self.walk_with::<T, true>(ray, any_hit, test)
     }
 
     /// [`Bvh::traverse_leaves`] with any [`LeafTest`]. Always inlined, so
@@ -343,7 +369,17 @@ impl Bvh {
             index = root.first;
         }
         let mut hit = false;
-        let lanes = RayLanes::new(ray);
+        let lanes = if AVX2 {
+            #[cfg(target_arch = "x86_64")]
+            // SAFETY: `walk_avx2`'s caller guarantees AVX2.
+            unsafe {
+                RayLanes::new_avx2(ray)
+            }
+            #[cfg(not(target_arch = "x86_64"))]
+            unreachable!("AVX2 walks exist only on x86-64")
+        } else {
+            RayLanes::new(ray)
+        };
         let mut t_max = lanes.t_max(ray.t_max);
         // Pending children (index, primitive count, entry distance): a popped
         // child is skipped when the closest hit found meanwhile lies before it.
@@ -607,6 +643,56 @@ impl RayLanes {
             s.origin_far[axis] = far;
         }
         s
+    }
+
+    /// [`Self::new`] with the three axes in one pass of SSE/AVX2 lanes
+    /// (the compiler makes a poor job of vectorizing it): the same
+    /// roundings, so the same bits. Rounding steps are taken on the bits,
+    /// as in [`f32_up`] and [`f32_down`]; a 64-bit comparison mask
+    /// converts to a 32-bit one with `cvtpd_ps` (all ones is a NaN that
+    /// keeps its sign and top bits).
+    ///
+    /// # Safety
+    /// The CPU must have AVX2.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    unsafe fn new_avx2(ray: &Ray) -> Self {
+        use std::arch::x86_64::*;
+        let (o, d) = (ray.origin, ray.dir);
+        let o = _mm256_set_pd(0.0, o.z, o.y, o.x);
+        let inv = _mm256_cvtpd_ps(_mm256_div_pd(_mm256_set1_pd(1.0), _mm256_set_pd(1.0, d.z, d.y, d.x)));
+        let y = _mm256_cvtpd_ps(o);
+        let back = _mm256_cvtps_pd(y);
+        let rounded_down = _mm_castps_si128(_mm256_cvtpd_ps(_mm256_cmp_pd::<_CMP_LT_OQ>(back, o)));
+        let rounded_up = _mm_castps_si128(_mm256_cvtpd_ps(_mm256_cmp_pd::<_CMP_GT_OQ>(back, o)));
+        let bits = _mm_castps_si128(y);
+        // One step away from zero on the bits: +1 for a non-negative
+        // value, −1 for a negative one (`neg | 1`).
+        let step = _mm_or_si128(_mm_srai_epi32::<31>(bits), _mm_set1_epi32(1));
+        let up = _mm_castsi128_ps(_mm_add_epi32(bits, _mm_and_si128(rounded_down, step)));
+        let down = _mm_castsi128_ps(_mm_sub_epi32(bits, _mm_and_si128(rounded_up, step)));
+        // Where the direction is negative (the reciprocal's sign bit) the
+        // near distance takes the origin rounded down.
+        let near = _mm_blendv_ps(up, down, inv);
+        let far = _mm_blendv_ps(down, up, inv);
+        let negative = _mm_movemask_ps(inv) as usize;
+        let mut out = [[0.0f32; 4]; 3];
+        // SAFETY: each row is four writable f32s; unaligned stores.
+        unsafe {
+            _mm_storeu_ps(out[0].as_mut_ptr(), inv);
+            _mm_storeu_ps(out[1].as_mut_ptr(), near);
+            _mm_storeu_ps(out[2].as_mut_ptr(), far);
+        }
+        let [inv, near, far] = out.map(|row| [row[0], row[1], row[2]]);
+        Self {
+            near_plane: [0, 1, 2].map(|axis| 2 * axis + (negative >> axis & 1)),
+            far_plane: [0, 1, 2].map(|axis| 2 * axis + 1 - (negative >> axis & 1)),
+            inv,
+            origin_near: near,
+            origin_far: far,
+            t_min: f32_down(ray.t_min),
+        }
     }
 
     /// The lanes' `t_max` for `t`, pre-divided by [`WIDEN_F32`] (see [`Self::entries`]).
@@ -1036,6 +1122,18 @@ mod tests {
                 bvh.traverse(&mut r, true, |i, r| ordered[i].occluded(r)),
                 brute.is_finite()
             );
+            // The portable walk (what a CPU without AVX2 runs) finds the same.
+            let (mut r, mut portable) = (ray, f64::INFINITY);
+            bvh.walk(&mut r, false, |first: usize, count: usize, r: &mut Ray| {
+                let mut hit = false;
+                for s in &ordered[first..first + count] {
+                    if let Some(h) = s.intersect(r) {
+                        (r.t_max, portable, hit) = (h.t, h.t, true);
+                    }
+                }
+                hit
+            });
+            assert_eq!(portable, brute, "ray {k}, portable walk");
         }
     }
 
@@ -1289,8 +1387,53 @@ mod node_test_tests {
         prop_oneof![0.0f32..3.0, Just(0.0f32)]
     }
 
+    fn origin_component() -> impl Strategy<Value = f64> {
+        prop_oneof![
+            -1e3f64..1e3,
+            -1e-3f64..1e-3,
+            -1e40f64..1e40,
+            Just(0.0),
+            Just(-0.0),
+            Just(1e-46),
+            Just(-1e-46),
+            Just(1e300),
+            Just(-1e300),
+        ]
+    }
+
+    fn direction_component() -> impl Strategy<Value = f64> {
+        prop_oneof![-1.0f64..1.0, Just(0.0), Just(-0.0), Just(1e-300)]
+    }
+
     proptest! {
         #![proptest_config(ProptestConfig::with_cases(2000))]
+
+        /// The AVX2 ray setup rounds exactly as the portable one.
+        #[test]
+        fn avx2_ray_setup_equals_the_portable_one(
+            o in [origin_component(), origin_component(), origin_component()],
+            d in [direction_component(), direction_component(), direction_component()],
+        ) {
+            let ray = Ray::new(Vec3::from_array(o), Vec3::from_array(d));
+            let lanes = RayLanes::new(&ray);
+            for axis in 0..3 {
+                // Directed roundings of the origin, as documented.
+                prop_assert!((lanes.origin_near[axis].min(lanes.origin_far[axis]) as f64) <= o[axis]);
+                prop_assert!((lanes.origin_near[axis].max(lanes.origin_far[axis]) as f64) >= o[axis]);
+            }
+            #[cfg(target_arch = "x86_64")]
+            if std::arch::is_x86_feature_detected!("avx2") {
+                // SAFETY: the CPU has AVX2.
+                let wide = unsafe { RayLanes::new_avx2(&ray) };
+                prop_assert_eq!(wide.near_plane, lanes.near_plane);
+                prop_assert_eq!(wide.far_plane, lanes.far_plane);
+                for axis in 0..3 {
+                    prop_assert_eq!(wide.inv[axis].to_bits(), lanes.inv[axis].to_bits());
+                    prop_assert_eq!(wide.origin_near[axis].to_bits(), lanes.origin_near[axis].to_bits());
+                    prop_assert_eq!(wide.origin_far[axis].to_bits(), lanes.origin_far[axis].to_bits());
+                }
+            }
+        }
 
         /// The AVX2 node test gives the same mask and entry distances,
         /// bit for bit, as the portable one, also for rays parallel to an
@@ -1310,6 +1453,18 @@ mod node_test_tests {
             );
             let n = node(&boxes);
             let lanes = RayLanes::new(&ray);
+            #[cfg(target_arch = "x86_64")]
+            if std::arch::is_x86_feature_detected!("avx2") {
+                // SAFETY: the CPU has AVX2.
+                let wide = unsafe { RayLanes::new_avx2(&ray) };
+                prop_assert_eq!(wide.near_plane, lanes.near_plane);
+                prop_assert_eq!(wide.far_plane, lanes.far_plane);
+                for axis in 0..3 {
+                    prop_assert_eq!(wide.inv[axis].to_bits(), lanes.inv[axis].to_bits());
+                    prop_assert_eq!(wide.origin_near[axis].to_bits(), lanes.origin_near[axis].to_bits());
+                    prop_assert_eq!(wide.origin_far[axis].to_bits(), lanes.origin_far[axis].to_bits());
+                }
+            }
             let t = lanes.t_max(t_max);
             let (mask, near) = lanes.entries(&n, t);
             // Unused lanes are never met.

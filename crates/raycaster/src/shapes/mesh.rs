@@ -315,10 +315,12 @@ macro_rules! mesh_walks {
         $(#[$attr])*
         #[allow(unused_unsafe)]
         fn $closest_walk(mesh: &Mesh, ray: &Ray) -> Option<Candidate> {
-            let sheared = Sheared::new(ray);
+            // Made at the first leaf: most rays that miss reach none.
+            let mut sheared = None;
             let mut best = None;
             // SAFETY: the AVX2 walk runs only where the CPU has AVX2.
             unsafe { mesh.bvh.$walk(&mut ray.clone(), false, |first, count: usize, r: &mut Ray| {
+                let sheared: &Sheared = sheared.get_or_insert_with(|| Sheared::new(ray));
                 let blocks = Mesh::leaf_blocks(first, count);
                 let base = blocks.start * LANES;
                 // SAFETY: leaves name whole blocks (`Bvh::pad_leaves`); the
@@ -342,9 +344,10 @@ macro_rules! mesh_walks {
         $(#[$attr])*
         #[allow(unused_unsafe)]
         fn $occluded_walk(mesh: &Mesh, ray: &Ray) -> bool {
-            let sheared = Sheared::new(ray);
+            let mut sheared = None;
             // SAFETY: as in the closest-hit walk.
             unsafe { mesh.bvh.$walk(&mut ray.clone(), true, |first, count: usize, r: &mut Ray| {
+                let sheared: &Sheared = sheared.get_or_insert_with(|| Sheared::new(ray));
                 sheared.$any(mesh.blocks.get_unchecked(Mesh::leaf_blocks(first, count)), r)
             }) }
         }
