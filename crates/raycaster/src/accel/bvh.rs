@@ -1416,10 +1416,10 @@ mod node_test_tests {
         ) {
             let ray = Ray::new(Vec3::from_array(o), Vec3::from_array(d));
             let lanes = RayLanes::new(&ray);
-            for axis in 0..3 {
+            for (axis, &o) in o.iter().enumerate() {
                 // Directed roundings of the origin, as documented.
-                prop_assert!((lanes.origin_near[axis].min(lanes.origin_far[axis]) as f64) <= o[axis]);
-                prop_assert!((lanes.origin_near[axis].max(lanes.origin_far[axis]) as f64) >= o[axis]);
+                prop_assert!((lanes.origin_near[axis].min(lanes.origin_far[axis]) as f64) <= o);
+                prop_assert!((lanes.origin_near[axis].max(lanes.origin_far[axis]) as f64) >= o);
             }
             #[cfg(target_arch = "x86_64")]
             if std::arch::is_x86_feature_detected!("avx2") {
