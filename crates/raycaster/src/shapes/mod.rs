@@ -16,6 +16,8 @@ pub mod plane;
 pub mod polygon;
 pub mod quadric;
 pub mod sphere;
+#[cfg(target_arch = "x86_64")]
+mod sphere_lanes;
 pub mod sphere_set;
 pub mod superquadric;
 pub mod torus;

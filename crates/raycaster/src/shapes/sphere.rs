@@ -58,7 +58,7 @@ impl Sphere {
 /// Relative widening of `r²` in the culls: a bound on the rounding of the
 /// squares and products on either side of their comparisons (see
 /// [`Quadratic::culled`]).
-const TANGENT_SLACK: f64 = 1.0 + 8.0 * f64::EPSILON;
+pub(super) const TANGENT_SLACK: f64 = 1.0 + 8.0 * f64::EPSILON;
 
 /// The ray–sphere quadratic `a t² + 2 b t + c = 0`, as far as it is set up
 /// before deciding whether to solve it.

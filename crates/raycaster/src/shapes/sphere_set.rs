@@ -62,6 +62,12 @@ impl Default for SphereStore {
     }
 }
 
+/// `10^k`, exact (`k` at most `MAX_DECIMALS`).
+#[inline(always)]
+pub(super) fn pow10(k: u8) -> f64 {
+    POW10[k as usize]
+}
+
 /// `x · 10^k` as an `i32` when `m / 10^k` gives `x` back exactly.
 #[inline]
 fn fixed(x: f64, k: usize) -> Option<i32> {
@@ -312,24 +318,12 @@ impl Shape for SphereSet {
 
     #[inline]
     fn intersect_candidate(&self, ray: &Ray) -> Option<Candidate> {
-        let mut r = *ray;
-        let mut best = None;
-        self.bvh
-            .traverse(&mut r, false, |k, r| match self.spheres.get(k).intersect_t(r) {
-                Some(t) => {
-                    r.t_max = t;
-                    best = Some(Candidate {
-                        t,
-                        primitive: self.ids[k],
-                        slot: k as u32,
-                        barycentrics: [0.0; 2],
-                        member: 0,
-                    });
-                    true
-                }
-                None => false,
-            });
-        best
+        #[cfg(target_arch = "x86_64")]
+        if crate::accel::bvh::has_avx2() && ray.dir != Vec3::ZERO {
+            // SAFETY: the CPU has what the copy is compiled for.
+            return unsafe { self.closest_avx2(ray) };
+        }
+        self.closest_portable(ray)
     }
 
     #[inline]
@@ -339,8 +333,12 @@ impl Shape for SphereSet {
 
     #[inline]
     fn occluded(&self, ray: &Ray) -> bool {
-        let mut r = *ray;
-        self.bvh.traverse(&mut r, true, |k, r| self.spheres.get(k).occluded(r))
+        #[cfg(target_arch = "x86_64")]
+        if crate::accel::bvh::has_avx2() && ray.dir != Vec3::ZERO {
+            // SAFETY: as above.
+            return unsafe { self.occluded_avx2(ray) };
+        }
+        self.occluded_portable(ray)
     }
 
     /// Every member's crossings, added up.
@@ -365,6 +363,133 @@ impl Shape for SphereSet {
 
     fn bounds(&self) -> Aabb {
         self.bvh.bounds()
+    }
+}
+
+impl SphereSet {
+    /// The closest hit, one sphere at a time (the reference that the AVX2
+    /// copy must equal).
+    #[inline]
+    fn closest_portable(&self, ray: &Ray) -> Option<Candidate> {
+        let mut r = *ray;
+        let mut best = None;
+        self.bvh
+            .traverse(&mut r, false, |k, r| match self.spheres.get(k).intersect_t(r) {
+                Some(t) => {
+                    r.t_max = t;
+                    best = Some(self.candidate(k, t));
+                    true
+                }
+                None => false,
+            });
+        best
+    }
+
+    #[inline]
+    fn occluded_portable(&self, ray: &Ray) -> bool {
+        let mut r = *ray;
+        self.bvh.traverse(&mut r, true, |k, r| self.spheres.get(k).occluded(r))
+    }
+
+    #[inline(always)]
+    fn candidate(&self, k: usize, t: f64) -> Candidate {
+        Candidate {
+            t,
+            primitive: self.ids[k],
+            slot: k as u32,
+            barycentrics: [0.0; 2],
+            member: 0,
+        }
+    }
+
+    /// Tests spheres `first .. first + count` four at a time (the store's
+    /// last few one at a time), shortening `ray` to the closest hit, and
+    /// returns its slot and t. With `any_hit` it stops at the first.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    fn leaf_avx2(&self, first: usize, count: usize, ray: &mut Ray, any_hit: bool) -> Option<(usize, f64)> {
+        let (end, len) = (first + count, self.spheres.len());
+        let mut best = None;
+        let mut k = first;
+        while k < end {
+            if k + 4 > len {
+                if let Some(t) = self.spheres.get(k).intersect_t(ray) {
+                    ray.t_max = t;
+                    best = Some((k, t));
+                    if any_hit {
+                        return best;
+                    }
+                }
+                k += 1;
+                continue;
+            }
+            // SAFETY: four spheres from `k` exist; the CPU has AVX2.
+            let lanes = unsafe { self.spheres.lanes4(k) };
+            let (mask, t) = super::sphere_lanes::closest_roots4(&lanes, ray);
+            let mut m = mask & ((1u32 << (end - k).min(4)) - 1);
+            // The first of the closest, as testing one by one would keep.
+            let mut lane: Option<usize> = None;
+            while m != 0 {
+                let j = m.trailing_zeros() as usize;
+                m &= m - 1;
+                if lane.is_none_or(|b| t[j] < t[b]) {
+                    lane = Some(j);
+                }
+            }
+            if let Some(j) = lane {
+                ray.t_max = t[j];
+                best = Some((k + j, t[j]));
+                if any_hit {
+                    return best;
+                }
+            }
+            k += 4;
+        }
+        best
+    }
+
+    /// [`SphereSet::closest_portable`] with the walk and four spheres at a
+    /// time in AVX2: the same bits.
+    ///
+    /// # Safety
+    /// The CPU must have AVX2, BMI1 and POPCNT; the ray's direction must
+    /// not be zero.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,bmi1,popcnt")]
+    unsafe fn closest_avx2(&self, ray: &Ray) -> Option<Candidate> {
+        let mut best = None;
+        // SAFETY: the CPU has AVX2 (caller).
+        unsafe {
+            self.bvh.walk_avx2(
+                &mut ray.clone(),
+                false,
+                |first: usize, count: usize, r: &mut Ray| match self.leaf_avx2(first, count, r, false) {
+                    Some((k, t)) => {
+                        best = Some(self.candidate(k, t));
+                        true
+                    }
+                    None => false,
+                },
+            )
+        };
+        best
+    }
+
+    /// Whether any sphere lies along `ray`, four at a time in AVX2.
+    ///
+    /// # Safety
+    /// As for [`SphereSet::closest_avx2`].
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,bmi1,popcnt")]
+    unsafe fn occluded_avx2(&self, ray: &Ray) -> bool {
+        // SAFETY: the CPU has AVX2 (caller).
+        unsafe {
+            self.bvh
+                .walk_avx2(&mut ray.clone(), true, |first: usize, count: usize, r: &mut Ray| {
+                    self.leaf_avx2(first, count, r, true).is_some()
+                })
+        }
     }
 }
 
@@ -474,5 +599,82 @@ mod tests {
         }
         assert!(hits > 300, "{hits}");
         assert!(SphereSet::new(Vec::new(), Vec::new()).is_none());
+    }
+
+    /// The AVX2 walk with four spheres a pass gives bit for bit what the
+    /// portable one gives (which tests one sphere at a time with
+    /// `Sphere`'s own code), in every store form, for rays from inside,
+    /// rays grazing a sphere, and intervals ending near a root.
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn avx2_walk_equals_the_portable_one_in_every_store_form() {
+        if !crate::accel::bvh::has_avx2() {
+            return;
+        }
+        let mut rng = PixelRng::for_pixel(5, 9);
+        let mut u = || rng.next_f64();
+        let d3 = |x: f64| (x * 1e3).round() / 1e3;
+        let mut forms = [Vec::new(), Vec::new(), Vec::new()];
+        for i in 0..3001 {
+            // Overlapping spheres of very different sizes (like shells).
+            let (c, r) = (Vec3::new(u(), u(), u()) * 8.0, 0.01 + 2.0 * u().powi(3));
+            forms[0].push(Sphere::new(c.map(d3), d3(r).max(0.001)));
+            forms[1].push(Sphere::new(c.as_vec3().as_dvec3(), r as f32 as f64));
+            forms[2].push(Sphere::new(c + Vec3::splat(1e-13 * i as f64), r));
+        }
+        let (mut checked, mut hits) = (0, 0);
+        for (f, spheres) in forms.into_iter().enumerate() {
+            let set = SphereSet::new(spheres.clone(), Vec::new()).unwrap();
+            let expected = [
+                SphereStore::Fixed {
+                    decimals: 0,
+                    values: Vec::new(),
+                },
+                SphereStore::Single(Vec::new()),
+                SphereStore::Double(Vec::new()),
+            ];
+            assert_eq!(
+                std::mem::discriminant(&set.spheres),
+                std::mem::discriminant(&expected[f]),
+                "form {f}"
+            );
+            for k in 0..4000 {
+                let target = spheres[k % spheres.len()];
+                let o = match k % 4 {
+                    // From inside a sphere.
+                    0 => target.center,
+                    _ => Vec3::new(u(), u(), u()) * 12.0 - Vec3::splat(2.0),
+                };
+                let mut d = (target.center - o).normalize_or(Vec3::X);
+                if k % 4 == 2 {
+                    // Grazing: aimed at the sphere's rim.
+                    let side = d.any_orthonormal_vector() * target.radius;
+                    d = (target.center + side - o).normalize();
+                }
+                let mut ray = Ray::new(o, d);
+                if k % 5 == 3 {
+                    // An interval that ends near a root.
+                    ray.t_max = (target.center - o).length() - target.radius * (u() - 0.5) * 1e-9;
+                }
+                // SAFETY: AVX2 checked above; the direction is not zero.
+                let (wide, wide_blocked) = unsafe { (set.closest_avx2(&ray), set.occluded_avx2(&ray)) };
+                let (narrow, narrow_blocked) = (set.closest_portable(&ray), set.occluded_portable(&ray));
+                assert_eq!(wide_blocked, narrow_blocked, "form {f}, ray {k}");
+                match (wide, narrow) {
+                    (None, None) => {}
+                    (Some(a), Some(b)) => {
+                        assert_eq!(
+                            (a.t.to_bits(), a.primitive),
+                            (b.t.to_bits(), b.primitive),
+                            "form {f}, ray {k}"
+                        );
+                        hits += 1;
+                    }
+                    other => panic!("form {f}, ray {k}: {other:?}"),
+                }
+                checked += 1;
+            }
+        }
+        assert!(checked == 12000 && hits > 6000, "{hits}");
     }
 }

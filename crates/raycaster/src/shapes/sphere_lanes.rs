@@ -1,0 +1,169 @@
+//! Four spheres of a [`super::SphereSet`] tested in one AVX2 pass.
+//!
+//! A sphere set keeps its spheres in BVH leaf order, so the spheres of a
+//! leaf are consecutive in its store: [`SphereStore::lanes4`] decodes four
+//! of them into `f64` lanes (a 4 × 4 transpose, then the store's exact
+//! decoding: one correctly rounded division by `10^k` per value, or the
+//! `f32` widened), and [`closest_roots4`] runs [`Sphere`]'s closed-form
+//! test on all four: the same operations in the same order (no fused
+//! multiply–add), so each lane gives bit for bit the root that
+//! `Sphere::closest_root` gives, with the same culls and the same
+//! guarantees (cancellation-free discriminant and `c`, culls bounded by
+//! rounding-error slacks). A proptest in `sphere_set.rs` checks that.
+//!
+//! Only compiled for x86-64; callers must have checked that the CPU has
+//! AVX2 (see `sphere_set::dispatch`).
+
+use super::sphere::TANGENT_SLACK;
+use super::SphereStore;
+use crate::geometry::Ray;
+use std::arch::x86_64::*;
+
+/// Centres and radii of four spheres, lane by lane.
+#[derive(Clone, Copy)]
+pub struct Lanes4 {
+    x: __m256d,
+    y: __m256d,
+    z: __m256d,
+    r: __m256d,
+}
+
+/// The 4 × 4 transpose of four rows of four 32-bit values.
+#[inline]
+#[target_feature(enable = "avx2")]
+fn transpose(a: [__m128i; 4]) -> [__m128i; 4] {
+    let t0 = _mm_unpacklo_epi32(a[0], a[1]); // x0 x1 y0 y1
+    let t1 = _mm_unpacklo_epi32(a[2], a[3]); // x2 x3 y2 y3
+    let t2 = _mm_unpackhi_epi32(a[0], a[1]); // z0 z1 r0 r1
+    let t3 = _mm_unpackhi_epi32(a[2], a[3]); // z2 z3 r2 r3
+    [
+        _mm_unpacklo_epi64(t0, t1),
+        _mm_unpackhi_epi64(t0, t1),
+        _mm_unpacklo_epi64(t2, t3),
+        _mm_unpackhi_epi64(t2, t3),
+    ]
+}
+
+impl SphereStore {
+    /// Spheres `first .. first + 4`, which must exist, in lanes: exactly
+    /// the values [`SphereStore::get`] gives.
+    ///
+    /// # Safety
+    /// The CPU must have AVX2, and `first + 4 <= self.len()`.
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    pub unsafe fn lanes4(&self, first: usize) -> Lanes4 {
+        debug_assert!(first + 4 <= self.len());
+        match self {
+            SphereStore::Fixed { decimals, values } => {
+                // SAFETY: four rows of four i32 from `first` exist (caller).
+                let rows =
+                    [0, 1, 2, 3].map(|k| unsafe { _mm_loadu_si128(values.as_ptr().add(first + k).cast::<__m128i>()) });
+                let s = _mm256_set1_pd(super::sphere_set::pow10(*decimals));
+                let [x, y, z, r] = transpose(rows).map(|v| _mm256_div_pd(_mm256_cvtepi32_pd(v), s));
+                Lanes4 { x, y, z, r }
+            }
+            SphereStore::Single(v) => {
+                // SAFETY: as above, rows of four f32.
+                let rows =
+                    [0, 1, 2, 3].map(|k| unsafe { _mm_loadu_si128(v.as_ptr().add(first + k).cast::<__m128i>()) });
+                let [x, y, z, r] = transpose(rows).map(|v| _mm256_cvtps_pd(_mm_castsi128_ps(v)));
+                Lanes4 { x, y, z, r }
+            }
+            SphereStore::Double(v) => {
+                let s = &v[first..first + 4];
+                let lane = |f: fn(&super::Sphere) -> f64| _mm256_set_pd(f(&s[3]), f(&s[2]), f(&s[1]), f(&s[0]));
+                Lanes4 {
+                    x: lane(|s| s.center.x),
+                    y: lane(|s| s.center.y),
+                    z: lane(|s| s.center.z),
+                    r: lane(|s| s.radius),
+                }
+            }
+        }
+    }
+}
+
+/// For the four spheres of `s`: the mask of those with a root in the
+/// ray's interval, and per lane the closest such root — lane by lane what
+/// `Sphere::closest_root` computes (see the module docs; the ray's
+/// direction must not be zero, which `closest_root` rejects up front).
+///
+/// # Safety
+/// The CPU must have AVX2.
+#[inline]
+#[target_feature(enable = "avx2")]
+pub fn closest_roots4(s: &Lanes4, ray: &Ray) -> (u32, [f64; 4]) {
+    let splat = _mm256_set1_pd;
+    let (d, o) = (ray.dir, ray.origin);
+    let (dx, dy, dz) = (splat(d.x), splat(d.y), splat(d.z));
+    let a = d.length_squared();
+    let av = splat(a);
+    // Quadratic::new
+    let ocx = _mm256_sub_pd(splat(o.x), s.x);
+    let ocy = _mm256_sub_pd(splat(o.y), s.y);
+    let ocz = _mm256_sub_pd(splat(o.z), s.z);
+    let dot = |ax, ay, az, bx, by, bz| {
+        _mm256_add_pd(
+            _mm256_add_pd(_mm256_mul_pd(ax, bx), _mm256_mul_pd(ay, by)),
+            _mm256_mul_pd(az, bz),
+        )
+    };
+    let b = dot(ocx, ocy, ocz, dx, dy, dz);
+    let g = |oc, d| _mm256_sub_pd(_mm256_mul_pd(av, oc), _mm256_mul_pd(b, d));
+    let (gx, gy, gz) = (g(ocx, dx), g(ocy, dy), g(ocz, dz));
+    let g2 = dot(gx, gy, gz, gx, gy, gz);
+    // Quadratic::culled
+    let r2 = _mm256_mul_pd(s.r, s.r);
+    let slack = splat(TANGENT_SLACK);
+    let wide = _mm256_mul_pd(_mm256_mul_pd(splat(a * a), r2), slack);
+    let far_line = _mm256_cmp_pd::<_CMP_GT_OQ>(g2, wide);
+    let wide = _mm256_mul_pd(_mm256_mul_pd(av, r2), slack);
+    let abs_b = _mm256_andnot_pd(splat(-0.0), b);
+    let margin = |t: f64| _mm256_mul_pd(splat(4.0 * f64::EPSILON), _mm256_add_pd(abs_b, splat(a * t.abs())));
+    let zero = _mm256_setzero_pd();
+    let neg_b = _mm256_xor_pd(b, splat(-0.0));
+    let beyond = _mm256_sub_pd(_mm256_sub_pd(neg_b, splat(a * ray.t_max)), margin(ray.t_max));
+    let before = _mm256_sub_pd(_mm256_add_pd(splat(a * ray.t_min), b), margin(ray.t_min));
+    let outside = |e| {
+        _mm256_and_pd(
+            _mm256_cmp_pd::<_CMP_GT_OQ>(e, zero),
+            _mm256_cmp_pd::<_CMP_GE_OQ>(_mm256_mul_pd(e, e), wide),
+        )
+    };
+    let culled = _mm256_or_pd(far_line, _mm256_or_pd(outside(beyond), outside(before)));
+    if _mm256_movemask_pd(culled) == 0xF {
+        return (0, [0.0; 4]);
+    }
+    // Quadratic::solve
+    let inv_a = splat(1.0 / a);
+    let lf = _mm256_sqrt_pd(_mm256_mul_pd(_mm256_mul_pd(g2, inv_a), inv_a));
+    let disc = _mm256_mul_pd(_mm256_mul_pd(av, _mm256_sub_pd(s.r, lf)), _mm256_add_pd(s.r, lf));
+    let no_root = _mm256_cmp_pd::<_CMP_LT_OQ>(disc, zero);
+    let l = _mm256_sqrt_pd(dot(ocx, ocy, ocz, ocx, ocy, ocz));
+    let c = _mm256_mul_pd(_mm256_sub_pd(l, s.r), _mm256_add_pd(l, s.r));
+    let sign = splat(-0.0);
+    let root = _mm256_or_pd(_mm256_andnot_pd(sign, _mm256_sqrt_pd(disc)), _mm256_and_pd(sign, b));
+    let q = _mm256_xor_pd(_mm256_add_pd(b, root), sign);
+    let q_zero = _mm256_cmp_pd::<_CMP_EQ_OQ>(q, zero);
+    let t0 = _mm256_blendv_pd(_mm256_mul_pd(q, inv_a), zero, q_zero);
+    let t1 = _mm256_blendv_pd(_mm256_div_pd(c, q), zero, q_zero);
+    let ordered = _mm256_cmp_pd::<_CMP_LE_OQ>(t0, t1);
+    let lo = _mm256_blendv_pd(t1, t0, ordered);
+    let hi = _mm256_blendv_pd(t0, t1, ordered);
+    // Sphere::closest_root: the near root if the ray accepts it, else the far one.
+    let (t_min, t_max) = (splat(ray.t_min), splat(ray.t_max));
+    let accepts = |t| {
+        _mm256_and_pd(
+            _mm256_cmp_pd::<_CMP_GT_OQ>(t, t_min),
+            _mm256_cmp_pd::<_CMP_LT_OQ>(t, t_max),
+        )
+    };
+    let (near_ok, far_ok) = (accepts(lo), accepts(hi));
+    let t = _mm256_blendv_pd(hi, lo, near_ok);
+    let hit = _mm256_andnot_pd(_mm256_or_pd(culled, no_root), _mm256_or_pd(near_ok, far_ok));
+    let mut out = [0.0; 4];
+    // SAFETY: `out` is four writable f64s; unaligned store.
+    unsafe { _mm256_storeu_pd(out.as_mut_ptr(), t) };
+    (_mm256_movemask_pd(hit) as u32, out)
+}
