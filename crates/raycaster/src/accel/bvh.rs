@@ -11,10 +11,15 @@
 //! are the range `first .. first + count` of the caller's primitive array,
 //! which the build reorders (no indirection when traversing).
 //!
-//! Traversal keeps a fixed-size stack on the machine stack, tests both
-//! children's boxes with the ray's precomputed reciprocal direction, visits
-//! the nearer first, and skips any node whose entry distance is beyond the
-//! closest hit found so far. Shadow rays stop at the first hit.
+//! For traversal the binary tree is collapsed into 8-wide nodes
+//! (`Node8`). The walk keeps a fixed-size stack on the machine stack,
+//! tests a node's eight boxes in one slab test with the ray's precomputed
+//! reciprocal direction, visits the nearest child first, and skips any
+//! child whose entry distance is beyond the closest hit found so far.
+//! Shadow rays stop at the first hit. The walk is compiled twice: the
+//! portable one tests a node as two SSE halves of four lanes, the AVX2 one
+//! (chosen at run time by [`has_avx2`]) in one register; both give the
+//! same bits.
 
 use super::lanes::F4;
 use crate::geometry::{Aabb, Ray};

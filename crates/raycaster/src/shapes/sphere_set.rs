@@ -275,7 +275,9 @@ impl SphereSet {
             return None;
         }
         debug_assert!(colors.is_empty() || colors.len() == store.len());
-        let (bvh, order) = Bvh::build_with(store.len(), |i| store.get(i).bounds());
+        // Leaves are tested four spheres at a time (AVX2): the SAH charges
+        // a leaf one test per started four.
+        let (bvh, order) = Bvh::build_blocked(store.len(), 4, |i| store.get(i).bounds());
         let spheres = store.permuted(&order);
         let colors = order.iter().filter_map(|&i| colors.get(i as usize).copied()).collect();
         Some(Self {
