@@ -4,7 +4,8 @@
 //! leaf are consecutive in its store: [`SphereStore::lanes4`] decodes four
 //! of them into `f64` lanes (a 4 × 4 transpose, then the store's exact
 //! decoding: one correctly rounded division by `10^k` per value, or the
-//! `f32` widened), and [`closest_roots4`] runs [`Sphere`]'s closed-form
+//! `f32` widened; the division without a divider, see [`divide`]), and
+//! [`closest_roots4`] runs [`Sphere`]'s closed-form
 //! test on all four: the same operations in the same order (no fused
 //! multiply–add), so each lane gives bit for bit the root that
 //! `Sphere::closest_root` gives, with the same culls and the same
@@ -44,6 +45,22 @@ fn transpose(a: [__m128i; 4]) -> [__m128i; 4] {
     ]
 }
 
+/// `a / b`, correctly rounded, from `inv` = `1 / b` rounded to nearest,
+/// without a division (which is slow, and shared between hyperthreads):
+/// `q = a · inv` is within one ulp of `a / b`, the remainder `a − b·q` is
+/// exact with a fused multiply–add, and `q + r · inv` rounded to nearest is
+/// then the correctly rounded quotient (Markstein, IBM J. Res. Dev. 1990;
+/// the basis of IA-64's division). Valid away from overflow and underflow,
+/// which holds here: `a` is an `i32` and `b` a power of ten up to `10^22`.
+/// Tested against the division in `sphere_set.rs`.
+#[inline]
+#[target_feature(enable = "avx2,fma")]
+pub fn divide(a: __m256d, b: __m256d, inv: __m256d) -> __m256d {
+    let q = _mm256_mul_pd(a, inv);
+    let r = _mm256_fnmadd_pd(q, b, a);
+    _mm256_fmadd_pd(r, inv, q)
+}
+
 impl SphereStore {
     /// Spheres `first .. first + 4`, which must exist, in lanes: exactly
     /// the values [`SphereStore::get`] gives.
@@ -51,7 +68,7 @@ impl SphereStore {
     /// # Safety
     /// The CPU must have AVX2, and `first + 4 <= self.len()`.
     #[inline]
-    #[target_feature(enable = "avx2")]
+    #[target_feature(enable = "avx2,fma")]
     pub unsafe fn lanes4(&self, first: usize) -> Lanes4 {
         debug_assert!(first + 4 <= self.len());
         match self {
@@ -59,8 +76,9 @@ impl SphereStore {
                 // SAFETY: four rows of four i32 from `first` exist (caller).
                 let rows =
                     [0, 1, 2, 3].map(|k| unsafe { _mm_loadu_si128(values.as_ptr().add(first + k).cast::<__m128i>()) });
-                let s = _mm256_set1_pd(super::sphere_set::pow10(*decimals));
-                let [x, y, z, r] = transpose(rows).map(|v| _mm256_div_pd(_mm256_cvtepi32_pd(v), s));
+                let s = super::sphere_set::pow10(*decimals);
+                let (b, inv) = (_mm256_set1_pd(s), _mm256_set1_pd(1.0 / s));
+                let [x, y, z, r] = transpose(rows).map(|v| divide(_mm256_cvtepi32_pd(v), b, inv));
                 Lanes4 { x, y, z, r }
             }
             SphereStore::Single(v) => {

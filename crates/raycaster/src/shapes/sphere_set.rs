@@ -62,6 +62,13 @@ impl Default for SphereStore {
     }
 }
 
+/// Whether the CPU has what the four-sphere test is compiled for.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+fn has_avx2_fma() -> bool {
+    crate::accel::bvh::has_avx2() && std::arch::is_x86_feature_detected!("fma")
+}
+
 /// `10^k`, exact (`k` at most `MAX_DECIMALS`).
 #[inline(always)]
 pub(super) fn pow10(k: u8) -> f64 {
@@ -321,7 +328,7 @@ impl Shape for SphereSet {
     #[inline]
     fn intersect_candidate(&self, ray: &Ray) -> Option<Candidate> {
         #[cfg(target_arch = "x86_64")]
-        if crate::accel::bvh::has_avx2() && ray.dir != Vec3::ZERO {
+        if has_avx2_fma() && ray.dir != Vec3::ZERO {
             // SAFETY: the CPU has what the copy is compiled for.
             return unsafe { self.closest_avx2(ray) };
         }
@@ -336,7 +343,7 @@ impl Shape for SphereSet {
     #[inline]
     fn occluded(&self, ray: &Ray) -> bool {
         #[cfg(target_arch = "x86_64")]
-        if crate::accel::bvh::has_avx2() && ray.dir != Vec3::ZERO {
+        if has_avx2_fma() && ray.dir != Vec3::ZERO {
             // SAFETY: as above.
             return unsafe { self.occluded_avx2(ray) };
         }
@@ -408,7 +415,7 @@ impl SphereSet {
     /// last few one at a time), shortening `ray` to the closest hit, and
     /// returns its slot and t. With `any_hit` it stops at the first.
     #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2")]
+    #[target_feature(enable = "avx2,fma")]
     #[inline]
     fn leaf_avx2(&self, first: usize, count: usize, ray: &mut Ray, any_hit: bool) -> Option<(usize, f64)> {
         let (end, len) = (first + count, self.spheres.len());
@@ -458,7 +465,7 @@ impl SphereSet {
     /// The CPU must have AVX2, BMI1 and POPCNT; the ray's direction must
     /// not be zero.
     #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2,bmi1,popcnt")]
+    #[target_feature(enable = "avx2,fma,bmi1,popcnt")]
     unsafe fn closest_avx2(&self, ray: &Ray) -> Option<Candidate> {
         let mut best = None;
         // SAFETY: the CPU has AVX2 (caller).
@@ -483,7 +490,7 @@ impl SphereSet {
     /// # Safety
     /// As for [`SphereSet::closest_avx2`].
     #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2,bmi1,popcnt")]
+    #[target_feature(enable = "avx2,fma,bmi1,popcnt")]
     unsafe fn occluded_avx2(&self, ray: &Ray) -> bool {
         // SAFETY: the CPU has AVX2 (caller).
         unsafe {
@@ -610,7 +617,7 @@ mod tests {
     #[cfg(target_arch = "x86_64")]
     #[test]
     fn avx2_walk_equals_the_portable_one_in_every_store_form() {
-        if !crate::accel::bvh::has_avx2() {
+        if !has_avx2_fma() {
             return;
         }
         let mut rng = PixelRng::for_pixel(5, 9);
@@ -678,5 +685,44 @@ mod tests {
             }
         }
         assert!(checked == 12000 && hits > 6000, "{hits}");
+    }
+
+    /// The division-free decoding of the four-sphere test gives the
+    /// correctly rounded `m / 10^k` for every scale: all `m` up to 2^20 in
+    /// magnitude for k = 1 ..= 9, and a million random `i32` for every k.
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn fused_division_is_correctly_rounded() {
+        use std::arch::x86_64::*;
+        if !has_avx2_fma() {
+            return;
+        }
+        let check = |m: [i32; 4], k: u8| {
+            let s = pow10(k);
+            // SAFETY: the CPU has AVX2 and FMA.
+            let got = unsafe {
+                let a = _mm256_set_pd(m[3] as f64, m[2] as f64, m[1] as f64, m[0] as f64);
+                let q = super::super::sphere_lanes::divide(a, _mm256_set1_pd(s), _mm256_set1_pd(1.0 / s));
+                let mut out = [0.0; 4];
+                _mm256_storeu_pd(out.as_mut_ptr(), q);
+                out
+            };
+            for l in 0..4 {
+                assert_eq!(got[l].to_bits(), (m[l] as f64 / s).to_bits(), "{} / 10^{k}", m[l]);
+            }
+        };
+        for k in 1..=9 {
+            for m in (-(1 << 20)..(1 << 20)).step_by(4) {
+                check([m, m + 1, m + 2, m + 3], k);
+            }
+        }
+        let mut rng = PixelRng::for_pixel(11, 13);
+        for k in 0..=MAX_DECIMALS as u8 {
+            for _ in 0..250_000 {
+                let m = [0; 4].map(|_| rng.next_u64() as i32);
+                check(m, k);
+            }
+            check([i32::MIN, i32::MAX, -1, 1], k);
+        }
     }
 }
