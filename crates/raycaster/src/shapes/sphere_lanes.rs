@@ -102,8 +102,8 @@ impl SphereStore {
     }
 }
 
-/// For the four spheres of `s`: the mask of those with a root in the
-/// ray's interval, and per lane the closest such root — lane by lane what
+/// For the first `lanes` (1 to 4) spheres of `s`: the mask of those with a
+/// root in the ray's interval, and per lane the closest such root — lane by lane what
 /// `Sphere::closest_root` computes (see the module docs; the ray's
 /// direction must not be zero, which `closest_root` rejects up front).
 ///
@@ -111,7 +111,7 @@ impl SphereStore {
 /// The CPU must have AVX2.
 #[inline]
 #[target_feature(enable = "avx2")]
-pub fn closest_roots4(s: &Lanes4, ray: &Ray) -> (u32, [f64; 4]) {
+pub fn closest_roots4(s: &Lanes4, ray: &Ray, lanes: usize) -> (u32, [f64; 4]) {
     let splat = _mm256_set1_pd;
     let (d, o) = (ray.dir, ray.origin);
     let (dx, dy, dz) = (splat(d.x), splat(d.y), splat(d.z));
@@ -149,7 +149,16 @@ pub fn closest_roots4(s: &Lanes4, ray: &Ray) -> (u32, [f64; 4]) {
             _mm256_cmp_pd::<_CMP_GE_OQ>(_mm256_mul_pd(e, e), wide),
         )
     };
-    let culled = _mm256_or_pd(far_line, _mm256_or_pd(outside(beyond), outside(before)));
+    // Lanes past the leaf's end (its neighbours' spheres) count as culled,
+    // so that they never keep the whole block from stopping here.
+    let unused = _mm256_castsi256_pd(_mm256_cmpgt_epi64(
+        _mm256_set_epi64x(3, 2, 1, 0),
+        _mm256_set1_epi64x(lanes as i64 - 1),
+    ));
+    let culled = _mm256_or_pd(
+        unused,
+        _mm256_or_pd(far_line, _mm256_or_pd(outside(beyond), outside(before))),
+    );
     if _mm256_movemask_pd(culled) == 0xF {
         return (0, [0.0; 4]);
     }

@@ -435,8 +435,7 @@ impl SphereSet {
             }
             // SAFETY: four spheres from `k` exist; the CPU has AVX2.
             let lanes = unsafe { self.spheres.lanes4(k) };
-            let (mask, t) = super::sphere_lanes::closest_roots4(&lanes, ray);
-            let mut m = mask & ((1u32 << (end - k).min(4)) - 1);
+            let (mut m, t) = super::sphere_lanes::closest_roots4(&lanes, ray, (end - k).min(4));
             // The first of the closest, as testing one by one would keep.
             let mut lane: Option<usize> = None;
             while m != 0 {
