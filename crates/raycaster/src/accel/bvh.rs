@@ -132,109 +132,17 @@ pub struct Bvh {
     build_threads: usize,
 }
 
-/// A primitive during the build (Embree's `PrimRef`): its `f32` box,
-/// rounded outwards, as two rows of four lanes, with its number in the
-/// fourth lane of `lo` (32 bytes; every box operation of the build is one
-/// four-lane minimum, maximum or sum, which the compiler makes one SIMD
-/// instruction). The fourth lanes of box operations are never read.
-#[derive(Clone, Copy)]
-#[repr(C, align(16))]
+/// A primitive during the build: its `f32` box and its number (28 bytes;
+/// the centroid is recomputed when needed rather than stored).
 struct BuildItem {
-    lo: [f32; 4],
-    hi: [f32; 4],
+    bounds: Box32,
+    index: u32,
 }
 
 impl BuildItem {
-    #[inline]
-    fn new(b: &Aabb, index: u32) -> Self {
-        let o = Box32::outward(b);
-        Self {
-            lo: [o.min[0], o.min[1], o.min[2], f32::from_bits(index)],
-            hi: [o.max[0], o.max[1], o.max[2], 0.0],
-        }
-    }
-
     #[inline(always)]
-    fn index(&self) -> u32 {
-        self.lo[3].to_bits()
-    }
-
-    /// The box's centre (halves first: no overflow near `f32::MAX`).
-    #[inline(always)]
-    fn centroid(&self) -> [f32; 4] {
-        lanes(|k| 0.5 * self.lo[k] + 0.5 * self.hi[k])
-    }
-}
-
-#[inline(always)]
-fn lanes(f: impl Fn(usize) -> f32) -> [f32; 4] {
-    [f(0), f(1), f(2), f(3)]
-}
-
-/// Lane-wise minimum and maximum (the comparison form, which is one SIMD
-/// instruction; the build's values are never NaN).
-#[inline(always)]
-fn min4(a: [f32; 4], b: [f32; 4]) -> [f32; 4] {
-    lanes(|k| if a[k] < b[k] { a[k] } else { b[k] })
-}
-
-#[inline(always)]
-fn max4(a: [f32; 4], b: [f32; 4]) -> [f32; 4] {
-    lanes(|k| if a[k] > b[k] { a[k] } else { b[k] })
-}
-
-/// A box being grown during the build, in the lanes of [`BuildItem`].
-#[derive(Clone, Copy)]
-struct Bounds4 {
-    lo: [f32; 4],
-    hi: [f32; 4],
-}
-
-impl Bounds4 {
-    const EMPTY: Self = Self {
-        lo: [f32::INFINITY; 4],
-        hi: [f32::NEG_INFINITY; 4],
-    };
-
-    #[inline(always)]
-    fn grow(&mut self, lo: [f32; 4], hi: [f32; 4]) {
-        self.lo = min4(self.lo, lo);
-        self.hi = max4(self.hi, hi);
-    }
-
-    #[inline(always)]
-    fn union(mut self, o: &Self) -> Self {
-        self.grow(o.lo, o.hi);
-        self
-    }
-
-    /// The boxes and the centroid bounds of `items`, in one pass.
-    fn of(items: &[BuildItem]) -> (Self, Self) {
-        let (mut b, mut c) = (Self::EMPTY, Self::EMPTY);
-        for it in items {
-            b.grow(it.lo, it.hi);
-            let m = it.centroid();
-            c.grow(m, m);
-        }
-        (b, c)
-    }
-
-    /// Half the surface area, in `f64` (only compared, and in ratios).
-    #[inline]
-    fn half_area(&self) -> f64 {
-        if self.lo[0] > self.hi[0] {
-            return 0.0;
-        }
-        let e = [0, 1, 2].map(|k| self.hi[k] as f64 - self.lo[k] as f64);
-        e[0] * e[1] + e[1] * e[2] + e[2] * e[0]
-    }
-
-    #[inline]
-    fn to_box32(self) -> Box32 {
-        Box32 {
-            min: [self.lo[0], self.lo[1], self.lo[2]],
-            max: [self.hi[0], self.hi[1], self.hi[2]],
-        }
+    fn centroid(&self) -> Vec3 {
+        self.bounds.to_aabb().center()
     }
 }
 
@@ -288,7 +196,12 @@ impl Bvh {
     /// (SIMD lanes): the SAH charges a leaf one test per started block, so
     /// that it prefers leaves that fill their blocks.
     pub fn build_blocked(count: usize, block: usize, bounds_of: impl Fn(usize) -> Aabb) -> (Bvh, Vec<u32>) {
-        let mut items: Vec<BuildItem> = (0..count).map(|i| BuildItem::new(&bounds_of(i), i as u32)).collect();
+        let mut items: Vec<BuildItem> = (0..count)
+            .map(|i| BuildItem {
+                bounds: Box32::outward(&bounds_of(i)),
+                index: i as u32,
+            })
+            .collect();
         let mut bvh = Bvh {
             root: None,
             node_count: 0,
@@ -307,16 +220,8 @@ impl Bvh {
         let mut slots: Vec<MaybeUninit<Node>> = Vec::with_capacity(2 * items.len() - 1);
         // SAFETY: `MaybeUninit` needs no initialisation.
         unsafe { slots.set_len(2 * items.len() - 1) };
-        let (bounds, centroids) = Bounds4::of(&items);
-        let job = Subtree {
-            offset: 0,
-            depth: 0,
-            base: 0,
-            bounds,
-            centroids,
-        };
-        bvh.node_count = build_subtree(&mut items, &mut slots, job, block);
-        let order: Vec<u32> = items.iter().map(|it| it.index()).collect();
+        bvh.node_count = build_subtree(&mut items, 0, 0, &mut slots, 0, block);
+        let order: Vec<u32> = items.iter().map(|it| it.index).collect();
         drop(items);
         let tree = BuildTree { slots: &slots };
         bvh.root = Some(*tree.node(0));
@@ -957,26 +862,23 @@ impl RayBoxTest {
 pub const PARALLEL_BUILD: usize = 4096;
 
 /// Where to split `items` (sorted in place so that the first part comes
-/// first), with the bounds and centroid bounds of both parts, or `None`
-/// for a leaf. Binned SAH; a leaf is kept when it is cheaper than any
-/// split and holds at most `MAX_LEAF` primitives.
-fn split(items: &mut [BuildItem], job: &Subtree, block: usize) -> Option<(usize, [(Bounds4, Bounds4); 2])> {
+/// first), or `None` for a leaf. Binned SAH; a leaf is kept when it is
+/// cheaper than any split and holds at most `MAX_LEAF` primitives.
+fn split(items: &mut [BuildItem], bounds: &Aabb, depth: usize, block: usize) -> Option<usize> {
     let n = items.len();
-    if n <= 1 || job.depth + 1 >= MAX_DEPTH {
+    if n <= 1 || depth + 1 >= MAX_DEPTH {
         return None;
     }
-    let binning = Binning::new(&job.centroids);
-    let mid = match best_split(items, &binning, job.bounds.half_area(), block) {
+    let centroid_bounds = Aabb::from_points(items.iter().map(|it| it.centroid()));
+    let mid = match best_split(items, &centroid_bounds, bounds.surface_area(), block) {
         Some((axis, bin, cost)) if cost < n.div_ceil(block) as f64 || n > MAX_LEAF => {
-            partition(items, &binning, axis, bin)
+            partition(items, axis, bin, &centroid_bounds)
         }
         // All centroids coincide: split the list in half.
         None if n > MAX_LEAF => n / 2,
         _ => return None,
     };
-    let mid = if mid == 0 || mid == n { n / 2 } else { mid };
-    let (l, r) = items.split_at(mid);
-    Some((mid, [Bounds4::of(l), Bounds4::of(r)]))
+    Some(if mid == 0 || mid == n { n / 2 } else { mid })
 }
 
 /// The build's binary tree: slots of which the reachable ones are written.
@@ -1000,60 +902,41 @@ impl BuildTree<'_> {
     }
 }
 
-/// Where a subtree goes and what is known of it already.
-#[derive(Clone, Copy)]
-struct Subtree {
-    /// Position of its first primitive in the final array.
+/// Builds the subtree over `items` (whose first primitive will sit at
+/// `offset`) into `slots` (exactly `2 · items.len() − 1` of them, the first
+/// being global slot `base`): its root in the first slot, the left subtree
+/// right after it, the right subtree after the left one's share. Halves of
+/// at least `PARALLEL_BUILD` primitives build their halves in parallel. Returns the
+/// number of nodes made.
+fn build_subtree(
+    items: &mut [BuildItem],
     offset: usize,
     depth: usize,
-    /// Global index of its first slot.
+    slots: &mut [MaybeUninit<Node>],
     base: usize,
-    bounds: Bounds4,
-    centroids: Bounds4,
-}
-
-/// Builds the subtree over `items` into `slots` (exactly
-/// `2 · items.len() − 1` of them, the first being global slot `job.base`):
-/// its root in the first slot, the left subtree right after it, the right
-/// subtree after the left one's share. Halves of at least
-/// `PARALLEL_BUILD` primitives build their halves in parallel. Returns the
-/// number of nodes made.
-fn build_subtree(items: &mut [BuildItem], slots: &mut [MaybeUninit<Node>], job: Subtree, block: usize) -> usize {
+    block: usize,
+) -> usize {
     debug_assert_eq!(slots.len(), 2 * items.len() - 1);
-    let Some((mid, [(lb, lc), (rb, rc)])) = split(items, &job, block) else {
+    let bounds = items.iter().fold(Aabb::EMPTY, |b, it| b.union(it.bounds.to_aabb()));
+    let Some(mid) = split(items, &bounds, depth, block) else {
         slots[0] = MaybeUninit::new(Node {
-            bounds: job.bounds.to_box32(),
-            first: job.offset as u32,
+            bounds: Box32::outward(&bounds),
+            first: offset as u32,
             count: items.len() as u32,
         });
         return 1;
     };
-    let right_base = job.base + 2 * mid;
+    let right_base = base + 2 * mid;
     slots[0] = MaybeUninit::new(Node {
-        bounds: job.bounds.to_box32(),
+        bounds: Box32::outward(&bounds),
         first: right_base as u32,
         count: 0,
     });
     let parallel = items.len() >= PARALLEL_BUILD;
     let (l, r) = items.split_at_mut(mid);
     let (left_slots, right_slots) = slots[1..].split_at_mut(2 * mid - 1);
-    let depth = job.depth + 1;
-    let left = Subtree {
-        offset: job.offset,
-        depth,
-        base: job.base + 1,
-        bounds: lb,
-        centroids: lc,
-    };
-    let right = Subtree {
-        offset: job.offset + mid,
-        depth,
-        base: right_base,
-        bounds: rb,
-        centroids: rc,
-    };
-    let mut build_left = move || build_subtree(l, left_slots, left, block);
-    let mut build_right = move || build_subtree(r, right_slots, right, block);
+    let mut build_left = move || build_subtree(l, offset, depth + 1, left_slots, base + 1, block);
+    let mut build_right = move || build_subtree(r, offset + mid, depth + 1, right_slots, right_base, block);
     let (nl, nr) = if parallel {
         rayon::join(build_left, build_right)
     } else {
@@ -1062,126 +945,85 @@ fn build_subtree(items: &mut [BuildItem], slots: &mut [MaybeUninit<Node>], job: 
     1 + nl + nr
 }
 
-/// Maps centroids to bins along each axis: `(c − min) · BINS / extent`,
-/// in `f32` lanes (truncated, clamped to the last bin).
+/// Maps centroids to bins along each axis: `(c − min) · BINS / extent`.
 struct Binning {
-    min: [f32; 4],
-    scale: [f32; 4],
+    min: Vec3,
+    scale: Vec3,
 }
 
 impl Binning {
-    fn new(centroids: &Bounds4) -> Self {
-        let scale = lanes(|k| {
-            let e = centroids.hi[k] - centroids.lo[k];
-            if k < 3 && e > 0.0 {
-                BINS as f32 / e
-            } else {
-                0.0
-            }
-        });
+    fn new(centroids: &Aabb) -> Self {
+        let e = centroids.extent();
+        let s = |x: f64| if x > 0.0 { BINS as f64 / x } else { 0.0 };
         Self {
-            min: centroids.lo,
-            scale,
+            min: centroids.min,
+            scale: Vec3::new(s(e.x), s(e.y), s(e.z)),
         }
     }
 
-    /// The bins of `it` along the three axes (the fourth lane is 0).
     #[inline(always)]
-    fn bins(&self, it: &BuildItem) -> [u32; 4] {
-        let c = it.centroid();
-        // Clamped in f32 first (a NaN becomes 0), so that the conversion
-        // needs no saturation and all four lanes convert in one step.
-        let last = (BINS - 1) as f32;
-        let b = lanes(|k| {
-            let x = (c[k] - self.min[k]) * self.scale[k];
-            let x = if x > 0.0 { x } else { 0.0 };
-            if x < last {
-                x
-            } else {
-                last
-            }
-        });
-        // SAFETY: each lane is finite and in 0 ..= BINS − 1.
-        b.map(|x| unsafe { x.to_int_unchecked::<u32>() })
-    }
-
-    /// The bin of `it` along `axis` alone.
-    #[inline(always)]
-    fn bin(&self, it: &BuildItem, axis: usize) -> u32 {
-        let c = 0.5 * it.lo[axis] + 0.5 * it.hi[axis];
-        let x = (c - self.min[axis]) * self.scale[axis];
-        let x = if x > 0.0 { x } else { 0.0 };
-        let last = (BINS - 1) as f32;
-        let x = if x < last { x } else { last };
-        // SAFETY: finite and in 0 ..= BINS − 1.
-        unsafe { x.to_int_unchecked::<u32>() }
+    fn bin(&self, c: Vec3, axis: usize) -> usize {
+        (((c[axis] - self.min[axis]) * self.scale[axis]) as usize).min(BINS - 1)
     }
 }
 
 /// The cheapest binned SAH split: (axis, last bin of the left side, cost
 /// in units of primitive tests). One pass over the items fills the bins of
 /// all three axes.
-fn best_split(items: &[BuildItem], binning: &Binning, parent_area: f64, block: usize) -> Option<(usize, usize, f64)> {
-    debug_assert!(block.is_power_of_two());
-    // Tests a side of `n` primitives costs: one per started block.
-    let shift = block.trailing_zeros();
-    let tests = |n: u32| ((n + (block as u32 - 1)) >> shift) as f64;
-    let mut bin_bounds = [[Bounds4::EMPTY; BINS]; 3];
-    let mut bin_count = [[0u32; BINS]; 3];
+fn best_split(items: &[BuildItem], centroids: &Aabb, parent_area: f64, block: usize) -> Option<(usize, usize, f64)> {
+    let binning = Binning::new(centroids);
+    let mut bin_bounds = [[Aabb::EMPTY; BINS]; 3];
+    let mut bin_count = [[0usize; BINS]; 3];
     for it in items {
-        let b = binning.bins(it);
+        let bounds = it.bounds.to_aabb();
+        let c = bounds.center();
         for axis in 0..3 {
-            bin_bounds[axis][b[axis] as usize].grow(it.lo, it.hi);
-            bin_count[axis][b[axis] as usize] += 1;
+            let b = binning.bin(c, axis);
+            bin_bounds[axis][b] = bin_bounds[axis][b].union(bounds);
+            bin_count[axis][b] += 1;
         }
     }
-    // The least of area · tests summed over both sides; divided by the
-    // parent's area once, at the end.
     let mut best: Option<(usize, usize, f64)> = None;
     for axis in 0..3 {
         if binning.scale[axis] == 0.0 {
             continue;
         }
         let (bins, counts) = (&bin_bounds[axis], &bin_count[axis]);
-        // Sweep from the right to get the right side's cost of each split.
-        let mut right_cost = [0.0; BINS];
-        let mut right_count = [0u32; BINS];
-        // An empty bin changes neither side: it repeats its neighbour's
-        // split, so both sweeps skip it (small nodes fill few bins).
-        let (mut acc, mut cnt, mut cost) = (Bounds4::EMPTY, 0, 0.0);
+        // Sweep from the right to get the right-side areas and counts.
+        let mut right_area = [0.0; BINS];
+        let mut right_count = [0usize; BINS];
+        let (mut acc, mut cnt) = (Aabb::EMPTY, 0);
         for b in (1..BINS).rev() {
-            if counts[b] != 0 {
-                acc = acc.union(&bins[b]);
-                cnt += counts[b];
-                cost = acc.half_area() * tests(cnt);
-            }
-            right_cost[b] = cost;
+            acc = acc.union(bins[b]);
+            cnt += counts[b];
+            right_area[b] = acc.surface_area();
             right_count[b] = cnt;
         }
-        let (mut acc, mut cnt) = (Bounds4::EMPTY, 0);
+        let (mut acc, mut cnt) = (Aabb::EMPTY, 0);
         for b in 0..BINS - 1 {
-            if counts[b] == 0 {
-                continue;
-            }
-            acc = acc.union(&bins[b]);
+            acc = acc.union(bins[b]);
             cnt += counts[b];
-            if right_count[b + 1] == 0 {
+            if cnt == 0 || right_count[b + 1] == 0 {
                 continue;
             }
-            let cost = acc.half_area() * tests(cnt) + right_cost[b + 1];
+            let cost = TRAVERSAL_COST
+                + (acc.surface_area() * cnt.div_ceil(block) as f64
+                    + right_area[b + 1] * right_count[b + 1].div_ceil(block) as f64)
+                    / parent_area.max(f64::MIN_POSITIVE);
             if best.is_none_or(|(_, _, c)| cost < c) {
                 best = Some((axis, b, cost));
             }
         }
     }
-    best.map(|(axis, bin, cost)| (axis, bin, TRAVERSAL_COST + cost / parent_area.max(f64::MIN_POSITIVE)))
+    best
 }
 
 /// Moves items whose centroid bin is ≤ `bin` to the front; returns their count.
-fn partition(items: &mut [BuildItem], binning: &Binning, axis: usize, bin: usize) -> usize {
+fn partition(items: &mut [BuildItem], axis: usize, bin: usize, centroids: &Aabb) -> usize {
+    let binning = Binning::new(centroids);
     let mut i = 0;
     for j in 0..items.len() {
-        if binning.bin(&items[j], axis) as usize <= bin {
+        if binning.bin(items[j].centroid(), axis) <= bin {
             items.swap(i, j);
             i += 1;
         }
