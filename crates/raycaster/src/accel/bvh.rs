@@ -54,6 +54,14 @@ pub fn has_avx2() -> bool {
     has!("avx2") && has!("bmi1") && has!("popcnt")
 }
 
+/// [`has_avx2`] and FMA: what the mesh and sphere-set leaf tests are
+/// compiled for.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+pub fn has_avx2_fma() -> bool {
+    has_avx2() && std::arch::is_x86_feature_detected!("fma")
+}
+
 /// Children of one traversal node.
 const WIDTH: usize = 8;
 
@@ -1392,6 +1400,25 @@ mod node_test_tests {
         prop_oneof![0.0f32..3.0, Just(0.0f32)]
     }
 
+    /// The AVX2 ray setup equals the portable `lanes` bit for bit (where
+    /// the CPU has AVX2).
+    fn setups_agree(ray: &Ray, lanes: &RayLanes) -> Result<(), TestCaseError> {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2.
+            let wide = unsafe { RayLanes::new_avx2(ray) };
+            prop_assert_eq!(wide.near_plane, lanes.near_plane);
+            prop_assert_eq!(wide.far_plane, lanes.far_plane);
+            for axis in 0..3 {
+                prop_assert_eq!(wide.inv[axis].to_bits(), lanes.inv[axis].to_bits());
+                prop_assert_eq!(wide.origin_near[axis].to_bits(), lanes.origin_near[axis].to_bits());
+                prop_assert_eq!(wide.origin_far[axis].to_bits(), lanes.origin_far[axis].to_bits());
+            }
+        }
+        let _ = (ray, lanes);
+        Ok(())
+    }
+
     fn origin_component() -> impl Strategy<Value = f64> {
         prop_oneof![
             -1e3f64..1e3,
@@ -1426,18 +1453,7 @@ mod node_test_tests {
                 prop_assert!((lanes.origin_near[axis].min(lanes.origin_far[axis]) as f64) <= o);
                 prop_assert!((lanes.origin_near[axis].max(lanes.origin_far[axis]) as f64) >= o);
             }
-            #[cfg(target_arch = "x86_64")]
-            if std::arch::is_x86_feature_detected!("avx2") {
-                // SAFETY: the CPU has AVX2.
-                let wide = unsafe { RayLanes::new_avx2(&ray) };
-                prop_assert_eq!(wide.near_plane, lanes.near_plane);
-                prop_assert_eq!(wide.far_plane, lanes.far_plane);
-                for axis in 0..3 {
-                    prop_assert_eq!(wide.inv[axis].to_bits(), lanes.inv[axis].to_bits());
-                    prop_assert_eq!(wide.origin_near[axis].to_bits(), lanes.origin_near[axis].to_bits());
-                    prop_assert_eq!(wide.origin_far[axis].to_bits(), lanes.origin_far[axis].to_bits());
-                }
-            }
+            setups_agree(&ray, &lanes)?;
         }
 
         /// The AVX2 node test gives the same mask and entry distances,
@@ -1458,18 +1474,7 @@ mod node_test_tests {
             );
             let n = node(&boxes);
             let lanes = RayLanes::new(&ray);
-            #[cfg(target_arch = "x86_64")]
-            if std::arch::is_x86_feature_detected!("avx2") {
-                // SAFETY: the CPU has AVX2.
-                let wide = unsafe { RayLanes::new_avx2(&ray) };
-                prop_assert_eq!(wide.near_plane, lanes.near_plane);
-                prop_assert_eq!(wide.far_plane, lanes.far_plane);
-                for axis in 0..3 {
-                    prop_assert_eq!(wide.inv[axis].to_bits(), lanes.inv[axis].to_bits());
-                    prop_assert_eq!(wide.origin_near[axis].to_bits(), lanes.origin_near[axis].to_bits());
-                    prop_assert_eq!(wide.origin_far[axis].to_bits(), lanes.origin_far[axis].to_bits());
-                }
-            }
+            setups_agree(&ray, &lanes)?;
             let t = lanes.t_max(t_max);
             let (mask, near) = lanes.entries(&n, t);
             // Unused lanes are never met.

@@ -371,17 +371,12 @@ mod dispatch {
     mesh_walks!(closest_avx2, occluded_avx2, walk_avx2, closest_avx2, any_avx2, #[target_feature(enable = "avx2,fma,bmi1,popcnt")]);
 
     #[cfg(target_arch = "x86_64")]
-    #[inline(always)]
-    fn has_avx2() -> bool {
-        use std::arch::is_x86_feature_detected as has;
-        // Every CPU with AVX2 has the others too; checked all the same.
-        has!("avx2") && has!("fma") && has!("bmi1") && has!("popcnt")
-    }
+    use crate::accel::bvh::has_avx2_fma;
 
     #[inline]
     pub fn closest(mesh: &Mesh, ray: &Ray) -> Option<Candidate> {
         #[cfg(target_arch = "x86_64")]
-        if has_avx2() {
+        if has_avx2_fma() {
             // SAFETY: the CPU has the features `closest_avx2` is compiled for.
             return unsafe { closest_avx2(mesh, ray) };
         }
@@ -391,7 +386,7 @@ mod dispatch {
     #[inline]
     pub fn occluded(mesh: &Mesh, ray: &Ray) -> bool {
         #[cfg(target_arch = "x86_64")]
-        if has_avx2() {
+        if has_avx2_fma() {
             // SAFETY: as above.
             return unsafe { occluded_avx2(mesh, ray) };
         }

@@ -107,8 +107,8 @@ impl SphereStore {
 /// `Sphere::closest_root` computes (see the module docs; the ray's
 /// direction must not be zero, which `closest_root` rejects up front).
 ///
-/// # Safety
-/// The CPU must have AVX2.
+/// A safe function with target features: callable only from code compiled
+/// for AVX2 and FMA, or through `unsafe` where the CPU has them.
 #[inline]
 #[target_feature(enable = "avx2")]
 pub fn closest_roots4(s: &Lanes4, ray: &Ray, lanes: usize) -> (u32, [f64; 4]) {

@@ -22,6 +22,8 @@
 //! solved once more, for that sphere alone.
 
 use super::{Candidate, Shape, Sphere};
+#[cfg(target_arch = "x86_64")]
+use crate::accel::bvh::has_avx2_fma;
 use crate::accel::Bvh;
 use crate::geometry::{Aabb, Hit, Ray};
 use crate::math::Vec3;
@@ -60,13 +62,6 @@ impl Default for SphereStore {
             values: Vec::new(),
         }
     }
-}
-
-/// Whether the CPU has what the four-sphere test is compiled for.
-#[cfg(target_arch = "x86_64")]
-#[inline(always)]
-fn has_avx2_fma() -> bool {
-    crate::accel::bvh::has_avx2() && std::arch::is_x86_feature_detected!("fma")
 }
 
 /// `10^k`, exact (`k` at most `MAX_DECIMALS`).
