@@ -108,7 +108,7 @@ impl SphereStore {
 /// direction must not be zero, which `closest_root` rejects up front).
 ///
 /// A safe function with target features: callable only from code compiled
-/// for AVX2 and FMA, or through `unsafe` where the CPU has them.
+/// for AVX2, or through `unsafe` where the CPU has it.
 #[inline]
 #[target_feature(enable = "avx2")]
 pub fn closest_roots4(s: &Lanes4, ray: &Ray, lanes: usize) -> (u32, [f64; 4]) {
