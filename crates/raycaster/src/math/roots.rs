@@ -201,8 +201,10 @@ fn normalized<const N: usize>(c: [f64; N]) -> [f64; N] {
     if largest == 0.0 || !largest.is_finite() {
         return c;
     }
-    let exponent = (largest.log2().floor() as i32).clamp(-1020, 1020);
-    let scale = 2f64.powi(-exponent);
+    // The binary exponent from the bits (no libm call); subnormals count
+    // as the smallest normal exponent, which the clamp then keeps.
+    let exponent = (((largest.to_bits() >> 52) & 0x7ff) as i32 - 1023).clamp(-1020, 1020);
+    let scale = f64::from_bits(((1023 - exponent) as u64) << 52);
     c.map(|x| x * scale)
 }
 
@@ -318,11 +320,13 @@ fn each_root_on_monotone_pieces(c: &[f64], crit: &[f64], lo: f64, hi: f64, mut e
     }
 }
 
-/// Most iterations of [`bracketed_newton`]. Its bisection ([`split`]), done
-/// at least every third step, first halves the exponent range (at most 11
-/// splits for any `f64` bracket), then the mantissa (at most 53 more), so
-/// 3 × 64 steps reach the last ulp; Newton steps converge quadratically
-/// once close, in a handful of steps.
+/// Most iterations of [`bracketed_newton`], a cap that only pathological
+/// brackets reach. Its bisection ([`split`]) first halves the exponent
+/// range (at most 11 splits for any `f64` bracket), then the mantissa (at
+/// most 53 more); every Newton step in between is less than 0.4 of the
+/// step before, and near a simple root they converge quadratically, in a
+/// handful of steps. At the cap the current point, inside the bracket, is
+/// returned.
 const MAX_ITERATIONS: usize = 200;
 
 /// A point strictly inside `(a, b)` (a < b) that halves the bracket: 0 when
@@ -347,14 +351,15 @@ fn split(a: f64, b: f64) -> f64 {
 /// The root of `c` in `(a, b)`, where `c` has sign `sign_a` (±1) at `a` and
 /// the opposite sign at `b`: Newton's method kept inside the shrinking
 /// bracket, with a bisection whenever a Newton step would leave it or would
-/// not at least halve the previous step (so the bracket shrinks at least
-/// geometrically), and a bisection every third step in any case. Stops when
-/// the step falls below an ulp or the bracket cannot shrink further.
+/// not be less than 0.4 of the previous step (so steps shrink at least
+/// geometrically: no forced bisection slows the quadratic convergence near
+/// the root). Stops when the step falls below an ulp or the bracket cannot
+/// shrink further.
 fn bracketed_newton(c: &[f64], mut a: f64, mut b: f64, sign_a: i8) -> f64 {
     let rising = sign_a < 0;
     let mut x = split(a, b);
     let mut last_step = b - a;
-    for i in 0..MAX_ITERATIONS {
+    for _ in 0..MAX_ITERATIONS {
         let (p, dp, _) = horner(c, x);
         if p == 0.0 {
             return x;
@@ -371,9 +376,12 @@ fn bracketed_newton(c: &[f64], mut a: f64, mut b: f64, sign_a: i8) -> f64 {
         if inside && (newton - x).abs() <= 2.0 * f64::EPSILON * x.abs() {
             return newton;
         }
-        // Every third step splits regardless: far from a root Newton may
-        // creep (halving x each step on t⁴), and the split bounds the count.
-        let step_ok = i % 3 != 2 && inside && (2.0 * (newton - x)).abs() <= last_step.abs();
+        // A Newton step not well below half the one before is replaced by
+        // a split: Newton creeping far from a root (halving x each step
+        // where a t² term dominates, 3/4 of it on t⁴) would otherwise take
+        // hundreds of steps. Near a simple root Newton converges
+        // quadratically and passes this test; no forced splits there.
+        let step_ok = inside && (newton - x).abs() <= 0.4 * last_step.abs();
         let next = if step_ok { newton } else { split(a, b) };
         last_step = next - x;
         if next == x || next <= a || next >= b {

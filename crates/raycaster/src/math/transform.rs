@@ -43,6 +43,18 @@ impl Transform {
         })
     }
 
+    /// `(scale, translation)` when the transform is exactly a positive
+    /// per-axis scale followed by a translation (no rotation, shear or
+    /// mirror): what a shape can absorb into its own parameters.
+    pub fn as_scale_and_translation(&self) -> Option<(Vec3, Vec3)> {
+        let m = &self.world_from_object;
+        let (x, y, z, w) = (m.x_axis, m.y_axis, m.z_axis, m.w_axis);
+        let diagonal = x.y == 0.0 && x.z == 0.0 && y.x == 0.0 && y.z == 0.0 && z.x == 0.0 && z.y == 0.0;
+        let affine = x.w == 0.0 && y.w == 0.0 && z.w == 0.0 && w.w == 1.0;
+        let scale = Vec3::new(x.x, y.y, z.z);
+        (diagonal && affine && scale.min_element() > 0.0 && scale.is_finite()).then_some((scale, w.truncate()))
+    }
+
     /// Maps a point from object to world space.
     #[inline]
     pub fn point_to_world(&self, p: Vec3) -> Vec3 {

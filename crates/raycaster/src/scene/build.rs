@@ -11,9 +11,10 @@ use crate::camera::Camera;
 use crate::math::{Transform, Vec2, Vec3};
 use crate::shading::{Light, Material, Texture};
 use crate::shapes::polygon::PolygonAttributes;
+use crate::shapes::transformed::place;
 use crate::shapes::{
     AaBox, BezierPatches, Cone, Cylinder, Implicit, Plane, Polygon, Quadric, Shape, Sphere, SphereSet, SphereStore,
-    Superquadric, Surface, Torus, Transformed, Triangle, VertexAttributes,
+    Superquadric, Surface, Torus, Triangle, VertexAttributes,
 };
 use glam::DMat4;
 use std::borrow::Cow;
@@ -418,7 +419,7 @@ fn primitive_count(s: &Surface) -> u32 {
 /// `s` under `t`, when there is one.
 fn placed_surface(s: Surface, t: Option<Transform>) -> Surface {
     match t {
-        Some(t) => Surface::Transformed(Box::new(Transformed::new(s, t))),
+        Some(t) => place(s, t),
         None => s,
     }
 }
@@ -611,17 +612,14 @@ fn surface(obj: &ObjectDesc) -> Result<Surface, String> {
         ShapeDesc::Ellipsoid { center, radii } => {
             let m = DMat4::from_translation(v3(*center)) * DMat4::from_scale(v3(*radii));
             let t = Transform::from_matrix(m).ok_or("radii must be positive")?;
-            Surface::Transformed(Box::new(Transformed::new(
-                Surface::Sphere(Sphere::new(Vec3::ZERO, 1.0)),
-                t,
-            )))
+            place(Surface::Sphere(Sphere::new(Vec3::ZERO, 1.0)), t)
         }
     };
     if obj.transform.is_empty() {
         return Ok(s);
     }
     let t = transform(&obj.transform)?;
-    Ok(Surface::Transformed(Box::new(Transformed::new(s, t))))
+    Ok(place(s, t))
 }
 
 /// The sphere set of a point cloud: the file's radii, or `radius` for all.

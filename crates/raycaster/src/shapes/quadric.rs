@@ -73,6 +73,37 @@ impl Quadric {
         })
     }
 
+    /// The same surface under `x ↦ scale·x + offset` (`scale` > 0 per
+    /// axis): `f'(y) = f(y/scale)` about the moved centre, so each
+    /// coefficient is divided by the scales of its variables, and the box
+    /// scales and moves with it. (u, v) stay the same fractions of the box.
+    pub fn scaled_and_moved(&self, scale: Vec3, offset: Vec3) -> Quadric {
+        let s = [scale.x, scale.y, scale.z];
+        let q = &self.local;
+        // Variables of each coefficient: x², y², z², xy, xz, yz, x, y, z, 1.
+        let divisor = [
+            s[0] * s[0],
+            s[1] * s[1],
+            s[2] * s[2],
+            s[0] * s[1],
+            s[0] * s[2],
+            s[1] * s[2],
+            s[0],
+            s[1],
+            s[2],
+            1.0,
+        ];
+        let mut local = [0.0; 10];
+        for i in 0..10 {
+            local[i] = q[i] / divisor[i];
+        }
+        Quadric {
+            local,
+            center: self.center * scale + offset,
+            bounds: Aabb::new(self.bounds.min * scale + offset, self.bounds.max * scale + offset),
+        }
+    }
+
     /// The nearest root in the ray's interval inside the box: `(t, u,
     /// local origin, a)`, with the hit at `origin + u·dir` relative to the
     /// centre.

@@ -4,7 +4,10 @@
 //! `f(p) = (|p|² + R² − r²)² − 4R²(x² + z²)`, solid where `f < 0`.
 //!
 //! Method: the ray is clipped to the bounding box first (most rays stop
-//! there); its origin is moved to where the clipped interval starts (the
+//! there), then culled when the clipped segment stays outside the cylinder
+//! `ρ = R + r` or inside the hole `ρ < R − r` (ρ² is a convex quadratic
+//! along the ray; radii widened by 1e-9 of `R + r`, so no segment that
+//! reaches the tube is culled); its origin is moved to where the clipped interval starts (the
 //! box entry or `t_min`), its direction normalised and lengths divided by
 //! `R + r`, so the quartic's coefficients are of order 1 whatever the
 //! torus's size, its distance from the ray origin or the direction's
@@ -158,8 +161,15 @@ struct LocalRay {
 }
 
 impl LocalRay {
+    /// The ray in the solve's units, or `None` when it misses the box or
+    /// is culled by [`Self::misses_between_cylinders`].
     #[inline]
     fn new(torus: &Torus, ray: &Ray) -> Option<Self> {
+        Self::unculled(torus, ray).filter(|local| !local.misses_between_cylinders(torus))
+    }
+
+    #[inline]
+    fn unculled(torus: &Torus, ray: &Ray) -> Option<Self> {
         let len = ray.dir.length();
         if !(len > 0.0 && len.is_finite()) {
             return None;
@@ -173,6 +183,31 @@ impl LocalRay {
             dir: ray.dir / len,
             u_end: (hi - lo) * len / size,
         })
+    }
+
+    /// True when the segment provably misses the torus because it stays
+    /// outside the cylinder `ρ = R + r` or inside the hole `ρ < R − r` (ρ
+    /// the distance from the axis): most rays that cross the box but not
+    /// the tube, settled without the quartic. `ρ²` is a convex quadratic
+    /// along the ray, so its minimum over the segment is at the vertex or
+    /// an end and its maximum at an end. The radii are widened by 1e-9 (in
+    /// units of `R + r`, a million times the rounding of these few
+    /// operations), so no segment that touches the tube is rejected.
+    #[inline]
+    fn misses_between_cylinders(&self, torus: &Torus) -> bool {
+        const SLACK: f64 = 1e-9;
+        let (o, d) = (self.origin, self.dir);
+        let a = d.x * d.x + d.z * d.z;
+        let b = o.x * d.x + o.z * d.z;
+        let rho2 = |u: f64| (o.x + u * d.x).powi(2) + (o.z + u * d.z).powi(2);
+        let (at_start, at_end) = (rho2(0.0), rho2(self.u_end));
+        let hole = (torus.major - torus.minor) / torus.size() - SLACK;
+        if hole > 0.0 && at_start < hole * hole && at_end < hole * hole {
+            return true;
+        }
+        let vertex = if a > 0.0 { (-b / a).clamp(0.0, self.u_end) } else { 0.0 };
+        let nearest = at_start.min(at_end).min(rho2(vertex));
+        nearest > (1.0 + SLACK) * (1.0 + SLACK)
     }
 
     #[inline]
@@ -201,9 +236,11 @@ impl LocalRay {
         let d_xz = d.x * d.x + d.z * d.z;
         let od_xz = o.x * d.x + o.z * d.z;
         // f(o) factored: (d₁ − r)(d₁ + r)(d₂ − r)(d₂ + r).
-        let rho = o.x.hypot(o.z);
+        // Plain square roots, not `hypot`: these coordinates are of order
+        // 1 here (no overflow or underflow), and `hypot` is a libm call.
+        let rho = (o.x * o.x + o.z * o.z).sqrt();
         let tube = |radial: f64| {
-            let dist = radial.hypot(o.y);
+            let dist = (radial * radial + o.y * o.y).sqrt();
             (dist - small) * (dist + small)
         };
         [
@@ -291,6 +328,50 @@ mod tests {
         );
         assert!(close(h.geometric_normal, g.normalize(), 1e-9), "{h:?} vs {g}");
         assert!(h.uv.x >= 0.0 && h.uv.x < 1.0 && h.uv.y >= 0.0 && h.uv.y < 1.0);
+    }
+
+    /// Rays through points of the surface (on the outer and inner
+    /// equators, the top circle and anywhere), in random directions, many
+    /// of them nearly tangent: the cylinder cull keeps every one, so the
+    /// quartic still sees the root.
+    #[test]
+    fn the_cylinder_cull_keeps_every_ray_through_the_surface() {
+        let mut rng = crate::render::sampling::PixelRng::from_state(7);
+        let mut uniform = |lo: f64, hi: f64| lo + (hi - lo) * rng.next_f64();
+        let mut kept = 0;
+        for (big, small) in [(2.0, 0.5), (1.0, 1e-3), (0.5, 2.0), (1.0, 1.0), (1e4, 3e3)] {
+            let t = Torus::new(big, small);
+            for i in 0..20000 {
+                let theta = uniform(0.0, TAU);
+                let phi = match i % 4 {
+                    0 => 0.0,
+                    1 => std::f64::consts::PI,
+                    2 => std::f64::consts::FRAC_PI_2,
+                    _ => uniform(0.0, TAU),
+                };
+                let radial = Vec3::new(theta.sin(), 0.0, theta.cos());
+                let p = (big + small * phi.cos()) * radial + Vec3::new(0.0, small * phi.sin(), 0.0);
+                let dir = Vec3::new(uniform(-1.0, 1.0), uniform(-1.0, 1.0), uniform(-1.0, 1.0));
+                if dir.length() < 1e-3 {
+                    continue;
+                }
+                let ray = Ray::new(p - 3.0 * t.size() * dir.normalize(), dir);
+                if let Some(local) = LocalRay::unculled(&t, &ray) {
+                    assert!(!local.misses_between_cylinders(&t), "R = {big}, r = {small}, {ray:?}");
+                    kept += 1;
+                }
+            }
+        }
+        assert!(kept > 90000, "{kept}");
+        // And it does cull: a ray down the hole, one past the rim's corner.
+        let t = ring();
+        let down_the_hole = LocalRay::unculled(&t, &Ray::new(Vec3::new(0.3, 5.0, 0.2), -Vec3::Y)).unwrap();
+        assert!(down_the_hole.misses_between_cylinders(&t));
+        let corner = LocalRay::unculled(&t, &Ray::new(Vec3::new(2.4, 0.0, -5.0), Vec3::new(0.0, 0.0, 1.0)));
+        assert!(corner.is_some_and(|l| !l.misses_between_cylinders(&t)));
+        let past_corner = Ray::new(Vec3::new(-2.6, 0.0, 7.4), Vec3::new(1.0, 0.0, -1.0));
+        let local = LocalRay::unculled(&t, &past_corner).unwrap();
+        assert!(local.misses_between_cylinders(&t));
     }
 
     #[test]

@@ -6,7 +6,7 @@
 //! inverse transpose. The error bound is the object-space bound grown by
 //! the transform's largest row sum, plus the rounding of the mapping itself.
 
-use super::{Candidate, Shape, Surface};
+use super::{Candidate, Shape, Sphere, Surface};
 use crate::geometry::{Aabb, Hit, Ray};
 use crate::math::{max_abs, Transform, Vec3, ERROR_SCALE};
 
@@ -41,6 +41,24 @@ impl Transformed {
     fn to_world(&self, hit: Hit) -> Hit {
         hit_to_world(&self.transform, self.gain, hit)
     }
+}
+
+/// `inner` placed by `transform`: the shape itself, rescaled and moved,
+/// when it can absorb the transform exactly enough (a sphere under a
+/// uniform scale and a translation, a quadric under a per-axis scale and a
+/// translation), which spares every ray the mapping into object space;
+/// otherwise a [`Transformed`].
+pub fn place(inner: Surface, transform: Transform) -> Surface {
+    if let Some((scale, offset)) = transform.as_scale_and_translation() {
+        match &inner {
+            Surface::Sphere(s) if scale.x == scale.y && scale.y == scale.z => {
+                return Surface::Sphere(Sphere::new(s.center * scale + offset, s.radius * scale.x));
+            }
+            Surface::Quadric(q) => return Surface::Quadric(Box::new(q.scaled_and_moved(scale, offset))),
+            _ => {}
+        }
+    }
+    Surface::Transformed(Box::new(Transformed::new(inner, transform)))
 }
 
 /// The world box around object-space box `b` under `t` (infinite stays infinite).
@@ -115,8 +133,58 @@ impl Shape for Transformed {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::shapes::Sphere;
     use glam::DMat4;
+
+    /// A sphere under a uniform scale and a quadric under a per-axis scale
+    /// are baked into the shape; they hit where the transformed shape does,
+    /// with the same normals and (u, v). Rotations and mirrors stay wrapped.
+    #[test]
+    fn placed_shapes_absorb_scales_and_translations() {
+        use crate::shapes::Quadric;
+        let uniform = DMat4::from_translation(Vec3::new(-8.775, 0.5, 3.1)) * DMat4::from_scale(Vec3::splat(0.37));
+        let axes = DMat4::from_translation(Vec3::new(4.0, -2.0, 1e3)) * DMat4::from_scale(Vec3::new(0.5, 3.0, 1.7));
+        let sphere = Surface::Sphere(Sphere::new(Vec3::new(0.2, -0.1, 0.3), 0.9));
+        let bounds = Aabb::new(Vec3::splat(-0.9), Vec3::new(0.9, 0.7, 0.9));
+        let hyperboloid = Quadric::new([1.0, -1.0, 1.0, 0.2, 0.0, -0.3, 0.1, 0.0, 0.0, -0.2], bounds).unwrap();
+        let quadric = Surface::Quadric(Box::new(hyperboloid));
+        let cases = [
+            (sphere.clone(), uniform),
+            (quadric.clone(), uniform),
+            (quadric.clone(), axes),
+        ];
+        let mut rng = crate::render::sampling::PixelRng::from_state(3);
+        let mut hits = 0;
+        for (shape, m) in cases {
+            let t = Transform::from_matrix(m).unwrap();
+            let baked = place(shape.clone(), t);
+            assert!(!matches!(baked, Surface::Transformed(_)));
+            let wrapped = Transformed::new(shape, t);
+            let b = wrapped.bounds();
+            for _ in 0..4000 {
+                let mut pick = |lo: f64, hi: f64| lo + (hi - lo) * rng.next_f64();
+                let target = Vec3::new(pick(b.min.x, b.max.x), pick(b.min.y, b.max.y), pick(b.min.z, b.max.z));
+                let origin = target + Vec3::new(pick(-5.0, 5.0), pick(-5.0, 5.0), pick(-5.0, 5.0));
+                let ray = Ray::new(origin, (target - origin).normalize());
+                let (x, y) = (baked.intersect(&ray), wrapped.intersect(&ray));
+                assert_eq!(x.is_some(), y.is_some(), "{ray:?}");
+                if let (Some(x), Some(y)) = (x, y) {
+                    hits += 1;
+                    assert!((x.t - y.t).abs() <= 1e-9 * x.t.max(1.0), "{} vs {}", x.t, y.t);
+                    assert!((x.geometric_normal - y.geometric_normal).length() < 1e-9);
+                    assert!((x.uv - y.uv).length() < 1e-9);
+                }
+            }
+        }
+        assert!(hits > 3000, "{hits}");
+        let turned = DMat4::from_rotation_y(0.3) * DMat4::from_scale(Vec3::splat(2.0));
+        let mirrored = DMat4::from_scale(Vec3::new(-1.0, 1.0, 1.0));
+        for m in [turned, mirrored] {
+            let placed = place(quadric.clone(), Transform::from_matrix(m).unwrap());
+            assert!(matches!(placed, Surface::Transformed(_)));
+        }
+        let stretched = Transform::from_matrix(DMat4::from_scale(Vec3::new(1.0, 2.0, 1.0))).unwrap();
+        assert!(matches!(place(sphere, stretched), Surface::Transformed(_)));
+    }
 
     #[test]
     fn scaled_sphere_is_an_ellipsoid_with_correct_normals() {
