@@ -34,6 +34,23 @@ const TRAVERSAL_COST: f64 = 1.0;
 /// Largest leaf the SAH may choose to keep.
 const MAX_LEAF: usize = 8;
 
+/// What the SAH charges for a leaf.
+#[derive(Clone, Copy, Debug)]
+pub struct LeafCost {
+    /// Primitives tested together (SIMD lanes): one test per started block.
+    pub block: usize,
+    /// One test's cost, in traversal steps (a step tests one box).
+    pub test: f64,
+}
+
+impl LeafCost {
+    /// The cost of a leaf of `n` primitives.
+    #[inline]
+    fn leaf(&self, n: usize) -> f64 {
+        n.div_ceil(self.block) as f64 * self.test
+    }
+}
+
 #[derive(Clone, Copy, Debug)]
 struct Node {
     bounds: Box32,
@@ -204,6 +221,13 @@ impl Bvh {
     /// (SIMD lanes): the SAH charges a leaf one test per started block, so
     /// that it prefers leaves that fill their blocks.
     pub fn build_blocked(count: usize, block: usize, bounds_of: impl Fn(usize) -> Aabb) -> (Bvh, Vec<u32>) {
+        Self::build_costed(count, LeafCost { block, test: 1.0 }, bounds_of)
+    }
+
+    /// Like [`Bvh::build_with`], with the leaf cost model `cost`: for
+    /// primitives much dearer to test than a box (a torus, an implicit
+    /// surface), the SAH then keeps fewer of them per leaf.
+    pub fn build_costed(count: usize, cost: LeafCost, bounds_of: impl Fn(usize) -> Aabb) -> (Bvh, Vec<u32>) {
         let mut items: Vec<BuildItem> = (0..count)
             .map(|i| BuildItem {
                 bounds: Box32::outward(&bounds_of(i)),
@@ -228,7 +252,7 @@ impl Bvh {
         let mut slots: Vec<MaybeUninit<Node>> = Vec::with_capacity(2 * items.len() - 1);
         // SAFETY: `MaybeUninit` needs no initialisation.
         unsafe { slots.set_len(2 * items.len() - 1) };
-        bvh.node_count = build_subtree(&mut items, 0, 0, &mut slots, 0, block);
+        bvh.node_count = build_subtree(&mut items, 0, 0, &mut slots, 0, cost);
         let order: Vec<u32> = items.iter().map(|it| it.index).collect();
         drop(items);
         let tree = BuildTree { slots: &slots };
@@ -872,14 +896,14 @@ pub const PARALLEL_BUILD: usize = 4096;
 /// Where to split `items` (sorted in place so that the first part comes
 /// first), or `None` for a leaf. Binned SAH; a leaf is kept when it is
 /// cheaper than any split and holds at most `MAX_LEAF` primitives.
-fn split(items: &mut [BuildItem], bounds: &Aabb, depth: usize, block: usize) -> Option<usize> {
+fn split(items: &mut [BuildItem], bounds: &Aabb, depth: usize, cost: LeafCost) -> Option<usize> {
     let n = items.len();
     if n <= 1 || depth + 1 >= MAX_DEPTH {
         return None;
     }
     let centroid_bounds = Aabb::from_points(items.iter().map(|it| it.centroid()));
-    let mid = match best_split(items, &centroid_bounds, bounds.surface_area(), block) {
-        Some((axis, bin, cost)) if cost < n.div_ceil(block) as f64 || n > MAX_LEAF => {
+    let mid = match best_split(items, &centroid_bounds, bounds.surface_area(), cost) {
+        Some((axis, bin, split_cost)) if split_cost < cost.leaf(n) || n > MAX_LEAF => {
             partition(items, axis, bin, &centroid_bounds)
         }
         // All centroids coincide: split the list in half.
@@ -922,11 +946,11 @@ fn build_subtree(
     depth: usize,
     slots: &mut [MaybeUninit<Node>],
     base: usize,
-    block: usize,
+    cost: LeafCost,
 ) -> usize {
     debug_assert_eq!(slots.len(), 2 * items.len() - 1);
     let bounds = items.iter().fold(Aabb::EMPTY, |b, it| b.union(it.bounds.to_aabb()));
-    let Some(mid) = split(items, &bounds, depth, block) else {
+    let Some(mid) = split(items, &bounds, depth, cost) else {
         slots[0] = MaybeUninit::new(Node {
             bounds: Box32::outward(&bounds),
             first: offset as u32,
@@ -943,8 +967,8 @@ fn build_subtree(
     let parallel = items.len() >= PARALLEL_BUILD;
     let (l, r) = items.split_at_mut(mid);
     let (left_slots, right_slots) = slots[1..].split_at_mut(2 * mid - 1);
-    let mut build_left = move || build_subtree(l, offset, depth + 1, left_slots, base + 1, block);
-    let mut build_right = move || build_subtree(r, offset + mid, depth + 1, right_slots, right_base, block);
+    let mut build_left = move || build_subtree(l, offset, depth + 1, left_slots, base + 1, cost);
+    let mut build_right = move || build_subtree(r, offset + mid, depth + 1, right_slots, right_base, cost);
     let (nl, nr) = if parallel {
         rayon::join(build_left, build_right)
     } else {
@@ -978,7 +1002,7 @@ impl Binning {
 /// The cheapest binned SAH split: (axis, last bin of the left side, cost
 /// in units of primitive tests). One pass over the items fills the bins of
 /// all three axes.
-fn best_split(items: &[BuildItem], centroids: &Aabb, parent_area: f64, block: usize) -> Option<(usize, usize, f64)> {
+fn best_split(items: &[BuildItem], centroids: &Aabb, parent_area: f64, leaf: LeafCost) -> Option<(usize, usize, f64)> {
     let binning = Binning::new(centroids);
     let mut bin_bounds = [[Aabb::EMPTY; BINS]; 3];
     let mut bin_count = [[0usize; BINS]; 3];
@@ -1015,8 +1039,7 @@ fn best_split(items: &[BuildItem], centroids: &Aabb, parent_area: f64, block: us
                 continue;
             }
             let cost = TRAVERSAL_COST
-                + (acc.surface_area() * cnt.div_ceil(block) as f64
-                    + right_area[b + 1] * right_count[b + 1].div_ceil(block) as f64)
+                + (acc.surface_area() * leaf.leaf(cnt) + right_area[b + 1] * leaf.leaf(right_count[b + 1]))
                     / parent_area.max(f64::MIN_POSITIVE);
             if best.is_none_or(|(_, _, c)| cost < c) {
                 best = Some((axis, b, cost));
@@ -1046,6 +1069,33 @@ mod tests {
     use crate::shapes::{AaBox, Shape, Sphere};
 
     /// Spheres on a jittered grid; the BVH must agree with a plain loop.
+    #[test]
+    fn dearer_tests_make_smaller_leaves() {
+        // Clusters of 6 overlapping boxes: with cheap tests the SAH keeps a
+        // cluster in one leaf; with tests 20 times dearer it splits them.
+        let bounds: Vec<_> = (0..600)
+            .map(|i| {
+                let c = Vec3::new((i / 6) as f64 * 3.0, 0.0, 0.0) + Vec3::splat((i % 6) as f64 * 0.02);
+                Aabb::new(c - Vec3::splat(0.5), c + Vec3::splat(0.5))
+            })
+            .collect();
+        let largest_leaf = |test: f64| {
+            let (bvh, _) = Bvh::build_costed(bounds.len(), LeafCost { block: 1, test }, |i| bounds[i]);
+            let mut largest = 0;
+            for i in 0..200 {
+                let o = Vec3::new(i as f64 * 1.5 + 0.1, 0.05, -10.0);
+                let mut r = Ray::new(o, Vec3::Z);
+                bvh.traverse_leaves(&mut r, false, |_, count, _| {
+                    largest = largest.max(count);
+                    false
+                });
+            }
+            largest
+        };
+        let (cheap, dear) = (largest_leaf(1.0), largest_leaf(20.0));
+        assert!(cheap >= 6 && dear < cheap, "{cheap} vs {dear}");
+    }
+
     #[test]
     fn padded_leaves_start_on_blocks_and_keep_every_primitive_once() {
         let mut s = 99u64;

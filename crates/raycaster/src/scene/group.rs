@@ -3,6 +3,7 @@
 //! instances (the lower level of a two-level BVH).
 
 use super::SurfaceTag;
+use crate::accel::bvh::LeafCost;
 use crate::accel::Bvh;
 use crate::geometry::{Aabb, Hit, Ray};
 use crate::shading::Material;
@@ -29,7 +30,15 @@ impl Group {
     /// Builds the BVH over the bounded surfaces (in the current rayon pool)
     /// and keeps them in its order.
     pub fn new(bounded: Vec<(Surface, SurfaceTag)>, unbounded: Vec<(Surface, SurfaceTag)>) -> Group {
-        let (bvh, order) = Bvh::build_with(bounded.len(), |i| bounded[i].0.bounds());
+        // The SAH charges each leaf the group's mean test cost: one number
+        // for the whole tree, so scenes of one kind of surface get the tree
+        // their kind calls for (spheres and polygons: the plain SAH).
+        let mean_cost = bounded.iter().map(|(s, _)| s.test_cost()).sum::<f64>() / bounded.len().max(1) as f64;
+        let cost = LeafCost {
+            block: 1,
+            test: mean_cost,
+        };
+        let (bvh, order) = Bvh::build_costed(bounded.len(), cost, |i| bounded[i].0.bounds());
         let mut slots: Vec<Option<(Surface, SurfaceTag)>> = bounded.into_iter().map(Some).collect();
         let (surfaces, tags) = order
             .iter()

@@ -178,6 +178,28 @@ pub enum Surface {
     Torus(Torus),
 }
 
+impl Surface {
+    /// Rough cost of one ray test against this surface, in sphere tests
+    /// (instructions per test measured with callgrind on the surface
+    /// scenes of examples/surfaces, rounded): what the scene BVH's SAH
+    /// charges per primitive, so that dear surfaces get leaves of their own.
+    pub fn test_cost(&self) -> f64 {
+        match self {
+            Surface::Sphere(_) | Surface::Plane(_) | Surface::Triangle(_) | Surface::Polygon(_) | Surface::Box(_) => {
+                1.0
+            }
+            Surface::Cylinder(_) | Surface::Cone(_) => 1.5,
+            Surface::Quadric(_) => 2.0,
+            Surface::Torus(_) => 5.0,
+            Surface::Superquadric(_) => 20.0,
+            Surface::Implicit(_) => 50.0,
+            // A BVH walk of their own.
+            Surface::Mesh(_) | Surface::Spheres(_) | Surface::Patches(_) | Surface::Instance(_) => 3.0,
+            Surface::Transformed(t) => t.inner.test_cost() + 0.5,
+        }
+    }
+}
+
 impl Shape for Surface {
     #[inline]
     fn intersect(&self, ray: &Ray) -> Option<Hit> {
