@@ -34,6 +34,20 @@
 //! `x = 0` the IEEE limits of `ln 0 = −∞`). `sqrt` is likewise undefined
 //! below 0.
 //!
+//! Compilation folds every subtree without variables into one constant
+//! (computed by the program itself, so `eval` gives the value the unfolded
+//! program gives) and fuses a constant operand of `*`, `+`, `-` into the
+//! operation (`2*x` → `Scale(2)`, `x - 1` → `AddConst(-1)`: IEEE gives
+//! the same results). The "true" function the enclosures bound is the
+//! expression with its constants as doubles.
+//!
+//! For root finding along rays there are two more evaluations:
+//! `eval_centred`, the interval value and derivative over a box with an
+//! enclosure of the value at its centre (the parts of the mean-value form;
+//! for expressions defined on the whole line, `has_mean_value_form`),
+//! and `along_ray`, the function along a line as a polynomial with
+//! interval coefficients (for polynomials of degree ≤ [`MAX_DEGREE`]).
+//!
 //! Guarantees: `eval_interval` encloses the value `eval` computes at every
 //! point of the box (see [`Interval`]); `eval_gradient` returns the same
 //! value as `eval` and the gradient by the chain rule at each operation.
@@ -59,7 +73,22 @@ pub struct ExprError {
 pub struct Expr {
     /// Postfix program; its stack never exceeds [`MAX_STACK`].
     ops: Vec<Op>,
+    /// The most values its stack holds at once (≤ [`MAX_STACK`]).
+    depth: usize,
+    /// True when every operation is defined on the whole line (no `sqrt`,
+    /// real or variable powers): then the function along a ray is
+    /// continuous and Lipschitz wherever its derivative enclosure is
+    /// bounded, the condition of the mean-value form.
+    total: bool,
+    /// The degree of the expression as a polynomial in x, y, z, when it is
+    /// one of degree at most [`MAX_DEGREE`] (only `+ - *`, constants and
+    /// non-negative integer powers).
+    degree: Option<usize>,
 }
+
+/// The highest degree `Expr::along_ray` handles: quartics (tori, the
+/// tangle cube, Kummer surfaces); higher degrees take the general path.
+pub const MAX_DEGREE: usize = 4;
 
 /// One instruction of the postfix program.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -86,6 +115,10 @@ enum Op {
     Exp,
     Min,
     Max,
+    /// The top value times a constant (`2*x`, `x*2`).
+    Scale(f64),
+    /// The top value plus a constant (`x + 1`, `x - 1` as `x + (-1)`).
+    AddConst(f64),
 }
 
 /// Functions by name, with their instruction and number of arguments.
@@ -104,26 +137,103 @@ impl Expr {
     pub fn parse(source: &str) -> Result<Expr, ExprError> {
         let tokens = tokenize(source)?;
         let tree = Parser { tokens, pos: 0 }.parse_all()?;
-        let mut compiler = Compiler::default();
+        let mut compiler = Compiler::folding();
         compiler.emit(&tree)?;
-        Ok(Expr { ops: compiler.ops })
+        let total = !compiler
+            .ops
+            .iter()
+            .any(|op| matches!(op, Op::Sqrt | Op::Powf(_) | Op::Pow));
+        let degree = polynomial_degree(&compiler.ops).filter(|&n| n <= MAX_DEGREE);
+        Ok(Expr {
+            ops: compiler.ops,
+            depth: compiler.max_depth,
+            total,
+            degree,
+        })
+    }
+
+    /// Runs the program on a stack just large enough (a smaller array to
+    /// set up per call; the compiler checked the depth).
+    #[inline]
+    fn run<N: Number>(&self, vars: [N; 3]) -> N {
+        if self.depth <= 8 {
+            run::<N, 8>(&self.ops, vars)
+        } else {
+            run::<N, MAX_STACK>(&self.ops, vars)
+        }
     }
 
     /// The value at `p`.
     pub fn eval(&self, p: Vec3) -> f64 {
-        run(&self.ops, [p.x, p.y, p.z])
+        self.run([p.x, p.y, p.z])
     }
 
     /// An enclosure of the values over the box `x × y × z`.
     pub fn eval_interval(&self, x: Interval, y: Interval, z: Interval) -> Interval {
-        run(&self.ops, [x, y, z])
+        self.run([x, y, z])
     }
 
     /// value and gradient (forward-mode automatic differentiation, exact up to rounding)
     pub fn eval_gradient(&self, p: Vec3) -> (f64, Vec3) {
         let vars = [(p.x, Vec3::X), (p.y, Vec3::Y), (p.z, Vec3::Z)].map(|(v, d)| Dual { v, d });
-        let r = run(&self.ops, vars);
+        let r = self.run(vars);
         (r.v, r.d)
+    }
+
+    /// The function along the line `p + s·dir` as a polynomial in `s` with
+    /// interval coefficients, when the expression is a polynomial of degree
+    /// at most [`MAX_DEGREE`]; `p` is a small box holding the line's base
+    /// point. For every real `s` and every point `q` of `p`, `f(q + s·dir)`
+    /// (exact arithmetic on the expression's double constants) is the value
+    /// of a polynomial whose coefficients lie in the intervals.
+    pub(crate) fn along_ray(&self, p: [Interval; 3], dir: Vec3) -> Option<UniPoly> {
+        self.degree?;
+        let vars = [0, 1, 2].map(|k| UniPoly::linear(p[k], dir[k]));
+        Some(self.run(vars))
+    }
+
+    /// Whether [`Expr::eval_centred`] may be used (see its doc).
+    pub(crate) fn has_mean_value_form(&self) -> bool {
+        self.total
+    }
+
+    /// [`Expr::eval_interval_slope`] over the box `x × y × z`, with an
+    /// enclosure of the value over the small box `centre` alongside, in one
+    /// pass: for a ray segment `o + t·dir`, `t ∈ [a, b]`, in the box and a
+    /// centre box holding `o + m·dir`, the mean-value form
+    /// `value(centre) + slope · ([a, b] − m)` encloses the function over the
+    /// segment (the function along the ray is Lipschitz, its derivative,
+    /// where it exists, lies in the slope, so `f(t) − f(m)` is the integral
+    /// of a function in the slope over `[m, t]`). Its overestimation
+    /// shrinks with the square of the segment's length where the natural
+    /// enclosure's shrinks linearly. Valid only when
+    /// [`Expr::has_mean_value_form`]: an operation undefined on part of
+    /// the line can cut the segment into pieces between which the function
+    /// jumps, whatever its derivative.
+    pub(crate) fn eval_centred(
+        &self,
+        x: Interval,
+        y: Interval,
+        z: Interval,
+        centre: [Interval; 3],
+        dir: Vec3,
+    ) -> (Interval, Interval, Interval) {
+        let boxed = [(x, dir.x), (y, dir.y), (z, dir.z)];
+        let mut vars = [Centred {
+            s: Slope::constant(0.0),
+            c: Interval::point(0.0),
+        }; 3];
+        for k in 0..3 {
+            vars[k] = Centred {
+                s: Slope {
+                    v: boxed[k].0,
+                    d: Interval::point(boxed[k].1),
+                },
+                c: centre[k],
+            };
+        }
+        let r = self.run(vars);
+        (r.s.v, r.s.d, r.c)
     }
 
     /// Enclosures of the values over the box `x × y × z` and of the
@@ -138,7 +248,7 @@ impl Expr {
             v,
             d: Interval::point(d),
         });
-        let r = run(&self.ops, vars);
+        let r = self.run(vars);
         (r.v, r.d)
     }
 }
@@ -165,16 +275,27 @@ pub(crate) trait Number: Copy {
     fn exp(self) -> Self;
     fn min(self, o: Self) -> Self;
     fn max(self, o: Self) -> Self;
+    /// `self · c`: the same as `self.mul(Self::constant(c))`, perhaps
+    /// cheaper or tighter.
+    fn scale(self, c: f64) -> Self {
+        self.mul(Self::constant(c))
+    }
+    /// `self + c`: the same as `self.add(Self::constant(c))`, perhaps
+    /// cheaper.
+    fn add_const(self, c: f64) -> Self {
+        self.add(Self::constant(c))
+    }
 }
 
-/// Runs the postfix program. The compiler checked that the stack never
-/// underflows nor exceeds [`MAX_STACK`], so the indexing cannot fail.
+/// Runs the postfix program on a stack of `S` values. The compiler checked
+/// that the stack never underflows nor exceeds the program's depth, which
+/// the caller makes at most `S`, so the indexing cannot fail.
 #[inline]
-fn run<N: Number>(ops: &[Op], vars: [N; 3]) -> N {
-    let mut stack = [N::constant(0.0); MAX_STACK];
+fn run<N: Number, const S: usize>(ops: &[Op], vars: [N; 3]) -> N {
+    let mut stack = [N::constant(0.0); S];
     let mut top = 0;
     for &op in ops {
-        let binary = |stack: &mut [N; MAX_STACK], top: &mut usize, f: fn(N, N) -> N| {
+        let binary = |stack: &mut [N; S], top: &mut usize, f: fn(N, N) -> N| {
             *top -= 1;
             stack[*top - 1] = f(stack[*top - 1], stack[*top]);
         };
@@ -221,6 +342,8 @@ fn run<N: Number>(ops: &[Op], vars: [N; 3]) -> N {
                     Op::Abs => a.abs(),
                     Op::Sin => a.sin(),
                     Op::Cos => a.cos(),
+                    Op::Scale(c) => a.scale(c),
+                    Op::AddConst(c) => a.add_const(c),
                     _ => a.exp(),
                 };
                 continue;
@@ -291,6 +414,12 @@ impl Number for f64 {
     fn max(self, o: Self) -> Self {
         f64::max(self, o)
     }
+    fn scale(self, c: f64) -> Self {
+        self * c
+    }
+    fn add_const(self, c: f64) -> Self {
+        self + c
+    }
 }
 
 impl Number for Interval {
@@ -341,6 +470,12 @@ impl Number for Interval {
     }
     fn max(self, o: Self) -> Self {
         Interval::max(self, o)
+    }
+    fn scale(self, c: f64) -> Self {
+        Interval::scale(self, c)
+    }
+    fn add_const(self, c: f64) -> Self {
+        Interval::add_const(self, c)
     }
 }
 
@@ -440,6 +575,18 @@ impl Number for Dual {
             self
         }
     }
+    fn scale(self, c: f64) -> Self {
+        Dual {
+            v: self.v * c,
+            d: self.d * c,
+        }
+    }
+    fn add_const(self, c: f64) -> Self {
+        Dual {
+            v: self.v + c,
+            d: self.d,
+        }
+    }
 }
 
 /// An interval with an enclosure of its derivative along one direction.
@@ -513,6 +660,19 @@ impl Number for Slope {
         Slope { v: -self.v, d: -self.d }
     }
     fn powi(self, n: i32) -> Self {
+        // x² and (x²)², as `Interval::powi` (and `int_pow`) compute them,
+        // with the derivative 2x·dx at each squaring: exact in sign and
+        // without the general path's extra power.
+        let square = |s: Slope| Slope {
+            v: s.v.square(),
+            d: (s.v * s.d).twice(),
+        };
+        match n {
+            1 => return self,
+            2 => return square(self),
+            4 => return square(square(self)),
+            _ => {}
+        }
         let slope = if n == 0 {
             Interval::point(0.0)
         } else {
@@ -546,14 +706,28 @@ impl Number for Slope {
         self.chain(self.v.abs(), sign)
     }
     fn sin(self) -> Self {
-        self.chain(self.v.sin(), self.v.cos())
+        let (sin, cos) = self.v.sin_cos();
+        self.chain(sin, cos)
     }
     fn cos(self) -> Self {
-        self.chain(self.v.cos(), -self.v.sin())
+        let (sin, cos) = self.v.sin_cos();
+        self.chain(cos, -sin)
     }
     fn exp(self) -> Self {
         let e = self.v.exp();
         self.chain(e, e)
+    }
+    fn scale(self, c: f64) -> Self {
+        Slope {
+            v: self.v.scale(c),
+            d: self.d.scale(c),
+        }
+    }
+    fn add_const(self, c: f64) -> Self {
+        Slope {
+            v: self.v.add_const(c),
+            d: self.d,
+        }
     }
     fn min(self, o: Self) -> Self {
         let d = if self.v.hi < o.v.lo {
@@ -575,6 +749,338 @@ impl Number for Slope {
         };
         Slope { v: self.v.max(o.v), d }
     }
+}
+
+/// A [`Slope`] over a box with an enclosure of the value at a point of it
+/// (its centre, itself a small box): the parts of the mean-value form.
+#[derive(Clone, Copy, Debug)]
+struct Centred {
+    s: Slope,
+    c: Interval,
+}
+
+impl Number for Centred {
+    fn constant(c: f64) -> Self {
+        Centred {
+            s: Slope::constant(c),
+            c: Interval::point(c),
+        }
+    }
+    fn add(self, o: Self) -> Self {
+        Centred {
+            s: self.s.add(o.s),
+            c: self.c + o.c,
+        }
+    }
+    fn sub(self, o: Self) -> Self {
+        Centred {
+            s: self.s.sub(o.s),
+            c: self.c - o.c,
+        }
+    }
+    fn mul(self, o: Self) -> Self {
+        Centred {
+            s: self.s.mul(o.s),
+            c: self.c * o.c,
+        }
+    }
+    fn div(self, o: Self) -> Self {
+        Centred {
+            s: self.s.div(o.s),
+            c: self.c / o.c,
+        }
+    }
+    fn neg(self) -> Self {
+        Centred {
+            s: self.s.neg(),
+            c: -self.c,
+        }
+    }
+    fn powi(self, n: i32) -> Self {
+        Centred {
+            s: self.s.powi(n),
+            c: self.c.powi(n),
+        }
+    }
+    fn powf(self, p: f64) -> Self {
+        Centred {
+            s: self.s.powf(p),
+            c: self.c.powf(p),
+        }
+    }
+    fn pow(self, e: Self) -> Self {
+        Centred {
+            s: self.s.pow(e.s),
+            c: Number::pow(self.c, e.c),
+        }
+    }
+    fn sqrt(self) -> Self {
+        Centred {
+            s: self.s.sqrt(),
+            c: self.c.sqrt(),
+        }
+    }
+    fn abs(self) -> Self {
+        Centred {
+            s: self.s.abs(),
+            c: self.c.abs(),
+        }
+    }
+    fn sin(self) -> Self {
+        Centred {
+            s: self.s.sin(),
+            c: self.c.sin(),
+        }
+    }
+    fn cos(self) -> Self {
+        Centred {
+            s: self.s.cos(),
+            c: self.c.cos(),
+        }
+    }
+    fn exp(self) -> Self {
+        Centred {
+            s: self.s.exp(),
+            c: self.c.exp(),
+        }
+    }
+    fn min(self, o: Self) -> Self {
+        Centred {
+            s: self.s.min(o.s),
+            c: self.c.min(o.c),
+        }
+    }
+    fn max(self, o: Self) -> Self {
+        Centred {
+            s: self.s.max(o.s),
+            c: self.c.max(o.c),
+        }
+    }
+    fn scale(self, c: f64) -> Self {
+        Centred {
+            s: self.s.scale(c),
+            c: self.c.scale(c),
+        }
+    }
+    fn add_const(self, c: f64) -> Self {
+        Centred {
+            s: self.s.add_const(c),
+            c: self.c.add_const(c),
+        }
+    }
+}
+
+/// A polynomial in one variable with interval coefficients, of degree at
+/// most [`MAX_DEGREE`]: what the expression is along a ray when it is a
+/// polynomial (see [`Expr::along_ray`]).
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct UniPoly {
+    /// Coefficients, constant first; those above `degree` are 0.
+    c: [Interval; MAX_DEGREE + 1],
+    degree: usize,
+}
+
+impl UniPoly {
+    /// Any polynomial at all (every coefficient unknown): the sound answer
+    /// to an operation that leaves the polynomials, which the compiler's
+    /// degree check keeps from happening.
+    const UNKNOWN: Self = Self {
+        c: [Interval::ENTIRE; MAX_DEGREE + 1],
+        degree: MAX_DEGREE,
+    };
+
+    /// `a + b·s`.
+    fn linear(a: Interval, b: f64) -> Self {
+        let mut p = Self::constant(0.0);
+        p.c[0] = a;
+        if b != 0.0 {
+            p.c[1] = Interval::point(b);
+            p.degree = 1;
+        }
+        p
+    }
+
+    fn map(self, f: impl Fn(Interval) -> Interval) -> Self {
+        let mut p = self;
+        for k in 0..=self.degree {
+            p.c[k] = f(self.c[k]);
+        }
+        p
+    }
+
+    /// `p²`: each cross term once, doubled (exact), and the squares of the
+    /// coefficients as interval squares (never negative): half the
+    /// products of `p · p`, and tighter.
+    fn square(self) -> Self {
+        let degree = 2 * self.degree;
+        if degree > MAX_DEGREE {
+            return Self::UNKNOWN;
+        }
+        let mut p = Self::constant(0.0);
+        p.degree = degree;
+        for i in 0..=self.degree {
+            p.c[2 * i] = if i == 0 {
+                self.c[0].square()
+            } else {
+                p.c[2 * i] + self.c[i].square()
+            };
+            for j in i + 1..=self.degree {
+                p.c[i + j] = p.c[i + j] + (self.c[i] * self.c[j]).twice();
+            }
+        }
+        p
+    }
+
+    /// The same function around `m`: `q(u) = p(m + u)` (Horner's Taylor
+    /// shift, each step an enclosure).
+    fn shifted(self, m: f64) -> Self {
+        let mut q = self;
+        let n = self.degree;
+        for i in 0..n {
+            for j in (i..n).rev() {
+                q.c[j] = q.c[j] + q.c[j + 1].scale(m);
+            }
+        }
+        q
+    }
+
+    /// Enclosures of the values and of the derivative over `s ∈ [lo, hi]`:
+    /// the polynomial is re-expanded about the midpoint `m`, and summed as
+    /// `Σ qₖ·[lo − m, hi − m]ᵏ` (even powers of the interval never
+    /// negative), so the overestimation shrinks with the square of the
+    /// width.
+    pub(crate) fn enclose(&self, lo: f64, hi: f64) -> (Interval, Interval) {
+        let m = lo + 0.5 * (hi - lo);
+        let q = self.shifted(m);
+        let u = Interval::new(lo, hi) - Interval::point(m);
+        let (mut value, mut slope) = (q.c[0], Interval::point(0.0));
+        let mut power = Interval::point(1.0); // u^(k-1)
+        for k in 1..=q.degree {
+            slope = slope + (q.c[k] * power).scale(k as f64);
+            power = if k == 1 { u } else { u.powi(k as i32) };
+            value = value + q.c[k] * power;
+        }
+        (value, slope)
+    }
+}
+
+impl Number for UniPoly {
+    fn constant(c: f64) -> Self {
+        let mut c0 = [Interval::point(0.0); MAX_DEGREE + 1];
+        c0[0] = Interval::point(c);
+        Self { c: c0, degree: 0 }
+    }
+    fn add(self, o: Self) -> Self {
+        let (big, small) = if self.degree >= o.degree { (self, o) } else { (o, self) };
+        let mut p = big;
+        for k in 0..=small.degree {
+            p.c[k] = big.c[k] + small.c[k];
+        }
+        p
+    }
+    fn sub(self, o: Self) -> Self {
+        self.add(o.neg())
+    }
+    fn mul(self, o: Self) -> Self {
+        let degree = self.degree + o.degree;
+        if degree > MAX_DEGREE {
+            return Self::UNKNOWN;
+        }
+        let mut p = Self::constant(0.0);
+        p.degree = degree;
+        for i in 0..=self.degree {
+            for j in 0..=o.degree {
+                let term = self.c[i] * o.c[j];
+                p.c[i + j] = if (i, j) == (0, 0) { term } else { p.c[i + j] + term };
+            }
+        }
+        p
+    }
+    fn div(self, _: Self) -> Self {
+        Self::UNKNOWN
+    }
+    fn neg(self) -> Self {
+        self.map(|c| -c)
+    }
+    fn powi(self, n: i32) -> Self {
+        if n < 0 {
+            return Self::UNKNOWN;
+        }
+        // Repeated squaring, as `int_pow` does.
+        let (mut base, mut k) = (self, n.unsigned_abs());
+        let mut acc: Option<Self> = None;
+        while k > 0 {
+            if k & 1 == 1 {
+                acc = Some(acc.map_or(base, |a| a.mul(base)));
+            }
+            k >>= 1;
+            if k > 0 {
+                base = base.square();
+            }
+        }
+        acc.unwrap_or(Self::constant(1.0))
+    }
+    fn powf(self, _: f64) -> Self {
+        Self::UNKNOWN
+    }
+    fn pow(self, _: Self) -> Self {
+        Self::UNKNOWN
+    }
+    fn sqrt(self) -> Self {
+        Self::UNKNOWN
+    }
+    fn abs(self) -> Self {
+        Self::UNKNOWN
+    }
+    fn sin(self) -> Self {
+        Self::UNKNOWN
+    }
+    fn cos(self) -> Self {
+        Self::UNKNOWN
+    }
+    fn exp(self) -> Self {
+        Self::UNKNOWN
+    }
+    fn min(self, _: Self) -> Self {
+        Self::UNKNOWN
+    }
+    fn max(self, _: Self) -> Self {
+        Self::UNKNOWN
+    }
+    fn scale(self, c: f64) -> Self {
+        self.map(|k| k.scale(c))
+    }
+    fn add_const(self, c: f64) -> Self {
+        let mut p = self;
+        p.c[0] = self.c[0].add_const(c);
+        p
+    }
+}
+
+/// The degree of the program as a polynomial in x, y, z, or `None` when
+/// it uses an operation other than `+ - *`, constants and non-negative
+/// integer powers.
+fn polynomial_degree(ops: &[Op]) -> Option<usize> {
+    let mut stack: Vec<usize> = Vec::new();
+    for &op in ops {
+        let d = match op {
+            Op::Const(_) => 0,
+            Op::X | Op::Y | Op::Z => 1,
+            Op::Neg | Op::Scale(_) | Op::AddConst(_) => stack.pop()?,
+            Op::Powi(n) if n >= 0 => stack.pop()?.checked_mul(n as usize)?,
+            Op::Add | Op::Sub => {
+                let b = stack.pop()?;
+                stack.pop()?.max(b)
+            }
+            Op::Mul => {
+                let b = stack.pop()?;
+                stack.pop()? + b
+            }
+            _ => return None,
+        };
+        stack.push(d);
+    }
+    stack.pop()
 }
 
 // ---------------------------------------------------------------------------
@@ -894,10 +1400,27 @@ struct Compiler {
     ops: Vec<Op>,
     /// Stack height after the ops so far.
     depth: usize,
+    /// The greatest height so far.
+    max_depth: usize,
+    /// Fold subtrees without variables into constants, and a constant
+    /// operand of `+ - *` into the operation (`Scale`, `AddConst`).
+    fold: bool,
 }
 
 impl Compiler {
+    fn folding() -> Self {
+        Self {
+            fold: true,
+            ..Self::default()
+        }
+    }
+
     fn emit(&mut self, node: &Node) -> Result<(), ExprError> {
+        if self.fold && !matches!(node.kind, NodeKind::Number(_)) {
+            if let Some(c) = constant(node)? {
+                return self.push(Op::Const(c), node);
+            }
+        }
         match &node.kind {
             NodeKind::Number(c) => self.push(Op::Const(*c), node),
             NodeKind::Variable(v) => self.push(*v, node),
@@ -905,6 +1428,30 @@ impl Compiler {
                 self.emit(a)?;
                 self.ops.push(*op);
                 Ok(())
+            }
+            NodeKind::Binary(op, a, b) if self.fold => {
+                // Each rewrite gives the same f64 result as the plain
+                // operation: `*` and `+` commute, `x - c` is `x + (-c)` and
+                // `c - x` is `(-x) + c` in IEEE arithmetic.
+                let (ca, cb) = (constant(a)?, constant(b)?);
+                let with_constant = match (op, ca, cb) {
+                    (Op::Mul, Some(c), None) => Some((b, None, Op::Scale(c))),
+                    (Op::Mul, None, Some(c)) => Some((a, None, Op::Scale(c))),
+                    (Op::Add, Some(c), None) => Some((b, None, Op::AddConst(c))),
+                    (Op::Add, None, Some(c)) => Some((a, None, Op::AddConst(c))),
+                    (Op::Sub, None, Some(c)) => Some((a, None, Op::AddConst(-c))),
+                    (Op::Sub, Some(c), None) => Some((b, Some(Op::Neg), Op::AddConst(c))),
+                    _ => None,
+                };
+                match with_constant {
+                    Some((operand, first, op)) => {
+                        self.emit(operand)?;
+                        self.ops.extend(first);
+                        self.ops.push(op);
+                        Ok(())
+                    }
+                    None => self.binary(*op, a, b),
+                }
             }
             NodeKind::Binary(op, a, b) => self.binary(*op, a, b),
             NodeKind::Power(base, exponent) => match constant(exponent)? {
@@ -928,6 +1475,7 @@ impl Compiler {
 
     fn push(&mut self, op: Op, node: &Node) -> Result<(), ExprError> {
         self.depth += 1;
+        self.max_depth = self.max_depth.max(self.depth);
         if self.depth > MAX_STACK {
             return Err(ExprError {
                 column: node.column,
@@ -949,7 +1497,7 @@ fn constant(node: &Node) -> Result<Option<f64>, ExprError> {
     }
     let mut c = Compiler::default();
     c.emit(node)?;
-    Ok(Some(run(&c.ops, [0.0; 3])))
+    Ok(Some(run::<f64, MAX_STACK>(&c.ops, [0.0; 3])))
 }
 
 /// The instruction raising to the constant power `c`.
@@ -1212,6 +1760,69 @@ mod tests {
                 );
             }
         }
+    }
+
+    /// Along a line, a polynomial expression's `UniPoly` encloses the
+    /// values and the directional derivative that `eval` and
+    /// `eval_gradient` compute at its points (up to the rounding of the
+    /// points themselves); other expressions have none.
+    #[test]
+    fn polynomial_along_ray_encloses() {
+        let sources = [
+            "(x^2+y^2+z^2+1.6^2-0.5^2)^2 - 4*1.6^2*(x^2+z^2)",
+            "x^4 - 5*x^2 + y^4 - 5*y^2 + z^4 - 5*z^2 + 11.8",
+            "x*y*z - 0.1 + 3 - (2*x - y)^3",
+            "-(x - 1)^2 * (y + 2) + 4",
+        ];
+        let mut seed = 9u64;
+        let mut rnd = || {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        for src in sources {
+            let e = Expr::parse(src).unwrap();
+            for _ in 0..300 {
+                let p = Vec3::new(rnd(), rnd(), rnd()) * 6.0 - 3.0;
+                let dir = Vec3::new(rnd(), rnd(), rnd()) * 4.0 - 2.0;
+                let poly = e.along_ray(p.to_array().map(Interval::point), dir).expect(src);
+                let lo = rnd() * 4.0 - 2.0;
+                let hi = lo + rnd() * [1e-6, 0.01, 1.0][(rnd() * 3.0) as usize];
+                let (value, slope) = poly.enclose(lo, hi);
+                for _ in 0..5 {
+                    let s = lo + rnd() * (hi - lo);
+                    let (v, g) = e.eval_gradient(p + s * dir);
+                    let d = g.dot(dir);
+                    let slack = |x: f64| 1e-12 * (1.0 + x.abs());
+                    assert!(
+                        value.lo - slack(v) <= v && v <= value.hi + slack(v),
+                        "{src}: {v} not in {value:?}"
+                    );
+                    assert!(
+                        slope.lo - slack(d) <= d && d <= slope.hi + slack(d),
+                        "{src}: {d} not in {slope:?}"
+                    );
+                }
+            }
+        }
+        for src in ["sin(x) + y", "x^5 + y", "1 / x", "min(x^2, y)", "x^-2", "abs(x)"] {
+            let e = Expr::parse(src).unwrap();
+            assert!(e.along_ray([Interval::point(0.5); 3], Vec3::X).is_none(), "{src}");
+        }
+        assert!(!Expr::parse("sqrt(x) + y").unwrap().has_mean_value_form());
+        assert!(Expr::parse("sin(x) * abs(y) / z").unwrap().has_mean_value_form());
+    }
+
+    /// Constant subtrees are folded and constant operands fused, giving
+    /// the values of the unfolded program.
+    #[test]
+    fn constants_fold() {
+        let e = Expr::parse("4*1.6^2*(x - 2) + (1 + 2) - 3*y").unwrap();
+        assert!(!e.ops.iter().any(|op| matches!(op, Op::Powi(_))), "{:?}", e.ops);
+        assert!(e.ops.contains(&Op::Scale(4.0 * 1.6f64.powi(2))), "{:?}", e.ops);
+        let p = Vec3::new(0.3, -1.7, 2.0);
+        assert_eq!(e.eval(p), 4.0 * 1.6f64.powi(2) * (0.3 - 2.0) + 3.0 - 3.0 * -1.7);
+        assert_eq!(eval("2 - x", p), 2.0 - 0.3);
+        assert_eq!(eval("x - 2", p), 0.3 - 2.0);
     }
 
     proptest! {

@@ -11,6 +11,12 @@
 //! `sin` and `cos` come from the platform's libm, which is accurate to
 //! within one ulp, so their ends are widened by two.
 //!
+//! Narrow `sin`/`cos` (width ≤ 10⁻⁶, the boxes around single points) use
+//! the value at the midpoint plus the half-width (both are 1-Lipschitz)
+//! and margins for libm's ulp: one call instead of two and no peak test.
+//! `square` is exact in sign (`[−1, 2]² = [0, 4]`, where `x · x` gives
+//! `[−2, 4]`).
+//!
 //! Not guaranteed: tightness. Each operation sees its arguments as
 //! independent, so `x - x` over `[0, 1]` is `[-1, 1]` (the dependency
 //! problem); `sin`/`cos` do no exact range reduction, so an interval near a
@@ -42,6 +48,14 @@ pub struct Interval {
 /// point, which may itself be one ulp off).
 const LIBM_ULPS: u32 = 2;
 
+/// Widths up to which `sin` and `cos` bound the function by its value at
+/// the midpoint and its Lipschitz constant (one libm call, no peak test)
+/// rather than by its ends: the boxes around single points.
+const NARROW: f64 = 1e-6;
+
+/// The smallest positive double (subnormal).
+const TINY: f64 = 5e-324;
+
 impl Interval {
     /// Every real number.
     pub const ENTIRE: Self = Self {
@@ -70,8 +84,11 @@ impl Interval {
 
     /// True when the interval holds no number.
     #[inline]
+    #[allow(clippy::neg_cmp_op_on_partial_ord)]
     pub fn is_empty(self) -> bool {
-        self.lo > self.hi || self.lo.is_nan() || self.hi.is_nan()
+        // `lo <= hi` is false for NaN ends too: one comparison covers all
+        // three cases, which is the point of the negation.
+        !(self.lo <= self.hi)
     }
 
     /// True when `x` lies in the interval.
@@ -127,10 +144,66 @@ impl Interval {
         Self::outward(1.0 / self.hi, 1.0 / self.lo)
     }
 
-    /// `x²` (never negative).
+    /// `x²` (never negative): the ends' squares, or `[0, max]` when the
+    /// interval straddles 0 (exact in sign, unlike `x · x`, which treats the
+    /// two factors as independent and gives `[lo·hi, …]` below 0). Encloses
+    /// `x * x` as `f64` computes it, which is [`int_pow`]`(x, 2)`.
     #[inline]
     pub fn square(self) -> Self {
-        self.powi(2)
+        if self.is_empty() {
+            return Self::EMPTY;
+        }
+        let (a, b) = (self.lo * self.lo, self.hi * self.hi);
+        if self.lo >= 0.0 {
+            Self::outward(a, b)
+        } else if self.hi <= 0.0 {
+            Self::outward(b, a)
+        } else {
+            Self::outward(0.0, if a > b { a } else { b }).non_negative()
+        }
+    }
+
+    /// `c · x` for a number `c` (the product of an interval and a point:
+    /// two products instead of four).
+    #[inline]
+    pub fn scale(self, c: f64) -> Self {
+        if self.is_empty() {
+            return Self::EMPTY;
+        }
+        // 0 · ∞ is 0, as in `Mul`.
+        let p = |a: f64| {
+            let v = a * c;
+            if v.is_nan() {
+                0.0
+            } else {
+                v
+            }
+        };
+        let (a, b) = (p(self.lo), p(self.hi));
+        if c >= 0.0 {
+            Self::outward(a, b)
+        } else {
+            Self::outward(b, a)
+        }
+    }
+
+    /// `x + c` for a number `c`.
+    #[inline]
+    pub fn add_const(self, c: f64) -> Self {
+        if self.is_empty() {
+            return Self::EMPTY;
+        }
+        Self::outward(self.lo + c, self.hi + c)
+    }
+
+    /// `2x`: exact (doubling only moves the exponent; an overflow becomes
+    /// ±∞, which still encloses).
+    #[inline]
+    pub fn twice(self) -> Self {
+        Self {
+            lo: 2.0 * self.lo,
+            hi: 2.0 * self.hi,
+        }
     }
 
     /// `xⁿ` for an integer `n`, by repeated squaring in the same order as
@@ -140,6 +213,13 @@ impl Interval {
     pub fn powi(self, n: i32) -> Self {
         if self.is_empty() {
             return Self::EMPTY;
+        }
+        match n {
+            // `int_pow` squares |x| step by step: x² and (x²)².
+            1 => return self,
+            2 => return self.square(),
+            4 => return self.square().square(),
+            _ => {}
         }
         let k = n.unsigned_abs();
         let magnitude = |m: Interval| pow_non_negative(m, k);
@@ -251,6 +331,46 @@ impl Interval {
         self.periodic(f64::cos, 0.0, PI)
     }
 
+    /// `(sin x, cos x)` together, as [`Interval::sin`] and [`Interval::cos`]
+    /// would give them (each may be tighter or looser by an ulp's worth of
+    /// slack at a peak test), with one peak test for both: the derivative
+    /// enclosures need both functions over the same interval.
+    pub fn sin_cos(self) -> (Self, Self) {
+        if self.is_empty() {
+            return (Self::EMPTY, Self::EMPTY);
+        }
+        let unit = Self { lo: -1.0, hi: 1.0 };
+        let width = self.width();
+        if width >= TAU || width.is_nan() {
+            return (unit, unit);
+        }
+        // Quarter turns: the peaks of cos (max, min) lie at quarter 0 and 2
+        // mod 4, those of sin at 1 and 3. As in `may_hold`, the quotients
+        // are off by a few ulps of 1 + |q|, less than the slack; past 2⁵²
+        // the slack alone spans every residue.
+        let (q_lo, q_hi) = (self.lo / FRAC_PI_2, self.hi / FRAC_PI_2);
+        let slack = 8.0 * f64::EPSILON * (1.0 + q_lo.abs().max(q_hi.abs()));
+        let (first, last) = ((q_lo - slack).ceil(), (q_hi + slack).floor());
+        let span = last - first;
+        let mut held = [span >= 3.0; 4];
+        if (0.0..3.0).contains(&span) {
+            let first = first.rem_euclid(4.0) as usize;
+            for k in 0..=span as usize {
+                held[(first + k) % 4] = true;
+            }
+        }
+        let (sa, ca) = self.lo.sin_cos();
+        let (sb, cb) = self.hi.sin_cos();
+        let bound = |a: f64, b: f64, top: bool, bottom: bool| {
+            let ends = Self::outward_by(a.min(b), a.max(b), LIBM_ULPS);
+            Self {
+                lo: if bottom { -1.0 } else { ends.lo.max(-1.0) },
+                hi: if top { 1.0 } else { ends.hi.min(1.0) },
+            }
+        };
+        (bound(sa, sb, held[1], held[3]), bound(ca, cb, held[0], held[2]))
+    }
+
     /// A 2π-periodic function with its maxima (value 1) at `top + 2πk` and
     /// its minima (value −1) at `bottom + 2πk`, monotone in between: between
     /// peaks the ends bound it; a peak inside gives ±1 exactly.
@@ -261,6 +381,21 @@ impl Interval {
         let width = self.width();
         if width >= TAU || width.is_nan() {
             return Self { lo: -1.0, hi: 1.0 };
+        }
+        if width <= NARROW {
+            // One evaluation at the midpoint `m`: |f(x) − f(m)| ≤ |x − m|
+            // ≤ r (both functions are 1-Lipschitz); libm's value and the
+            // value f64 computes at x are each within an ulp (ε|·|) of the
+            // exact ones; the margins below exceed those errors and the
+            // rounding of `e` itself, and each end is then moved one ulp.
+            let m = self.lo + 0.5 * width;
+            let r = (self.hi - m).max(m - self.lo);
+            let v = f(m);
+            let e = r * (1.0 + 4.0 * f64::EPSILON) + 4.0 * f64::EPSILON * v.abs() + 4.0 * TINY;
+            return Self {
+                lo: (v - e).next_down().max(-1.0),
+                hi: (v + e).next_up().min(1.0),
+            };
         }
         let (a, b) = (f(self.lo), f(self.hi));
         let ends = Self::outward_by(a.min(b), a.max(b), LIBM_ULPS);
@@ -295,19 +430,25 @@ impl Interval {
     }
 }
 
-/// `xⁿ` for `x ≥ 0` as an interval, squaring in the order of [`int_pow`].
+/// `xⁿ` for `x ≥ 0` as an interval, squaring in the order of [`int_pow`]
+/// (whose first factor, `1 · base`, is exact and so skipped here).
 fn pow_non_negative(mut base: Interval, mut n: u32) -> Interval {
-    let mut acc = Interval::point(1.0);
+    // Both factors are non-negative: the products of like ends bound it.
+    let mul = |a: Interval, b: Interval| Interval::outward(a.lo * b.lo, a.hi * b.hi).non_negative();
+    let mut acc: Option<Interval> = None;
     while n > 0 {
         if n & 1 == 1 {
-            acc = acc * base;
+            acc = Some(match acc {
+                None => base,
+                Some(acc) => mul(acc, base),
+            });
         }
         n >>= 1;
         if n > 0 {
-            base = base * base;
+            base = mul(base, base);
         }
     }
-    acc.non_negative()
+    acc.unwrap_or(Interval::point(1.0))
 }
 
 /// `xⁿ` for an integer `n` as a double: the scalar counterpart of
@@ -482,6 +623,32 @@ mod tests {
             prop_assert!(encloses(i.exp(), x.exp()), "exp {i:?} at {x}");
             prop_assert!(encloses(i.sin(), x.sin()), "sin {i:?} at {x}");
             prop_assert!(encloses(i.cos(), x.cos()), "cos {i:?} at {x}");
+        }
+
+        /// The joint `sin_cos` and the narrow (midpoint) path of `sin` and
+        /// `cos`, across widths either side of the switch.
+        #[test]
+        fn sin_cos_and_narrow_enclose(a in -800.0..800.0f64, s in 0.0..=1.0f64,
+                                      w in prop::sample::select(vec![0.0, 1e-15, 1e-9, 1e-7, 1e-6, 2e-6, 1e-3, 0.5, 3.0, 6.2])) {
+            let (i, x) = interval_and_point(a, a + w, s);
+            let (sin, cos) = i.sin_cos();
+            prop_assert!(encloses(sin, x.sin()) && encloses(cos, x.cos()), "sin_cos {i:?} at {x}");
+            prop_assert!(encloses(i.sin(), x.sin()) && encloses(i.cos(), x.cos()), "{i:?} at {x}");
+            // Never looser than the unit interval, and tight when narrow.
+            prop_assert!(sin.lo >= -1.0 && sin.hi <= 1.0 && cos.lo >= -1.0 && cos.hi <= 1.0);
+            if w <= 1e-6 {
+                prop_assert!(i.sin().width() <= 2.0 * w + 1e-13, "{i:?}");
+            }
+        }
+
+        #[test]
+        fn point_operations_enclose(a in wide(), b in wide(), c in wide(), s in 0.0..=1.0f64) {
+            let (i, x) = interval_and_point(a, b, s);
+            prop_assert!(encloses(i.square(), x * x), "{i:?}² at {x}");
+            prop_assert!(i.square().lo >= 0.0);
+            prop_assert!(encloses(i.scale(c), x * c), "{i:?} · {c}");
+            prop_assert!(encloses(i.add_const(c), x + c), "{i:?} + {c}");
+            prop_assert!(encloses(i.twice(), 2.0 * x));
         }
     }
 

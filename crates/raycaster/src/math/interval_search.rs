@@ -28,6 +28,9 @@
 //! segment, when that start is `t_min` (the root a previous search
 //! returned, or the surface a ray leaves), is not reported.
 //!
+//! Shadow rays need only whether there is a root: [`any_root`] runs the
+//! same search and stops at the first sign change it samples.
+//!
 //! Work cap: at most [`MAX_ENCLOSURES`] enclosures per search, so that a
 //! pathological function cannot hang a render; when the cap is hit, the
 //! nearest segment still in doubt is reported as a hit at its midpoint
@@ -138,6 +141,68 @@ pub fn first_root<F: AlongRay>(f: &F, ta: f64, tb: f64, t_min: f64) -> Option<Ro
         }
     }
     None
+}
+
+/// Whether [`first_root`] would find a root (for shadow rays, which need
+/// no more): the same search in the same order, except that it ends at the
+/// first sign change it sees, unrefined, and that it samples the function
+/// at both ends of the segment and at each split point, so that a sign
+/// change between samples ends it before the enclosures have narrowed the
+/// root down. A sign change between two computed values `f(p)`, `f(q)`
+/// (`t_min < p < q`) is a root that `first_root` reports too: the
+/// enclosures hold every computed value, so no segment between `p` and `q`
+/// whose ends' values differ in sign is ruled out, down to one at the
+/// bottom or a monotone one, which it resolves as a crossing. Segments
+/// without such samples are settled by the rules of `first_root` (a
+/// monotone segment by its ends, a bottom one by its ends and midpoint, a
+/// touch, the work cap).
+pub fn any_root<F: AlongRay>(f: &F, ta: f64, tb: f64, t_min: f64) -> bool {
+    // A zero sample is a root unless it is the excluded start `t_min`.
+    let zero_at = |t: f64, v: f64| v == 0.0 && t > t_min;
+    let (fa, fb) = (f.value(ta), f.value(tb));
+    if zero_at(ta, fa) || fb == 0.0 || opposite(fa, fb) {
+        return true;
+    }
+    let mut stack = [(0.0, 0.0, 0.0, 0.0, 0usize); MAX_DEPTH + 1];
+    stack[0] = (ta, tb, fa, fb, 0);
+    let mut len = 1;
+    let mut budget = MAX_ENCLOSURES;
+    while len > 0 {
+        len -= 1;
+        let (a, b, fa, fb, depth) = stack[len];
+        if budget == 0 {
+            return true;
+        }
+        budget -= 1;
+        let e = f.enclose(a, b);
+        if !e.value.contains(0.0) || e.monotone {
+            // A monotone segment whose ends (sampled, non-zero, of one
+            // sign) agree holds no root.
+            continue;
+        }
+        let m = a + 0.5 * (b - a);
+        if depth == MAX_DEPTH || m <= a || m >= b {
+            // `resolve_bottom` with the ends known to agree: the midpoint
+            // decides between a crossing and a touch, both roots, except
+            // at a zero at the excluded start, or a touch there.
+            if fa == 0.0 {
+                continue;
+            }
+            let fm = f.value(m);
+            if fm == 0.0 || opposite(fa, fm) || a > t_min {
+                return true;
+            }
+            continue;
+        }
+        let fm = f.value(m);
+        if fm == 0.0 || opposite(fa, fm) || opposite(fm, fb) {
+            return true;
+        }
+        stack[len] = (m, b, fm, fb, depth + 1);
+        stack[len + 1] = (a, m, fa, fm, depth + 1);
+        len += 2;
+    }
+    false
 }
 
 /// True when `a` and `b` are non-zero numbers of opposite signs.

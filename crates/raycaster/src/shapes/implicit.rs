@@ -3,11 +3,30 @@
 //!
 //! Method: the ray is clipped to the box, and the first root of
 //! `f(o + t·d)` on that segment is found by interval subdivision
-//! ([`interval_search`](crate::math::interval_search)): over each piece of the segment the expression is
-//! evaluated on the box enclosing it, with the enclosure of `df/dt`
-//! alongside (forward mode on intervals); a piece whose values exclude 0 is
-//! dropped, one whose derivative excludes 0 is settled by its end values,
-//! the rest are halved, near half first.
+//! ([`interval_search`](crate::math::interval_search)): a piece of the
+//! segment whose enclosure excludes 0 is dropped, one whose derivative
+//! enclosure excludes 0 is settled by its end values, the rest are halved,
+//! near half first. The enclosures, by kind of expression:
+//!
+//! - a polynomial of degree ≤ 4 (tori, the tangle cube, spheres): once per
+//!   ray, at the first enclosure, the expression is run on polynomials in
+//!   `s = t − t0` with interval coefficients (`Expr::along_ray`, `t0` the
+//!   middle of the segment); each piece then re-expands that polynomial
+//!   about its midpoint and sums `Σ qₖ·uᵏ` over the half-width `u`, value
+//!   and derivative (a few dozen interval operations, whatever the
+//!   expression's length, and an overestimation that shrinks with the
+//!   square of the width);
+//! - another expression defined on the whole line (no `sqrt` or real
+//!   powers: the gyroids, `min` blends): the natural interval extension
+//!   over the box enclosing the piece, with `df/dt` alongside (forward mode
+//!   on intervals), intersected with the mean-value form `f(m) + f'·(t − m)`
+//!   (the value at the midpoint enclosed in the same pass);
+//! - the rest: the natural extension and its derivative alone.
+//!
+//! Shadow rays ([`Shape::occluded`]) run [`any_root`]: the same search,
+//! ended at the first sign change among the samples it takes (both ends,
+//! each split point) or the first piece that `first_root` would resolve
+//! as a root, without refining it.
 //!
 //! Guarantees: as long as `f` is continuous in the box, no root is skipped,
 //! however thin the feature (a sheet `abs(x) - 1e-4` in a box of size 10 is
@@ -35,9 +54,12 @@
 //! is in general open (a sphere cut by the box has a hole), and nothing
 //! here checks whether the zero set closes inside the box.
 
-use super::Shape;
+use std::cell::OnceCell;
+
+use super::{Candidate, Shape};
 use crate::geometry::{Aabb, Hit, Ray};
-use crate::math::interval_search::{first_root, AlongRay, Enclosure, Root};
+use crate::math::expr::UniPoly;
+use crate::math::interval_search::{any_root, first_root, AlongRay, Enclosure, Root, RootKind};
 use crate::math::{max_abs, Expr, ExprError, Interval, Vec2, Vec3, ERROR_SCALE};
 
 /// The surface `f = 0` inside a box.
@@ -83,11 +105,30 @@ impl Implicit {
 
     fn closest_root(&self, ray: &Ray) -> Option<Root> {
         let (ta, tb) = self.clip(ray)?;
-        let along = Along {
-            function: &self.function,
-            ray,
-        };
+        let along = Along::new(&self.function, ray, ta, tb);
         first_root(&along, ta, tb, ray.t_min).filter(|r| ray.accepts(r.t))
+    }
+
+    /// The hit for a root of this ray.
+    fn hit_at(&self, ray: &Ray, root: Root) -> Hit {
+        let point = ray.at(root.t);
+        let (_, gradient) = self.function.eval_gradient(point);
+        let normal = unit_or(gradient, unit_or(-ray.dir, Vec3::Y));
+        let noise = {
+            let [x, y, z] = [point.x, point.y, point.z].map(Interval::point);
+            let spread = self.function.eval_interval(x, y, z).width() / gradient.length();
+            if spread.is_finite() {
+                spread
+            } else {
+                0.0
+            }
+        };
+        let along = max_abs(ray.dir);
+        let rounding = ERROR_SCALE * (max_abs(ray.origin) + root.t.abs() * along + max_abs(point));
+        let error = root.width * along + rounding + noise;
+        let extent = self.bounds.extent();
+        let across = |k: usize| ((point[k] - self.bounds.min[k]) / extent[k]).clamp(0.0, 1.0);
+        Hit::new(root.t, point, error, normal, Vec2::new(across(0), across(1)))
     }
 }
 
@@ -95,15 +136,73 @@ impl Implicit {
 struct Along<'a> {
     function: &'a Expr,
     ray: &'a Ray,
+    /// Use the mean-value form (where the expression allows it).
+    centred: bool,
+    /// The middle of the searched part of the ray.
+    t0: f64,
+    /// For a polynomial expression: the function as a polynomial in
+    /// `t − t0` (interval coefficients), made at the first enclosure (a
+    /// shadow ray settled by its end values needs none).
+    poly: OnceCell<Option<UniPoly>>,
+}
+
+impl<'a> Along<'a> {
+    /// The function along the part `[ta, tb]` of the ray.
+    fn new(function: &'a Expr, ray: &'a Ray, ta: f64, tb: f64) -> Self {
+        Self {
+            function,
+            ray,
+            centred: function.has_mean_value_form(),
+            t0: ta + 0.5 * (tb - ta),
+            poly: OnceCell::new(),
+        }
+    }
+
+    fn poly(&self) -> Option<&UniPoly> {
+        self.poly
+            .get_or_init(|| {
+                let (o, d, t0) = (self.ray.origin, self.ray.dir, self.t0);
+                let base = [0, 1, 2].map(|k| Interval::point(o[k]) + Interval::point(t0) * Interval::point(d[k]));
+                self.function.along_ray(base, d)
+            })
+            .as_ref()
+    }
 }
 
 impl AlongRay for Along<'_> {
     #[inline]
     fn enclose(&self, ta: f64, tb: f64) -> Enclosure {
+        if let Some(p) = self.poly() {
+            let t0 = Interval::point(self.t0);
+            let (lo, hi) = ((Interval::point(ta) - t0).lo, (Interval::point(tb) - t0).hi);
+            let (value, slope) = p.enclose(lo, hi);
+            return Enclosure {
+                value,
+                monotone: slope.lo >= 0.0 || slope.hi <= 0.0,
+            };
+        }
         let t = Interval::new(ta, tb);
         let (o, d) = (self.ray.origin, self.ray.dir);
-        let coord = |k: usize| Interval::point(o[k]) + t * Interval::point(d[k]);
-        let (value, slope) = self.function.eval_interval_slope(coord(0), coord(1), coord(2), d);
+        let at = |t: Interval, k: usize| Interval::point(o[k]) + t * Interval::point(d[k]);
+        let [x, y, z] = [0, 1, 2].map(|k| at(t, k));
+        if !self.centred {
+            let (value, slope) = self.function.eval_interval_slope(x, y, z, d);
+            return Enclosure {
+                value,
+                monotone: slope.lo >= 0.0 || slope.hi <= 0.0,
+            };
+        }
+        let m = ta + 0.5 * (tb - ta);
+        let centre = [0, 1, 2].map(|k| at(Interval::point(m), k));
+        let (natural, slope, at_centre) = self.function.eval_centred(x, y, z, centre, d);
+        let mean_value = at_centre + slope * (t - Interval::point(m));
+        // Both hold the function's range (the natural one also the
+        // computed values), so their intersection does; it is never empty
+        // unless both are (an expression undefined all over the segment).
+        let value = Interval {
+            lo: natural.lo.max(mean_value.lo),
+            hi: natural.hi.min(mean_value.hi),
+        };
         Enclosure {
             value,
             monotone: slope.lo >= 0.0 || slope.hi <= 0.0,
@@ -156,32 +255,40 @@ fn finite_or_zero(c: f64) -> f64 {
 impl Shape for Implicit {
     fn intersect(&self, ray: &Ray) -> Option<Hit> {
         let root = self.closest_root(ray)?;
-        let point = ray.at(root.t);
-        let (_, gradient) = self.function.eval_gradient(point);
-        let normal = unit_or(gradient, unit_or(-ray.dir, Vec3::Y));
-        let noise = {
-            let [x, y, z] = [point.x, point.y, point.z].map(Interval::point);
-            let spread = self.function.eval_interval(x, y, z).width() / gradient.length();
-            if spread.is_finite() {
-                spread
-            } else {
-                0.0
-            }
-        };
-        let along = max_abs(ray.dir);
-        let rounding = ERROR_SCALE * (max_abs(ray.origin) + root.t.abs() * along + max_abs(point));
-        let error = root.width * along + rounding + noise;
-        let extent = self.bounds.extent();
-        let across = |k: usize| ((point[k] - self.bounds.min[k]) / extent[k]).clamp(0.0, 1.0);
-        Some(Hit::new(root.t, point, error, normal, Vec2::new(across(0), across(1))))
+        Some(self.hit_at(ray, root))
     }
 
     fn intersect_t(&self, ray: &Ray) -> Option<f64> {
         self.closest_root(ray).map(|r| r.t)
     }
 
+    /// The root's bracket width rides in `barycentrics[0]`, so that
+    /// [`Shape::hit_from`] builds the hit without searching again.
+    fn intersect_candidate(&self, ray: &Ray) -> Option<Candidate> {
+        let root = self.closest_root(ray)?;
+        let mut c = Candidate::at(root.t);
+        c.barycentrics[0] = root.width;
+        Some(c)
+    }
+
+    fn hit_from(&self, ray: &Ray, candidate: &Candidate) -> Option<Hit> {
+        // Only the width matters to the hit; the kind is not kept.
+        let root = Root {
+            t: candidate.t,
+            width: candidate.barycentrics[0],
+            kind: RootKind::Crossing,
+        };
+        Some(self.hit_at(ray, root))
+    }
+
+    /// [`any_root`]: true exactly when [`Shape::intersect`] would hit,
+    /// without refining the root.
     fn occluded(&self, ray: &Ray) -> bool {
-        self.closest_root(ray).is_some()
+        let Some((ta, tb)) = self.clip(ray) else {
+            return false;
+        };
+        let along = Along::new(&self.function, ray, ta, tb);
+        any_root(&along, ta, tb, ray.t_min)
     }
 
     fn bounds(&self) -> Aabb {
@@ -409,5 +516,151 @@ mod tests {
             assert_valid_hit(&h);
         }
         assert!(start.elapsed().as_secs_f64() < 1.0);
+    }
+
+    /// The scene's functions (`examples/surfaces/implicits.toml`) in their
+    /// boxes.
+    fn scene_surfaces() -> Vec<(Implicit, &'static str)> {
+        [
+            ("x^4 - 5*x^2 + y^4 - 5*y^2 + z^4 - 5*z^2 + 11.8", 3.0),
+            ("(x^2 + y^2 + z^2 + 1.6^2 - 0.5^2)^2 - 4*1.6^2*(x^2 + z^2)", 2.2),
+            ("sin(2*x)*cos(2*y) + sin(2*y)*cos(2*z) + sin(2*z)*cos(2*x)", 2.5),
+            ("min(x^2 + y^2 + z^2 - 1, (x - 1.2)^2 + y^2 + z^2 - 0.5)", 2.2),
+        ]
+        .map(|(src, h)| (implicit(src, cube(h)), src))
+        .into()
+    }
+
+    /// Rays like the scene's: from far off along the camera's direction
+    /// into the box, and from their hits (as the renderer spawns them)
+    /// towards the three lights; the second list holds the shadow rays.
+    fn scene_rays(f: &Implicit, rng: &mut Rng, n: usize) -> (Vec<Ray>, Vec<Ray>) {
+        let h = f.bounds.max.x;
+        let eye = Vec3::new(0.0, 9.0, 16.0).normalize() * 60.0;
+        let lights = [
+            Vec3::new(8.0, 15.0, 10.0),
+            Vec3::new(-10.0, 12.0, 4.0),
+            Vec3::new(0.0, 14.0, -12.0),
+        ];
+        let (mut primary, mut shadow) = (vec![], vec![]);
+        for _ in 0..n {
+            let origin = eye + rng.vec(2.0);
+            let ray = Ray::new(origin, rng.vec(h) - origin);
+            if let Some(hit) = f.intersect(&ray) {
+                for l in lights {
+                    let dir = l.normalize();
+                    shadow.push(Ray::new(hit.spawn_origin(dir), dir));
+                }
+            }
+            primary.push(ray);
+        }
+        // Shadow rays from the floor below the box.
+        for _ in 0..n {
+            let o = Vec3::new(rng.next() * 4.0 * h - 2.0 * h, -1.2 * h, rng.next() * 4.0 * h - 2.0 * h);
+            shadow.push(Ray::new(o, lights[(rng.next() * 3.0) as usize % 3].normalize()));
+        }
+        (primary, shadow)
+    }
+
+    /// Counts the enclosures a search evaluates.
+    struct Counting<'a>(Along<'a>, std::cell::Cell<u32>);
+
+    impl AlongRay for Counting<'_> {
+        fn enclose(&self, ta: f64, tb: f64) -> Enclosure {
+            self.1.set(self.1.get() + 1);
+            self.0.enclose(ta, tb)
+        }
+        fn value(&self, t: f64) -> f64 {
+            self.0.value(t)
+        }
+        fn value_and_slope(&self, t: f64) -> (f64, f64) {
+            self.0.value_and_slope(t)
+        }
+    }
+
+    /// The mean-value form changes how much is searched, not what is found:
+    /// the first root of the natural enclosures alone, and
+    /// [`any_root`] agrees with [`first_root`], on the scene's rays and on
+    /// random ones.
+    #[test]
+    fn forms_and_shadow_search_agree() {
+        let mut rng = Rng(77);
+        for (f, src) in scene_surfaces() {
+            let (primary, shadow) = scene_rays(&f, &mut rng, 300);
+            let h = f.bounds.max.x;
+            let random = (0..600).map(|_| {
+                let o = rng.vec(2.0 * h);
+                Ray::new(o, rng.vec(h) - o)
+            });
+            let (mut hits, mut shadowed) = (0, 0);
+            for ray in primary.into_iter().chain(random).chain(shadow) {
+                let Some((ta, tb)) = f.clip(&ray) else { continue };
+                let centred = Along::new(&f.function, &ray, ta, tb);
+                assert!(centred.centred, "{src}");
+                let natural = Along {
+                    centred: false,
+                    poly: OnceCell::from(None),
+                    ..Along::new(&f.function, &ray, ta, tb)
+                };
+                let a = first_root(&natural, ta, tb, ray.t_min);
+                let b = first_root(&centred, ta, tb, ray.t_min);
+                match (a, b) {
+                    (Some(a), Some(b)) => {
+                        assert!(
+                            (a.t - b.t).abs() <= 1e-9 * a.t.abs().max(1.0),
+                            "{src}: {a:?} vs {b:?} {ray:?}"
+                        );
+                        hits += 1;
+                    }
+                    (None, None) => {}
+                    _ => panic!("{src}: natural {a:?}, centred {b:?}, {ray:?}"),
+                }
+                let any = any_root(&centred, ta, tb, ray.t_min);
+                assert_eq!(any, b.is_some(), "{src}: {b:?} {ray:?}");
+                shadowed += usize::from(any);
+            }
+            assert!(hits > 100 && shadowed > 100, "{src}: {hits} hits, {shadowed} shadowed");
+        }
+    }
+
+    /// Enclosures per search on the scene's rays, by form and search (run
+    /// with `--ignored --nocapture`; a measurement, not a check).
+    #[test]
+    #[ignore]
+    fn enclosures_per_search() {
+        let mut rng = Rng(5);
+        for (f, src) in scene_surfaces() {
+            let (primary, shadow) = scene_rays(&f, &mut rng, 2000);
+            let count = |rays: &[Ray], centred: bool, any: bool| {
+                let (mut n, mut searches) = (0, 0);
+                for ray in rays {
+                    let Some((ta, tb)) = f.clip(ray) else { continue };
+                    let fast = Along::new(&f.function, ray, ta, tb);
+                    let along = Along {
+                        centred,
+                        poly: if centred { fast.poly } else { OnceCell::from(None) },
+                        ..fast
+                    };
+                    let c = Counting(along, std::cell::Cell::new(0));
+                    if any {
+                        any_root(&c, ta, tb, ray.t_min);
+                    } else {
+                        first_root(&c, ta, tb, ray.t_min);
+                    }
+                    n += c.1.get();
+                    searches += 1;
+                }
+                n as f64 / searches as f64
+            };
+            println!(
+                "{src}: primary natural {:.2} centred {:.2}; shadow first_root natural {:.2} centred {:.2}, any_root natural {:.2} centred {:.2}",
+                count(&primary, false, false),
+                count(&primary, true, false),
+                count(&shadow, false, false),
+                count(&shadow, true, false),
+                count(&shadow, false, true),
+                count(&shadow, true, true),
+            );
+        }
     }
 }
