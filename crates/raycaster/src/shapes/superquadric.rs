@@ -44,9 +44,14 @@
 use super::implicit::unit_or;
 use super::Shape;
 use crate::geometry::{Aabb, Hit, Ray};
+#[cfg(test)]
 use crate::math::expr::{Number, Slope};
-use crate::math::interval_search::{first_root, AlongRay, Enclosure, Root};
-use crate::math::{max_abs, Interval, Vec2, Vec3, ERROR_SCALE};
+#[cfg(test)]
+use crate::math::interval_search::{first_root, AlongRay, Enclosure};
+use crate::math::interval_search::{Root, RootKind};
+#[cfg(test)]
+use crate::math::Interval;
+use crate::math::{max_abs, Vec2, Vec3, ERROR_SCALE};
 use std::f64::consts::PI;
 
 /// Relative widening of the box the ray is clipped to.
@@ -124,9 +129,79 @@ impl Superquadric {
         (ta < tb && tb.is_finite()).then_some((ta, tb))
     }
 
-    fn closest_root(&self, ray: &Ray) -> Option<Root> {
+    /// The first root on the ray; with `any`, only whether there is one:
+    /// a crossing is then reported at the middle of its first bracket,
+    /// unrefined (shadow rays need no more).
+    fn closest_root(&self, ray: &Ray, any: bool) -> Option<Root> {
         let (ta, tb) = self.clip(ray)?;
-        first_root(&Along { shape: self, ray }, ta, tb, ray.t_min).filter(|r| ray.accepts(r.t))
+        let s = Scaled {
+            o: ray.origin / self.radii,
+            d: ray.dir / self.radii,
+            p: self.p,
+            q: self.q,
+            tiny_p: negligible_ratio(self.p),
+            tiny_q: negligible_ratio(self.q),
+            any,
+        };
+        let root = if self.p >= 1.0 && self.q >= 1.0 {
+            let h = |t| {
+                let (g, dg) = s.eval_right(t);
+                (g - 1.0, dg)
+            };
+            first_root_convex(&h, ta, tb, ray.t_min, any)
+        } else {
+            self.first_root_by_octant(&s, ray, ta, tb)
+        };
+        root.filter(|r| ray.accepts(r.t))
+    }
+
+    /// Exponents not both ≤ 2: the segment split where it crosses the
+    /// coordinate planes, each piece searched in order.
+    fn first_root_by_octant(&self, s: &Scaled, ray: &Ray, ta: f64, tb: f64) -> Option<Root> {
+        // The crossings, sorted in place: a fixed array, no allocation.
+        let mut cuts = [ta, tb, tb, tb, tb];
+        let mut n = 1;
+        for k in 0..3 {
+            if s.d[k] != 0.0 {
+                let t = -s.o[k] / s.d[k];
+                if t > ta && t < tb {
+                    cuts[n] = t;
+                    n += 1;
+                }
+            }
+        }
+        cuts[1..n].sort_unstable_by(f64::total_cmp);
+        cuts[n] = tb;
+        let concave = self.p <= 1.0 && self.q <= 1.0;
+        for i in 0..n {
+            let (a, b) = (cuts[i], cuts[i + 1]);
+            if !(a < b) {
+                continue;
+            }
+            let mid = s.o + (a + 0.5 * (b - a)) * s.d;
+            let sign = Vec3::select(mid.cmpge(Vec3::ZERO), Vec3::ONE, -Vec3::ONE);
+            let rate = s.d * sign;
+            let found = if !(rate.cmpgt(Vec3::ZERO).any() && rate.cmplt(Vec3::ZERO).any()) {
+                // |u|, |v|, |w| all grow or all shrink: G is monotone.
+                let f = |t| {
+                    let (g, dg) = s.eval(t, sign);
+                    (g - 1.0, dg)
+                };
+                resolve_monotone(&f, a, b, ray.t_min, s.any)
+            } else if concave {
+                let h = |t| {
+                    let (g, dg) = s.eval(t, sign);
+                    (1.0 - g, -dg)
+                };
+                first_root_convex(&h, a, b, ray.t_min, s.any)
+            } else {
+                s.first_root_mixed(a, b, sign, ray.t_min)
+            };
+            if found.is_some() {
+                return found;
+            }
+        }
+        None
     }
 }
 
@@ -151,12 +226,512 @@ fn partial(s: f64, n: f64, p: f64) -> f64 {
     ratio.powf(p - 1.0).copysign(s)
 }
 
-/// `G − 1` along one ray.
+/// Most probes of the convex search on one segment (each one evaluation of
+/// `G` and its slope); far more than a hit or a near miss needs (Newton's
+/// quadratic convergence, or a tangent bound), so only an exact touch runs
+/// into it, and is then reported as unresolved at the nearest point in doubt.
+const MAX_CONVEX_STEPS: u32 = 96;
+
+/// Most refinement steps on a bracket (bisection alone needs ≤ 64 to close
+/// any bracket of doubles).
+const MAX_REFINE_STEPS: u32 = 100;
+
+/// A tangent lower bound must exceed this to rule out a root: `G` near 1 is
+/// computed to a few ulps, so smaller bounds are rounding noise.
+const BOUND_MARGIN: f64 = 64.0 * f64::EPSILON;
+
+/// `x^y` for `x > 0` as `exp(y ln x)`: half the cost of `powf`. The
+/// relative error is `|y ln x|` ulps of the logarithm's, so a few ulps
+/// where the result matters (`(n/m)^p` next to 1 in [`norm`], and `|p ln|`
+/// of order 1), and `(1 + ρ)^(1/p)` has `|ln| < 0.7`.
+#[inline]
+fn pow_pos(x: f64, y: f64) -> f64 {
+    (y * x.ln()).exp()
+}
+
+/// `N_p(a, b)` for magnitudes `a, b ≥ 0` and its derivative along the ray
+/// from the magnitudes' derivatives `da, db`, one-sided where a magnitude
+/// is 0: the caller makes `da` the derivative of `a` on the side it looks
+/// at (≥ 0 on the side where `a` grows from 0, ≤ 0 where it shrinks to 0),
+/// and the result is the derivative on that side (±∞ for `p < 1`, whose
+/// power has a vertical tangent at 0). Scalars only: no allocation.
+#[inline]
+fn norm_slope(a: f64, da: f64, b: f64, db: f64, p: f64, tiny: f64) -> (f64, f64) {
+    let (m, dm, n, dn) = if a >= b { (a, da, b, db) } else { (b, db, a, da) };
+    if m == 0.0 {
+        // Both zero: N grows like |t| N_p(da, db) (homogeneity).
+        let s = norm(da, db, p);
+        return (0.0, if da + db < 0.0 { -s } else { s });
+    }
+    if n == 0.0 {
+        // ∂N/∂n = (n/N)^(p−1): 0 for p > 1, 1 for p = 1, ∞ for p < 1.
+        let dn_term = if dn == 0.0 || p > 1.0 {
+            0.0
+        } else if p == 1.0 {
+            dn
+        } else {
+            f64::INFINITY.copysign(dn)
+        };
+        return (m, dm + dn_term);
+    }
+    if n < tiny * m {
+        // ρ and ∂N/∂n ≤ (n/m)^(p−1) below 2⁻⁵⁴: N = m to rounding.
+        return (m, dm);
+    }
+    // N = m k with k = (1 + ρ)^(1/p), ρ = (n/m)^p ≤ 1; then
+    // ∂N/∂m = (m/N)^(p−1) = k/(1 + ρ), ∂N/∂n = (n/N)^(p−1) = ρ k m/(n (1 + ρ)):
+    // no further powers.
+    let rho = pow_pos(n / m, p);
+    let k = pow_pos(1.0 + rho, 1.0 / p);
+    let dk = k / (1.0 + rho);
+    (m * k, dk * dm + dk * rho * (m / n) * dn)
+}
+
+/// The ratio `n/m` below which `(n/m)^(p−1) < 2⁻⁵⁴` (and so `(n/m)^p`):
+/// then `N_p(m, n) = m` in doubles, and its slope in `n` is negligible
+/// (for `p > 1`; 0 otherwise): large exponents (near-box shapes) skip most
+/// powers.
+fn negligible_ratio(p: f64) -> f64 {
+    if p > 1.0 {
+        (-54.0 * std::f64::consts::LN_2 / (p - 1.0)).exp()
+    } else {
+        0.0
+    }
+}
+
+/// The ray in the superquadric's scaled space (unit radii; `t` unchanged),
+/// with `G` and its derivative along it.
+struct Scaled {
+    o: Vec3,
+    d: Vec3,
+    p: f64,
+    q: f64,
+    /// [`negligible_ratio`] of `p` and `q`.
+    tiny_p: f64,
+    tiny_q: f64,
+    /// Only whether there is a root (see [`Superquadric::closest_root`]).
+    any: bool,
+}
+
+impl Scaled {
+    /// `G` and its derivative at `t`, the magnitudes `|u|, |v|, |w|` taken
+    /// as `sign · coordinate` (clamped at 0), so the derivative is the
+    /// one-sided one on the side where the coordinates have these signs.
+    #[inline]
+    fn eval(&self, t: f64, sign: Vec3) -> (f64, f64) {
+        let c = (self.o + t * self.d) * sign;
+        let dc = self.d * sign;
+        let (r, dr) = norm_slope(c.x.max(0.0), dc.x, c.z.max(0.0), dc.z, self.p, self.tiny_p);
+        norm_slope(r, dr, c.y.max(0.0), dc.y, self.q, self.tiny_q)
+    }
+
+    /// `G` and its right derivative at `t` (the magnitudes' signs from the
+    /// point, or from the direction where a coordinate is 0): a
+    /// subgradient where `G` is convex.
+    #[inline]
+    fn eval_right(&self, t: f64) -> (f64, f64) {
+        let c = self.o + t * self.d;
+        let side = |c: f64, d: f64| if c > 0.0 || (c == 0.0 && d >= 0.0) { 1.0 } else { -1.0 };
+        let sign = Vec3::new(side(c.x, self.d.x), side(c.y, self.d.y), side(c.z, self.d.z));
+        self.eval(t, sign)
+    }
+}
+
+/// The first root in `[a, b]` (a zero at `a` only when `a > t_min`) of a
+/// function `h` that is convex on `[a, b]`; `h(t)` returns its value and a
+/// slope that is a subgradient there (at `a` and `b`, the one-sided
+/// derivatives from inside; `−∞` at `a` or `+∞` at `b` are allowed and
+/// mean "no information").
+///
+/// Why no root is skipped: every tangent `h(x) + s (t − x)` lies below `h`.
+/// With `h(a) < 0` the sublevel set `{h ≤ 0}` is an interval holding `a`,
+/// so a root exists iff `h(b) > 0` and is bracketed by `[a, b]`; likewise
+/// with `h(a) > 0 ≥ h(b)`. With both ends positive the roots are zero or
+/// two, and the search keeps `[l, r]` such that none lies before `l` or
+/// (for the first) after `r`: a probe `x` with `h(x) > 0` and slope `< 0`
+/// has its tangent positive on `[l, x]`, so `l = x`; with slope `≥ 0`,
+/// positive on `[x, r]`, so `r = x`; `h(x) ≤ 0` brackets the first root
+/// in `(l, x]`. The probe is the Newton point from `l` (the tangent's
+/// zero: no root before it, so it never overshoots the first root, and
+/// converges to it quadratically), or the midpoint when the slope at `l`
+/// is infinite. The segment is ruled out when the tangents at `l` and `r`
+/// stay above [`BOUND_MARGIN`] (their crossing is a lower bound of `h`).
+fn first_root_convex<H: Fn(f64) -> (f64, f64)>(h: &H, a: f64, b: f64, t_min: f64, any: bool) -> Option<Root> {
+    let (mut ha, sa) = h(a);
+    let (hb, sb) = h(b);
+    if ha == 0.0 {
+        if a > t_min {
+            return Some(exact(a));
+        }
+        // The surface the ray leaves: the next root is the other crossing,
+        // if `h` goes negative right after `a`.
+        if !(sa < 0.0) {
+            return None;
+        }
+        ha = -f64::MIN_POSITIVE;
+    }
+    if ha < 0.0 || hb < 0.0 {
+        return match (ha < 0.0, hb) {
+            (true, hb) if hb < 0.0 => None,
+            (_, hb) if hb == 0.0 => Some(exact(b)),
+            _ => Some(refine(h, a, ha, b, hb, any)),
+        };
+    }
+    // Both ends positive (`h(b)` maybe 0: then `b` is a root after all
+    // unless an earlier one is found).
+    let at_b = || (hb == 0.0).then(|| exact(b));
+    let (mut l, mut hl, mut sl) = (a, ha, sa);
+    let (mut r, mut hr, mut sr) = (b, hb, sb);
+    for _ in 0..MAX_CONVEX_STEPS {
+        // `!(s < 0)` and `!(s > 0)` also catch NaN slopes, which the
+        // evaluation never returns (G > 0 inside a segment).
+        if !(sl < 0.0) || !(sr > 0.0) || tangent_bound(l, hl, sl, r, hr, sr) > BOUND_MARGIN {
+            return if r == b { at_b() } else { None };
+        }
+        let tol = 2.0 * f64::EPSILON * l.abs().max(r.abs()) + f64::MIN_POSITIVE;
+        if r - l <= 4.0 * tol {
+            // A touch (or a miss by less than rounding) within a few ulps.
+            return (l > t_min).then_some(Root {
+                t: l + 0.5 * (r - l),
+                width: r - l,
+                kind: RootKind::Touching,
+            });
+        }
+        let newton = l - hl / sl;
+        if newton >= r {
+            // The tangent at l is positive on [l, r).
+            return if r == b { at_b() } else { None };
+        }
+        // Any probe inside (l, r) keeps the invariant; Newton's point (at
+        // least a couple of ulps on, so that a simple root is stepped across
+        // rather than crept up to) converges fastest, the midpoint serves
+        // when the slope at l is infinite.
+        let x = if newton > l { newton.max(l + tol) } else { l + 0.5 * (r - l) };
+        let (hx, sx) = h(x);
+        if hx <= 0.0 {
+            if hx == 0.0 {
+                return Some(exact(x));
+            }
+            if x - l <= 4.0 * tol {
+                return Some(Root {
+                    t: x,
+                    width: x - l,
+                    kind: RootKind::Crossing,
+                });
+            }
+            return Some(refine(h, l, hl, x, hx, any));
+        }
+        if sx < 0.0 {
+            (l, hl, sl) = (x, hx, sx);
+        } else if sx >= 0.0 {
+            (r, hr, sr) = (x, hx, sx);
+        } else {
+            return Some(Root {
+                t: x,
+                width: r - l,
+                kind: RootKind::Unresolved,
+            });
+        }
+    }
+    Some(Root {
+        t: l,
+        width: r - l,
+        kind: RootKind::Unresolved,
+    })
+}
+
+/// A lower bound of a convex function on `[l, r]` from its tangents at the
+/// ends (`sl < 0 < sr`; an infinite one is vertical and says nothing).
+#[inline]
+fn tangent_bound(l: f64, hl: f64, sl: f64, r: f64, hr: f64, sr: f64) -> f64 {
+    match (sl.is_finite(), sr.is_finite()) {
+        (true, true) => {
+            // Where the two tangents cross (inside [l, r] since sl < 0 < sr
+            // and both ends positive), less a rounding slack.
+            let x = ((hr - hl + sl * l - sr * r) / (sl - sr)).clamp(l, r);
+            (hl + sl * (x - l)).max(hr + sr * (x - r))
+        }
+        (true, false) => hl + sl * (r - l),
+        (false, true) => hr + sr * (l - r),
+        (false, false) => f64::NEG_INFINITY,
+    }
+}
+
+/// Shrinks the bracket `[lo, hi]` (`f(lo)`, `f(hi)` of opposite signs) to
+/// a few ulps, as [`interval_search`](crate::math::interval_search) does
+/// (private there): Newton steps from the latest point, replaced by
+/// bisection whenever they leave the bracket, at least a couple of ulps
+/// long; the root is the bracket's far end.
+fn refine<H: Fn(f64) -> (f64, f64)>(f: &H, mut lo: f64, f_lo: f64, mut hi: f64, f_hi: f64, any: bool) -> Root {
+    if any {
+        return Root {
+            t: lo + 0.5 * (hi - lo),
+            width: hi - lo,
+            kind: RootKind::Crossing,
+        };
+    }
+    let lo_negative = f_lo < 0.0;
+    let secant = lo - f_lo * (hi - lo) / (f_hi - f_lo);
+    let mut t = if secant > lo && secant < hi {
+        secant
+    } else {
+        lo + 0.5 * (hi - lo)
+    };
+    for _ in 0..MAX_REFINE_STEPS {
+        let (v, slope) = f(t);
+        if v == 0.0 {
+            return exact(t);
+        }
+        if (v < 0.0) == lo_negative {
+            lo = t;
+        } else {
+            hi = t;
+        }
+        let tol = 2.0 * f64::EPSILON * lo.abs().max(hi.abs()) + f64::MIN_POSITIVE;
+        if hi - lo <= 2.0 * tol {
+            break;
+        }
+        let newton = t - v / slope;
+        let step = newton - t;
+        let next = if step.abs() < tol {
+            t + tol.copysign(step)
+        } else {
+            newton
+        };
+        t = if next > lo && next < hi {
+            next
+        } else {
+            lo + 0.5 * (hi - lo)
+        };
+    }
+    Root {
+        t: hi,
+        width: hi - lo,
+        kind: RootKind::Crossing,
+    }
+}
+
+/// Most halvings of a mixed piece (as the interval search's 2⁻²⁴ of the
+/// segment, a little deeper since a piece is shorter).
+const MAX_MIXED_DEPTH: usize = 30;
+
+/// The inside–outside test split as a difference of convex functions of
+/// `t`, `F = g − h` (`F ≤ 0` inside, with `G`'s sign for `W ≤ 1`), and
+/// their slopes; `err` bounds the rounding of `g` and `h`.
+#[derive(Clone, Copy, Debug)]
+struct Dc {
+    t: f64,
+    g: f64,
+    dg: f64,
+    h: f64,
+    dh: f64,
+    err: f64,
+}
+
+impl Scaled {
+    /// The DC split on a piece of mixed exponents, with the magnitudes'
+    /// signs of the piece: `r = N_p(|u|, |v|)`, `R(W) = (1 − W^q)^(1/q)`
+    /// (the profile: inside iff `r ≤ R(W)`), `F = r − R(W)`.
+    /// For `p > 1 > q`, `r` is convex (a norm of an affine function) and
+    /// `R` convex and decreasing (the q-"ball" bows in), so `g = r`,
+    /// `h = R(W)`; for `p < 1 < q`, `r` is concave (reverse Minkowski) and
+    /// `R` concave, so `g = −R(W)`, `h = −r`.
+    fn dc(&self, t: f64, sign: Vec3) -> Dc {
+        let c = ((self.o + t * self.d) * sign).max(Vec3::ZERO);
+        let dc = self.d * sign;
+        let (r, dr) = norm_slope(c.x, dc.x, c.z, dc.z, self.p, self.tiny_p);
+        let (w, dw, q) = (c.y.min(1.0), dc.y, self.q);
+        let wq = if w > 0.0 { pow_pos(w, q) } else { 0.0 };
+        let rest = 1.0 - wq;
+        let big_r = if rest > 0.0 { pow_pos(rest, 1.0 / q) } else { 0.0 };
+        // dR/dW = −(W/R)^(q−1) = −(W^q/W)(R/R^q): no further power; at the
+        // ends of the profile 0 or −∞ (one-sided, as in `norm_slope`).
+        let steep = if w > 0.0 && big_r > 0.0 {
+            (wq / w) * (big_r / rest)
+        } else if (w == 0.0) == (q < 1.0) {
+            f64::INFINITY
+        } else {
+            0.0
+        };
+        let dbig_r = if dw == 0.0 { 0.0 } else { -steep * dw };
+        // Rounding: a few ulps of each, and R's sensitivity to W's rounding
+        // (large where the profile is flat in r, near W = 1 for large q).
+        let err = 16.0 * f64::EPSILON * (1.0 + r + big_r + steep.min(1e300) * w);
+        if self.p > 1.0 {
+            Dc { t, g: r, dg: dr, h: big_r, dh: dbig_r, err }
+        } else {
+            Dc { t, g: -big_r, dg: -dbig_r, h: -r, dh: -dr, err }
+        }
+    }
+
+    /// The first root on a piece `[a, b]` inside one octant (magnitudes'
+    /// signs `sign`) for mixed exponents, by subdivision on the DC split:
+    /// over `[l, r]`, `g` lies above its tangents at both ends and `h`
+    /// below its chord, so `F ≥ max(tangents of g) − chord of h`, a convex
+    /// broken line whose minimum is at an end or where the tangents cross;
+    /// likewise `F ≤ chord of g − max(tangents of h)`. A piece is ruled
+    /// out when the lower bound is positive or the upper one negative (by
+    /// more than the rounding), settled by its ends when `F' = g' − h'`,
+    /// with `g'` and `h'` non-decreasing, is bounded away from 0 by
+    /// `g'(l) − h'(r)` or `g'(r) − h'(l)`, else halved, nearest half first.
+    /// The bounds are second order in the width, so a crossing is isolated
+    /// in a few halvings; the crossing itself is bracketed and refined on
+    /// `G − 1` (well scaled, unlike `F` near the flat faces).
+    fn first_root_mixed(&self, a: f64, b: f64, sign: Vec3, t_min: f64) -> Option<Root> {
+        let gm1 = |t: f64| {
+            let (g, dg) = self.eval(t, sign);
+            (g - 1.0, dg)
+        };
+        // Beyond W = 1 the ray is outside (G ≥ W): clip there, so that the
+        // profile R is defined. The cut is rounded and a crossing may lie
+        // within rounding of it, in the part cut off (an edge of a flat
+        // face): the signs of G − 1 at the ends of that part tell.
+        let (a0, b0) = (a, b);
+        let (mut a, mut b) = (a, b);
+        let rate = self.d.y * sign.y;
+        if rate != 0.0 {
+            let t1 = (sign.y - self.o.y) / self.d.y;
+            if rate > 0.0 {
+                b = b.min(t1);
+            } else {
+                a = a.max(t1);
+            }
+            if !(a < b) {
+                return resolve_monotone(&gm1, a0, b0, t_min, self.any);
+            }
+        }
+        if a > a0 {
+            if let Some(root) = resolve_monotone(&gm1, a0, a, t_min, self.any) {
+                return Some(root);
+            }
+        }
+        self.search_mixed(a, b, sign, t_min, &gm1)
+            .or_else(|| if b < b0 { resolve_monotone(&gm1, b, b0, t_min, self.any) } else { None })
+    }
+
+    /// The subdivision of [`first_root_mixed`](Self::first_root_mixed) on
+    /// `[a, b]` where `W ≤ 1`.
+    fn search_mixed<H: Fn(f64) -> (f64, f64)>(&self, a: f64, b: f64, sign: Vec3, t_min: f64, gm1: &H) -> Option<Root> {
+        // Pending far halves: one per level at most, on a fixed array.
+        let mut stack = [(self.dc(a, sign), self.dc(b, sign), 0usize); MAX_MIXED_DEPTH + 2];
+        let mut len = 1;
+        while len > 0 {
+            len -= 1;
+            let (l, r, depth) = stack[len];
+            // Slopes enter the bounds times the width; an infinite one is
+            // left out of them (a vertical tangent) and so of the slack.
+            let slopes = [l.dg, l.dh, r.dg, r.dh]
+                .iter()
+                .map(|s| if s.is_finite() { s.abs() } else { 0.0 })
+                .sum::<f64>();
+            let margin = 4.0 * (l.err + r.err) + 16.0 * f64::EPSILON * (r.t - l.t) * slopes;
+            if dc_lower(&l, &r) > margin || dc_upper(&l, &r) < -margin {
+                continue;
+            }
+            // F' lies in [g'(l) − h'(r), g'(r) − h'(l)].
+            let (lo, hi) = (l.dg - r.dh, r.dg - l.dh);
+            let slack = 64.0 * f64::EPSILON * slopes;
+            let m = l.t + 0.5 * (r.t - l.t);
+            let found = if lo > slack || hi < -slack {
+                resolve_monotone(gm1, l.t, r.t, t_min, self.any)
+            } else if depth >= MAX_MIXED_DEPTH || m <= l.t || m >= r.t {
+                resolve_bottom(gm1, l.t, r.t, t_min, self.any)
+            } else {
+                let mid = self.dc(m, sign);
+                stack[len] = (mid, r, depth + 1);
+                stack[len + 1] = (l, mid, depth + 1);
+                len += 2;
+                continue;
+            };
+            if found.is_some() {
+                return found;
+            }
+        }
+        None
+    }
+}
+
+/// A lower bound of `F = g − h` on `[l, r]` (`g`, `h` convex): the
+/// tangents of `g` at the ends (an infinite one is vertical: left out)
+/// less the chord of `h`, at the ends and where the tangents cross.
+fn dc_lower(l: &Dc, r: &Dc) -> f64 {
+    let w = r.t - l.t;
+    let chord = |x: f64| l.h + (r.h - l.h) * ((x - l.t) / w);
+    let tl = |x: f64| if l.dg.is_finite() { l.g + l.dg * (x - l.t) } else { f64::NEG_INFINITY };
+    let tr = |x: f64| if r.dg.is_finite() { r.g + r.dg * (x - r.t) } else { f64::NEG_INFINITY };
+    let at = |x: f64| tl(x).max(tr(x)) - chord(x);
+    let mut low = at(l.t).min(at(r.t));
+    if l.dg.is_finite() && r.dg.is_finite() && l.dg < r.dg {
+        let x = ((r.g - l.g + l.dg * l.t - r.dg * r.t) / (l.dg - r.dg)).clamp(l.t, r.t);
+        low = low.min(at(x));
+    }
+    low
+}
+
+/// An upper bound of `F = g − h` on `[l, r]`: the chord of `g` less the
+/// tangents of `h`, at the ends and where those cross.
+fn dc_upper(l: &Dc, r: &Dc) -> f64 {
+    let w = r.t - l.t;
+    let chord = |x: f64| l.g + (r.g - l.g) * ((x - l.t) / w);
+    let tl = |x: f64| if l.dh.is_finite() { l.h + l.dh * (x - l.t) } else { f64::NEG_INFINITY };
+    let tr = |x: f64| if r.dh.is_finite() { r.h + r.dh * (x - r.t) } else { f64::NEG_INFINITY };
+    let at = |x: f64| chord(x) - tl(x).max(tr(x));
+    let mut high = at(l.t).max(at(r.t));
+    if l.dh.is_finite() && r.dh.is_finite() && l.dh < r.dh {
+        let x = ((r.h - l.h + l.dh * l.t - r.dh * r.t) / (l.dh - r.dh)).clamp(l.t, r.t);
+        high = high.max(at(x));
+    }
+    high
+}
+
+/// A bottom piece the bounds could not settle: a crossing of `G − 1` at
+/// its ends or midpoint, else a touch (as the interval search does).
+fn resolve_bottom<H: Fn(f64) -> (f64, f64)>(f: &H, a: f64, b: f64, t_min: f64, any: bool) -> Option<Root> {
+    if let Some(root) = resolve_monotone(f, a, b, t_min, any) {
+        return Some(root);
+    }
+    let m = a + 0.5 * (b - a);
+    if let Some(root) = resolve_monotone(f, a, m, t_min, any) {
+        return Some(root);
+    }
+    (a > t_min).then_some(Root {
+        t: m,
+        width: b - a,
+        kind: RootKind::Touching,
+    })
+}
+
+/// An exact zero of the computed function.
+fn exact(t: f64) -> Root {
+    Root {
+        t,
+        width: 0.0,
+        kind: RootKind::Crossing,
+    }
+}
+
+/// A segment on which `f` is monotone: a root only where the ends' signs
+/// differ (or an end is a zero, at `a` only past `t_min`).
+fn resolve_monotone<H: Fn(f64) -> (f64, f64)>(f: &H, a: f64, b: f64, t_min: f64, any: bool) -> Option<Root> {
+    let (fa, fb) = (f(a).0, f(b).0);
+    if fa == 0.0 {
+        return (a > t_min).then(|| exact(a));
+    }
+    if fb == 0.0 {
+        return Some(exact(b));
+    }
+    ((fa < 0.0) != (fb < 0.0)).then(|| refine(f, a, fa, b, fb, any))
+}
+
+/// `G − 1` along one ray, for the interval search: the previous method,
+/// kept as the tests' reference.
+#[cfg(test)]
 struct Along<'a> {
     shape: &'a Superquadric,
     ray: &'a Ray,
 }
 
+#[cfg(test)]
 impl AlongRay for Along<'_> {
     fn enclose(&self, ta: f64, tb: f64) -> Enclosure {
         let t = Interval::new(ta, tb);
@@ -187,6 +762,7 @@ impl AlongRay for Along<'_> {
     }
 }
 
+#[cfg(test)]
 /// True when, over the piece, each coordinate keeps its sign and the
 /// magnitudes `|x|, |y|, |z|` all grow or all shrink (a constant one goes
 /// either way): then `G`, increasing in each magnitude, is monotone.
@@ -214,7 +790,7 @@ fn magnitudes_move_together(axes: [(Interval, f64); 3]) -> bool {
 
 impl Shape for Superquadric {
     fn intersect(&self, ray: &Ray) -> Option<Hit> {
-        let root = self.closest_root(ray)?;
+        let root = self.closest_root(ray, false)?;
         let point = ray.at(root.t);
         let (_, gradient) = self.level_and_gradient(point);
         let outward = unit_or(point, Vec3::Y);
@@ -231,11 +807,11 @@ impl Shape for Superquadric {
     }
 
     fn intersect_t(&self, ray: &Ray) -> Option<f64> {
-        self.closest_root(ray).map(|r| r.t)
+        self.closest_root(ray, false).map(|r| r.t)
     }
 
     fn occluded(&self, ray: &Ray) -> bool {
-        self.closest_root(ray).is_some()
+        self.closest_root(ray, true).is_some()
     }
 
     fn bounds(&self) -> Aabb {
@@ -285,6 +861,106 @@ mod tests {
             prev = (t, v);
         }
         None
+    }
+
+    /// The interval search of the previous implementation (still the
+    /// fallback for mixed exponents), on the whole clipped segment.
+    fn reference_root(s: &Superquadric, ray: &Ray) -> Option<Root> {
+        let (ta, tb) = s.clip(ray)?;
+        first_root(&Along { shape: s, ray }, ta, tb, ray.t_min).filter(|r| ray.accepts(r.t))
+    }
+
+    /// Random rays (from outside, from inside, along the coordinate planes
+    /// and axes, grazing the box, stopped short) for exponents across
+    /// [0.1, 4] and every combination of the cases (both ≤ 2: convex; both
+    /// ≥ 2: concave per octant; mixed): the same first crossing as the
+    /// interval search, to 1e-9 of the path, and no misses; where they
+    /// disagree, one of them reported a touch and the ray passes within
+    /// rounding of the surface.
+    #[test]
+    fn agrees_with_the_interval_search() {
+        let values = [0.1, 0.23, 0.6, 1.0, 1.4, 2.0, 2.6, 3.3, 4.0];
+        let mut rng = Rng(6);
+        let (mut hits, mut misses, mut touches, mut resolved) = (0, 0, 0, 0);
+        for e1 in values {
+            for e2 in values {
+                let s = Superquadric::new(RADII, [e1, e2]);
+                for k in 0..400 {
+                    let mut origin = match k % 4 {
+                        0 => rng.vec(RADII * 0.9),
+                        _ => rng.vec(RADII * 4.0),
+                    };
+                    let mut target = rng.vec(RADII * 1.1);
+                    if k % 5 == 0 {
+                        // In a coordinate plane, or along an axis.
+                        let axis = k / 5 % 3;
+                        origin[axis] = 0.0;
+                        target[axis] = 0.0;
+                        if k % 10 == 0 {
+                            target[(axis + 1) % 3] = origin[(axis + 1) % 3];
+                        }
+                    }
+                    let dir = (target - origin) * (0.2 + 2.0 * rng.next());
+                    let ray = if k % 7 == 0 {
+                        Ray::segment(origin, dir, rng.next() * 1.5)
+                    } else {
+                        Ray::new(origin, dir)
+                    };
+                    let scale = dir.length().recip() * RADII.max_element();
+                    let (old, new) = (reference_root(&s, &ray), s.closest_root(&ray, false));
+                    match (old, new) {
+                        (None, None) => {
+                            assert!(!s.occluded(&ray), "{e1}, {e2}: {ray:?}");
+                            misses += 1;
+                        }
+                        (Some(a), Some(b))
+                            if a.kind == RootKind::Crossing
+                                && b.kind == RootKind::Crossing
+                                && (a.t - b.t).abs() <= 1e-9 * scale =>
+                        {
+                            assert!((s.level(ray.at(b.t)) - 1.0).abs() < 1e-9);
+                            assert!(s.occluded(&ray), "{e1}, {e2}: {ray:?}");
+                            hits += 1;
+                        }
+                        (Some(a), Some(b))
+                            if a.kind == RootKind::Touching
+                                && b.kind == RootKind::Crossing
+                                && (a.t - b.t).abs() <= a.width =>
+                        {
+                            // The interval search stopped at its bottom
+                            // width, typically in a coordinate plane where
+                            // a power below 1 has an infinite slope; the
+                            // new search resolves the crossing.
+                            assert!((s.level(ray.at(b.t)) - 1.0).abs() < 1e-9);
+                            resolved += 1;
+                        }
+                        (a, b) => {
+                            // Only a touch may differ: the ray comes within
+                            // rounding of the surface there.
+                            let touch = [a, b]
+                                .into_iter()
+                                .flatten()
+                                .find(|r| r.kind != RootKind::Crossing)
+                                .unwrap_or_else(|| panic!("{e1}, {e2}: {a:?} vs {b:?}: {ray:?}"));
+                            let near = [a, b].into_iter().flatten().map(|r| r.t).fold(f64::INFINITY, f64::min);
+                            assert!(
+                                near >= touch.t - touch.width - 1e-9 * scale,
+                                "{e1}, {e2}: a crossing before the touch: {a:?} vs {b:?}: {ray:?}"
+                            );
+                            assert!(
+                                (s.level(ray.at(touch.t)) - 1.0).abs() < 1e-6,
+                                "{e1}, {e2}: {a:?} vs {b:?}: {ray:?}"
+                            );
+                            touches += 1;
+                        }
+                    }
+                }
+            }
+        }
+        assert!(
+            hits > 10_000 && misses > 3_000 && touches < 20 && resolved < 100,
+            "{hits} / {misses} / {touches} / {resolved}"
+        );
     }
 
     /// [1, 1] is the ellipsoid: the unit sphere in scaled space (t is kept
