@@ -11,26 +11,51 @@
 //! `G` is computed as `m (1 + (s/m)^p)^(1/p)` with `m` the larger of the two
 //! magnitudes, so no power overflows or loses the larger term.
 //!
-//! Root finding (the same interval search as implicit surfaces,
-//! [`interval_search`](crate::math::interval_search)): the ray is clipped
-//! to the bounding box, widened by 1e-6 of the radii so that the exit point
-//! is surely outside the surface (the surface touches the box at the face
-//! centres, and nearly everywhere for small exponents); `G − 1` is
-//! enclosed over each piece of the ray by interval arithmetic on the
-//! power form (inside the box `|u|, |v|, |w| ≲ 1`, so no power overflows).
-//! Interval arithmetic rather than a derivative bound because `G` has no
-//! useful Lipschitz bound: for exponents above 2 its gradient is infinite
-//! on the coordinate planes (the arms' ridges). Within one octant `G`
-//! increases with each of `|u|, |v|, |w|`, so its interval extension over a
-//! box is tight, and a piece on which the three magnitudes all grow (or
-//! all shrink) is one on which `G` is monotone: settled by its end values
-//! alone. Soundness: the enclosures are outward-rounded and `G` is
-//! continuous, so no first hit is skipped for any exponents in (0, 4] (and
-//! above: the method needs nothing of the exponents; only the precision of
-//! the powers degrades as `2/e` nears 0); the crossing is then refined to a
-//! few ulps by safeguarded Newton on `G`. Rays that only touch the surface
-//! (an edge grazed within ~1e-7 of the box size) are reported as touching,
-//! as for implicit surfaces.
+//! Root finding, on the ray in scaled space (`t` unchanged), clipped to
+//! the bounding box widened by 1e-6 of the radii so that its exit is surely
+//! outside (the surface touches the box at the face centres, and nearly
+//! everywhere for small exponents). No interval arithmetic: shape
+//! arguments make a few point evaluations of `G` and its slope along the
+//! ray (4 `exp` and 4 `ln`, no `powf`) prove where the roots can be.
+//!
+//! - Both exponents ≤ 2 (`p, q ≥ 1`): `N_p` is a norm and `N_q` a monotone
+//!   norm, so `G` is a norm and `G − 1` convex along the whole ray.
+//!   [`first_root_convex`]: tangents lie below the function, so Newton
+//!   from a point outside never overshoots the first root and converges
+//!   to it; a tangent with the wrong slope, or two end tangents crossing
+//!   above 0, rule the rest out (a miss costs the two end evaluations).
+//! - Both ≥ 2 (`p, q ≤ 1`): on the positive orthant `N_p` is concave
+//!   (reverse Minkowski: superadditive and homogeneous) and `N_q` concave
+//!   and non-decreasing, so `G` is concave on each piece of the ray
+//!   between the planes x, y, z = 0 (≤ 4 pieces, where `|u|, |v|, |w|` are
+//!   affine): the same search on `1 − G`.
+//! - Mixed (`p > 1 > q` or `p < 1 < q`): neither; on each piece the test
+//!   `F = r − R(W)` (`r = N_p(|u|, |v|)`, profile `R(W) = (1 − W^q)^(1/q)`,
+//!   inside iff `F ≤ 0`) is a difference of convex functions `g − h`
+//!   ([`Scaled::dc`]): tangents of `g` less the chord of `h` bound it below,
+//!   the chord of `g` less tangents of `h` above, and monotone slopes bound
+//!   `F'`; a subdivision rules pieces out or proves `F` monotone
+//!   ([`Scaled::first_root_mixed`]), and the crossing is bracketed and
+//!   refined on `G − 1`, which stays well scaled where `F` is not (`R` is
+//!   flat near the faces of large `q`; its rounding is in the margin).
+//! - A piece on which `|u|, |v|, |w|` all grow or all shrink has `G`
+//!   monotone: settled by its end values.
+//!
+//! Soundness: in exact arithmetic no first crossing is skipped, for any
+//! exponents (the arguments need only the sign of `p − 1` and `q − 1`);
+//! in floating point, a root is ruled out only by a bound exceeding the
+//! rounding margin, so what can be lost is a pair of crossings within
+//! about 1e-14 (in `G`) of a tangency. Slopes that are infinite at the
+//! piece ends (`|s|^p` with `p < 1` at `s = 0`) are one-sided and treated
+//! as carrying no information. Crossings are refined by safeguarded Newton
+//! on `G` to a bracket of a few ulps whose far end is reported (so that a
+//! search from just past it finds the next root); shadow rays stop at the
+//! first bracket. A ray that only touches within rounding is reported as
+//! touching; one the bounds cannot settle after 2⁻³⁰ of a mixed piece
+//! likewise (as the interval search did at 2⁻²⁴), and an exact touch
+//! in the convex search after [`MAX_CONVEX_STEPS`] probes as unresolved.
+//! The previous interval search ([`interval_search`](crate::math::interval_search))
+//! is kept as the tests' reference.
 //!
 //! Normal: the analytic gradient of `G`, with `∂N_p/∂s = sign(s) (|s|/N)^(p−1)`
 //! (ratios at most 1, so no overflow away from the creases). At creases
@@ -87,7 +112,7 @@ impl Superquadric {
     }
 
     /// `G` at `pos` (1 on the surface, < 1 inside).
-    #[inline]
+    #[cfg(test)]
     fn level(&self, pos: Vec3) -> f64 {
         let s = pos / self.radii;
         norm(norm(s.x, s.z, self.p), s.y, self.q)
@@ -175,7 +200,7 @@ impl Superquadric {
         let concave = self.p <= 1.0 && self.q <= 1.0;
         for i in 0..n {
             let (a, b) = (cuts[i], cuts[i + 1]);
-            if !(a < b) {
+            if a >= b {
                 continue;
             }
             let mid = s.o + (a + 0.5 * (b - a)) * s.d;
@@ -365,16 +390,18 @@ fn first_root_convex<H: Fn(f64) -> (f64, f64)>(h: &H, a: f64, b: f64, t_min: f64
         }
         // The surface the ray leaves: the next root is the other crossing,
         // if `h` goes negative right after `a`.
-        if !(sa < 0.0) {
+        if sa >= 0.0 || sa.is_nan() {
             return None;
         }
         ha = -f64::MIN_POSITIVE;
     }
     if ha < 0.0 || hb < 0.0 {
-        return match (ha < 0.0, hb) {
-            (true, hb) if hb < 0.0 => None,
-            (_, hb) if hb == 0.0 => Some(exact(b)),
-            _ => Some(refine(h, a, ha, b, hb, any)),
+        return if ha < 0.0 && hb < 0.0 {
+            None
+        } else if hb == 0.0 {
+            Some(exact(b))
+        } else {
+            Some(refine(h, a, ha, b, hb, any))
         };
     }
     // Both ends positive (`h(b)` maybe 0: then `b` is a root after all
@@ -383,9 +410,15 @@ fn first_root_convex<H: Fn(f64) -> (f64, f64)>(h: &H, a: f64, b: f64, t_min: f64
     let (mut l, mut hl, mut sl) = (a, ha, sa);
     let (mut r, mut hr, mut sr) = (b, hb, sb);
     for _ in 0..MAX_CONVEX_STEPS {
-        // `!(s < 0)` and `!(s > 0)` also catch NaN slopes, which the
-        // evaluation never returns (G > 0 inside a segment).
-        if !(sl < 0.0) || !(sr > 0.0) || tangent_bound(l, hl, sl, r, hr, sr) > BOUND_MARGIN {
+        // A NaN slope (which the evaluation does not return: G > 0 inside a
+        // segment) would carry no information, as an infinite one.
+        if sl.is_nan() {
+            sl = f64::NEG_INFINITY;
+        }
+        if sr.is_nan() {
+            sr = f64::INFINITY;
+        }
+        if sl >= 0.0 || sr <= 0.0 || tangent_bound(l, hl, sl, r, hr, sr) > BOUND_MARGIN {
             return if r == b { at_b() } else { None };
         }
         let tol = 2.0 * f64::EPSILON * l.abs().max(r.abs()) + f64::MIN_POSITIVE;
@@ -406,7 +439,11 @@ fn first_root_convex<H: Fn(f64) -> (f64, f64)>(h: &H, a: f64, b: f64, t_min: f64
         // least a couple of ulps on, so that a simple root is stepped across
         // rather than crept up to) converges fastest, the midpoint serves
         // when the slope at l is infinite.
-        let x = if newton > l { newton.max(l + tol) } else { l + 0.5 * (r - l) };
+        let x = if newton > l {
+            newton.max(l + tol)
+        } else {
+            l + 0.5 * (r - l)
+        };
         let (hx, sx) = h(x);
         if hx <= 0.0 {
             if hx == 0.0 {
@@ -471,21 +508,29 @@ fn refine<H: Fn(f64) -> (f64, f64)>(f: &H, mut lo: f64, f_lo: f64, mut hi: f64, 
         };
     }
     let lo_negative = f_lo < 0.0;
-    let secant = lo - f_lo * (hi - lo) / (f_hi - f_lo);
-    let mut t = if secant > lo && secant < hi {
-        secant
-    } else {
-        lo + 0.5 * (hi - lo)
+    let (mut f_lo, mut f_hi) = (f_lo, f_hi);
+    // The secant point of the bracket, kept off its ends by 1/16 of its
+    // width so that a bracket shrinks by at least that much per step even
+    // where false position would stall (on a convex stretch).
+    let inside = |lo: f64, f_lo: f64, hi: f64, f_hi: f64| {
+        let w = hi - lo;
+        let s = lo - f_lo * w / (f_hi - f_lo);
+        if s.is_finite() {
+            s.clamp(lo + w / 16.0, hi - w / 16.0)
+        } else {
+            lo + 0.5 * w
+        }
     };
+    let mut t = inside(lo, f_lo, hi, f_hi);
     for _ in 0..MAX_REFINE_STEPS {
         let (v, slope) = f(t);
         if v == 0.0 {
             return exact(t);
         }
         if (v < 0.0) == lo_negative {
-            lo = t;
+            (lo, f_lo) = (t, v);
         } else {
-            hi = t;
+            (hi, f_hi) = (t, v);
         }
         let tol = 2.0 * f64::EPSILON * lo.abs().max(hi.abs()) + f64::MIN_POSITIVE;
         if hi - lo <= 2.0 * tol {
@@ -501,7 +546,7 @@ fn refine<H: Fn(f64) -> (f64, f64)>(f: &H, mut lo: f64, f_lo: f64, mut hi: f64, 
         t = if next > lo && next < hi {
             next
         } else {
-            lo + 0.5 * (hi - lo)
+            inside(lo, f_lo, hi, f_hi)
         };
     }
     Root {
@@ -558,9 +603,23 @@ impl Scaled {
         // (large where the profile is flat in r, near W = 1 for large q).
         let err = 16.0 * f64::EPSILON * (1.0 + r + big_r + steep.min(1e300) * w);
         if self.p > 1.0 {
-            Dc { t, g: r, dg: dr, h: big_r, dh: dbig_r, err }
+            Dc {
+                t,
+                g: r,
+                dg: dr,
+                h: big_r,
+                dh: dbig_r,
+                err,
+            }
         } else {
-            Dc { t, g: -big_r, dg: -dbig_r, h: -r, dh: -dr, err }
+            Dc {
+                t,
+                g: -big_r,
+                dg: -dbig_r,
+                h: -r,
+                dh: -dr,
+                err,
+            }
         }
     }
 
@@ -596,7 +655,7 @@ impl Scaled {
             } else {
                 a = a.max(t1);
             }
-            if !(a < b) {
+            if a >= b {
                 return resolve_monotone(&gm1, a0, b0, t_min, self.any);
             }
         }
@@ -605,8 +664,13 @@ impl Scaled {
                 return Some(root);
             }
         }
-        self.search_mixed(a, b, sign, t_min, &gm1)
-            .or_else(|| if b < b0 { resolve_monotone(&gm1, b, b0, t_min, self.any) } else { None })
+        self.search_mixed(a, b, sign, t_min, &gm1).or_else(|| {
+            if b < b0 {
+                resolve_monotone(&gm1, b, b0, t_min, self.any)
+            } else {
+                None
+            }
+        })
     }
 
     /// The subdivision of [`first_root_mixed`](Self::first_root_mixed) on
@@ -657,8 +721,20 @@ impl Scaled {
 fn dc_lower(l: &Dc, r: &Dc) -> f64 {
     let w = r.t - l.t;
     let chord = |x: f64| l.h + (r.h - l.h) * ((x - l.t) / w);
-    let tl = |x: f64| if l.dg.is_finite() { l.g + l.dg * (x - l.t) } else { f64::NEG_INFINITY };
-    let tr = |x: f64| if r.dg.is_finite() { r.g + r.dg * (x - r.t) } else { f64::NEG_INFINITY };
+    let tl = |x: f64| {
+        if l.dg.is_finite() {
+            l.g + l.dg * (x - l.t)
+        } else {
+            f64::NEG_INFINITY
+        }
+    };
+    let tr = |x: f64| {
+        if r.dg.is_finite() {
+            r.g + r.dg * (x - r.t)
+        } else {
+            f64::NEG_INFINITY
+        }
+    };
     let at = |x: f64| tl(x).max(tr(x)) - chord(x);
     let mut low = at(l.t).min(at(r.t));
     if l.dg.is_finite() && r.dg.is_finite() && l.dg < r.dg {
@@ -673,8 +749,20 @@ fn dc_lower(l: &Dc, r: &Dc) -> f64 {
 fn dc_upper(l: &Dc, r: &Dc) -> f64 {
     let w = r.t - l.t;
     let chord = |x: f64| l.g + (r.g - l.g) * ((x - l.t) / w);
-    let tl = |x: f64| if l.dh.is_finite() { l.h + l.dh * (x - l.t) } else { f64::NEG_INFINITY };
-    let tr = |x: f64| if r.dh.is_finite() { r.h + r.dh * (x - r.t) } else { f64::NEG_INFINITY };
+    let tl = |x: f64| {
+        if l.dh.is_finite() {
+            l.h + l.dh * (x - l.t)
+        } else {
+            f64::NEG_INFINITY
+        }
+    };
+    let tr = |x: f64| {
+        if r.dh.is_finite() {
+            r.h + r.dh * (x - r.t)
+        } else {
+            f64::NEG_INFINITY
+        }
+    };
     let at = |x: f64| chord(x) - tl(x).max(tr(x));
     let mut high = at(l.t).max(at(r.t));
     if l.dh.is_finite() && r.dh.is_finite() && l.dh < r.dh {
