@@ -36,8 +36,9 @@
 //!   the chord of `g` less tangents of `h` above, and monotone slopes bound
 //!   `F'`; a subdivision rules pieces out or proves `F` monotone
 //!   ([`Scaled::first_root_mixed`]), and the crossing is bracketed and
-//!   refined on `G − 1`, which stays well scaled where `F` is not (`R` is
-//!   flat near the faces of large `q`; its rounding is in the margin).
+//!   refined on `G − 1`, which stays well scaled where `F` is not (near
+//!   `W = 1` for `q > 1`, `R` is steep in `W`: its rounding there amounts
+//!   to moving the point by a few ulps).
 //! - A piece on which `|u|, |v|, |w|` all grow or all shrink has `G`
 //!   monotone: settled by its end values.
 //!
@@ -599,9 +600,13 @@ impl Scaled {
             0.0
         };
         let dbig_r = if dw == 0.0 { 0.0 } else { -steep * dw };
-        // Rounding: a few ulps of each, and R's sensitivity to W's rounding
-        // (large where the profile is flat in r, near W = 1 for large q).
-        let err = 16.0 * f64::EPSILON * (1.0 + r + big_r + steep.min(1e300) * w);
+        // Rounding: a few ulps of each. Where the profile is flat in r (near
+        // W = 1 for q > 1, R' → −∞) the cancellation in 1 − W^q makes R's
+        // forward error large, but it is that of moving W by a few ulps:
+        // the data is exact for a point within a few ulps of t, so it is
+        // left out (a forward bound is infinite at W = 1, where every piece
+        // through a flat face's edge starts, and nothing could be ruled out).
+        let err = 16.0 * f64::EPSILON * (1.0 + r + big_r);
         if self.p > 1.0 {
             Dc {
                 t,
@@ -958,8 +963,8 @@ mod tests {
         first_root(&Along { shape: s, ray }, ta, tb, ray.t_min).filter(|r| ray.accepts(r.t))
     }
 
-    /// Random rays (from outside, from inside, along the coordinate planes
-    /// and axes, grazing the box, stopped short) for exponents across
+    /// Random rays (from outside, from inside, at the flat faces and their
+    /// rims, along the coordinate planes and axes, stopped short) for exponents across
     /// [0.1, 4] and every combination of the cases (both ≤ 2: convex; both
     /// ≥ 2: concave per octant; mixed): the same first crossing as the
     /// interval search, to 1e-9 of the path, and no misses; where they
@@ -979,6 +984,13 @@ mod tests {
                         _ => rng.vec(RADII * 4.0),
                     };
                     let mut target = rng.vec(RADII * 1.1);
+                    if k % 4 == 1 {
+                        // At the top or bottom face and its rim, where the
+                        // profile R is steep for small e1 (a crossing near
+                        // where the search's pieces start).
+                        target.y = RADII.y * if k % 8 == 1 { 1.0 } else { -1.0 } * (1.0 - 1e-3 * rng.next());
+                        origin.y = target.y * (1.0 + 2.0 * rng.next());
+                    }
                     if k % 5 == 0 {
                         // In a coordinate plane, or along an axis.
                         let axis = k / 5 % 3;
@@ -1049,6 +1061,22 @@ mod tests {
             hits > 10_000 && misses > 3_000 && touches < 20 && resolved < 100,
             "{hits} / {misses} / {touches} / {resolved}"
         );
+    }
+
+    /// A ray of the superquadrics scene entering the box through its top
+    /// face well outside the rounded top of a mixed shape ([1.679, 3.22]):
+    /// the mixed search's piece starts at W = 1, where the profile R is
+    /// vertical; rounding there must not stop the bounds from ruling the
+    /// piece out (it was once reported as a touch, a stray pixel).
+    #[test]
+    fn mixed_piece_starting_at_a_flat_face_edge() {
+        let s = Superquadric::new(Vec3::splat(0.8), [1.679, 3.22]);
+        let ray = Ray::new(
+            Vec3::new(-9.375, 18.75, 17.708333333333336),
+            Vec3::new(0.7164181626854911, -1.371701897873001, -1.3947962924110928),
+        );
+        assert_eq!(reference_root(&s, &ray), None);
+        assert_eq!(s.closest_root(&ray, false), None);
     }
 
     /// [1, 1] is the ellipsoid: the unit sphere in scaled space (t is kept
