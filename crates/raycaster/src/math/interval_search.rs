@@ -93,7 +93,8 @@ pub struct Root {
 }
 
 impl Root {
-    fn exact(t: f64) -> Self {
+    /// An exact zero of the computed function at `t`.
+    pub(crate) fn exact(t: f64) -> Self {
         Self {
             t,
             width: 0.0,
@@ -257,24 +258,44 @@ fn resolve_monotone<F: AlongRay>(f: &F, a: f64, b: f64, t_min: f64) -> Option<Ro
 /// a few ulps: Newton steps from the latest point, replaced by bisection
 /// whenever they leave the bracket, and made at least a couple of ulps
 /// long so that the bracket closes from both sides rather than creeping.
-fn refine<F: AlongRay>(f: &F, mut lo: f64, f_lo: f64, mut hi: f64, f_hi: f64) -> Root {
-    let lo_negative = f_lo < 0.0;
+fn refine<F: AlongRay>(f: &F, lo: f64, f_lo: f64, hi: f64, f_hi: f64) -> Root {
     // Start at the secant point: exact for a linear function.
     let secant = lo - f_lo * (hi - lo) / (f_hi - f_lo);
-    let mut t = if secant > lo && secant < hi {
+    let start = if secant > lo && secant < hi {
         secant
     } else {
         lo + 0.5 * (hi - lo)
     };
+    let bisect = |lo: f64, _: f64, hi: f64, _: f64| lo + 0.5 * (hi - lo);
+    refine_bracket(|t| f.value_and_slope(t), lo, f_lo, hi, f_hi, start, bisect)
+}
+
+/// Safeguarded Newton on the bracket `[lo, hi]` (`f(lo)`, `f(hi)` of
+/// opposite signs; `f` gives value and slope), from `start`: each Newton
+/// step is made at least a couple of ulps long, and one that leaves the
+/// bracket is replaced by `fallback(lo, f(lo), hi, f(hi))`, a point inside
+/// the current bracket (the midpoint, or a clamped secant point). Stops at
+/// a bracket of a few ulps and reports its far end, or an exact zero.
+pub(crate) fn refine_bracket(
+    f: impl Fn(f64) -> (f64, f64),
+    mut lo: f64,
+    mut f_lo: f64,
+    mut hi: f64,
+    mut f_hi: f64,
+    start: f64,
+    fallback: impl Fn(f64, f64, f64, f64) -> f64,
+) -> Root {
+    let lo_negative = f_lo < 0.0;
+    let mut t = start;
     for _ in 0..MAX_REFINE_STEPS {
-        let (v, slope) = f.value_and_slope(t);
+        let (v, slope) = f(t);
         if v == 0.0 {
             return Root::exact(t);
         }
         if (v < 0.0) == lo_negative {
-            lo = t;
+            (lo, f_lo) = (t, v);
         } else {
-            hi = t;
+            (hi, f_hi) = (t, v);
         }
         let tol = 2.0 * f64::EPSILON * lo.abs().max(hi.abs()) + f64::MIN_POSITIVE;
         if hi - lo <= 2.0 * tol {
@@ -290,7 +311,7 @@ fn refine<F: AlongRay>(f: &F, mut lo: f64, f_lo: f64, mut hi: f64, f_hi: f64) ->
         t = if next > lo && next < hi {
             next
         } else {
-            lo + 0.5 * (hi - lo)
+            fallback(lo, f_lo, hi, f_hi)
         };
     }
     Root {

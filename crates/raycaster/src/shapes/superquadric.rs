@@ -74,7 +74,7 @@ use crate::geometry::{Aabb, Hit, Ray};
 use crate::math::expr::{Number, Slope};
 #[cfg(test)]
 use crate::math::interval_search::{first_root, AlongRay, Enclosure};
-use crate::math::interval_search::{Root, RootKind};
+use crate::math::interval_search::{refine_bracket, Root, RootKind};
 #[cfg(test)]
 use crate::math::Interval;
 use crate::math::{max_abs, Vec2, Vec3, ERROR_SCALE};
@@ -258,10 +258,6 @@ fn partial(s: f64, n: f64, p: f64) -> f64 {
 /// into it, and is then reported as unresolved at the nearest point in doubt.
 const MAX_CONVEX_STEPS: u32 = 96;
 
-/// Most refinement steps on a bracket (bisection alone needs ≤ 64 to close
-/// any bracket of doubles).
-const MAX_REFINE_STEPS: u32 = 100;
-
 /// A tangent lower bound must exceed this to rule out a root: `G` near 1 is
 /// computed to a few ulps, so smaller bounds are rounding noise.
 const BOUND_MARGIN: f64 = 64.0 * f64::EPSILON;
@@ -387,7 +383,7 @@ fn first_root_convex<H: Fn(f64) -> (f64, f64)>(h: &H, a: f64, b: f64, t_min: f64
     let (hb, sb) = h(b);
     if ha == 0.0 {
         if a > t_min {
-            return Some(exact(a));
+            return Some(Root::exact(a));
         }
         // The surface the ray leaves: the next root is the other crossing,
         // if `h` goes negative right after `a`.
@@ -400,14 +396,14 @@ fn first_root_convex<H: Fn(f64) -> (f64, f64)>(h: &H, a: f64, b: f64, t_min: f64
         return if ha < 0.0 && hb < 0.0 {
             None
         } else if hb == 0.0 {
-            Some(exact(b))
+            Some(Root::exact(b))
         } else {
             Some(refine(h, a, ha, b, hb, any))
         };
     }
     // Both ends positive (`h(b)` maybe 0: then `b` is a root after all
     // unless an earlier one is found).
-    let at_b = || (hb == 0.0).then(|| exact(b));
+    let at_b = || (hb == 0.0).then(|| Root::exact(b));
     let (mut l, mut hl, mut sl) = (a, ha, sa);
     let (mut r, mut hr, mut sr) = (b, hb, sb);
     for _ in 0..MAX_CONVEX_STEPS {
@@ -448,7 +444,7 @@ fn first_root_convex<H: Fn(f64) -> (f64, f64)>(h: &H, a: f64, b: f64, t_min: f64
         let (hx, sx) = h(x);
         if hx <= 0.0 {
             if hx == 0.0 {
-                return Some(exact(x));
+                return Some(Root::exact(x));
             }
             if x - l <= 4.0 * tol {
                 return Some(Root {
@@ -496,11 +492,10 @@ fn tangent_bound(l: f64, hl: f64, sl: f64, r: f64, hr: f64, sr: f64) -> f64 {
 }
 
 /// Shrinks the bracket `[lo, hi]` (`f(lo)`, `f(hi)` of opposite signs) to
-/// a few ulps, as [`interval_search`](crate::math::interval_search) does
-/// (private there): Newton steps from the latest point, replaced by
-/// bisection whenever they leave the bracket, at least a couple of ulps
-/// long; the root is the bracket's far end.
-fn refine<H: Fn(f64) -> (f64, f64)>(f: &H, mut lo: f64, f_lo: f64, mut hi: f64, f_hi: f64, any: bool) -> Root {
+/// a few ulps by [`refine_bracket`], starting and falling back at the
+/// clamped secant point; the root is the bracket's far end. Shadow rays
+/// (`any`) take the bracket as it is.
+fn refine<H: Fn(f64) -> (f64, f64)>(f: &H, lo: f64, f_lo: f64, hi: f64, f_hi: f64, any: bool) -> Root {
     if any {
         return Root {
             t: lo + 0.5 * (hi - lo),
@@ -508,8 +503,6 @@ fn refine<H: Fn(f64) -> (f64, f64)>(f: &H, mut lo: f64, f_lo: f64, mut hi: f64, 
             kind: RootKind::Crossing,
         };
     }
-    let lo_negative = f_lo < 0.0;
-    let (mut f_lo, mut f_hi) = (f_lo, f_hi);
     // The secant point of the bracket, kept off its ends by 1/16 of its
     // width so that a bracket shrinks by at least that much per step even
     // where false position would stall (on a convex stretch).
@@ -522,39 +515,7 @@ fn refine<H: Fn(f64) -> (f64, f64)>(f: &H, mut lo: f64, f_lo: f64, mut hi: f64, 
             lo + 0.5 * w
         }
     };
-    let mut t = inside(lo, f_lo, hi, f_hi);
-    for _ in 0..MAX_REFINE_STEPS {
-        let (v, slope) = f(t);
-        if v == 0.0 {
-            return exact(t);
-        }
-        if (v < 0.0) == lo_negative {
-            (lo, f_lo) = (t, v);
-        } else {
-            (hi, f_hi) = (t, v);
-        }
-        let tol = 2.0 * f64::EPSILON * lo.abs().max(hi.abs()) + f64::MIN_POSITIVE;
-        if hi - lo <= 2.0 * tol {
-            break;
-        }
-        let newton = t - v / slope;
-        let step = newton - t;
-        let next = if step.abs() < tol {
-            t + tol.copysign(step)
-        } else {
-            newton
-        };
-        t = if next > lo && next < hi {
-            next
-        } else {
-            inside(lo, f_lo, hi, f_hi)
-        };
-    }
-    Root {
-        t: hi,
-        width: hi - lo,
-        kind: RootKind::Crossing,
-    }
+    refine_bracket(f, lo, f_lo, hi, f_hi, inside(lo, f_lo, hi, f_hi), inside)
 }
 
 /// Most halvings of a mixed piece (as the interval search's 2⁻²⁴ of the
@@ -794,24 +755,15 @@ fn resolve_bottom<H: Fn(f64) -> (f64, f64)>(f: &H, a: f64, b: f64, t_min: f64, a
     })
 }
 
-/// An exact zero of the computed function.
-fn exact(t: f64) -> Root {
-    Root {
-        t,
-        width: 0.0,
-        kind: RootKind::Crossing,
-    }
-}
-
 /// A segment on which `f` is monotone: a root only where the ends' signs
 /// differ (or an end is a zero, at `a` only past `t_min`).
 fn resolve_monotone<H: Fn(f64) -> (f64, f64)>(f: &H, a: f64, b: f64, t_min: f64, any: bool) -> Option<Root> {
     let (fa, fb) = (f(a).0, f(b).0);
     if fa == 0.0 {
-        return (a > t_min).then(|| exact(a));
+        return (a > t_min).then(|| Root::exact(a));
     }
     if fb == 0.0 {
-        return Some(exact(b));
+        return Some(Root::exact(b));
     }
     ((fa < 0.0) != (fb < 0.0)).then(|| refine(f, a, fa, b, fb, any))
 }
