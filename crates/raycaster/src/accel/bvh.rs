@@ -246,9 +246,10 @@ impl Bvh {
         // A binary tree over n primitives has at most 2n − 1 nodes: each
         // subtree gets exactly that many slots, so that the two halves of
         // a split fill disjoint parts of one array, in parallel, with no
-        // copy. Slots a subtree does not use (leaves of several
-        // primitives) are never written, and their pages never become
-        // resident.
+        // copy. Subtrees built sequentially pack their nodes at the start
+        // of their share (`build_compact`): the slots left over by leaves
+        // of several primitives are never written, and their pages never
+        // become resident.
         let mut slots: Vec<MaybeUninit<Node>> = Vec::with_capacity(2 * items.len() - 1);
         // SAFETY: `MaybeUninit` needs no initialisation.
         unsafe { slots.set_len(2 * items.len() - 1) };
@@ -418,6 +419,10 @@ impl Bvh {
             RayLanes::new(ray)
         };
         let mut t_max = lanes.t_max(ray.t_max);
+        // A popped child is skipped when its entry distance is not below
+        // `cut`, the closest hit's distance rounded up to `f32` (comparing
+        // in `f32` visits at most a child that the `f64` test would skip).
+        let mut cut = f32_up(ray.t_max);
         // Pending children (index, primitive count, entry distance): a popped
         // child is skipped when the closest hit found meanwhile lies before it.
         // (The leaf test is called from one place only, which lets the
@@ -438,20 +443,23 @@ impl Bvh {
                 } else {
                     lanes.entries(node, t_max)
                 };
+                // SAFETY (all child reads): `k` is a set bit of the eight-bit mask.
+                let child = |k: usize| unsafe { (*node.child.get_unchecked(k), *node.count.get_unchecked(k)) };
+                let near_of = |k: usize| unsafe { *near.get_unchecked(k) };
                 match mask.count_ones() {
                     0 => {}
                     1 => {
-                        let k = mask.trailing_zeros() as usize;
-                        (index, count) = (node.child[k], node.count[k]);
+                        (index, count) = child(mask.trailing_zeros() as usize);
                         continue;
                     }
                     2 => {
                         // Go on with the nearer child, push the farther.
                         let a = mask.trailing_zeros() as usize;
                         let b = (mask & (mask - 1)).trailing_zeros() as usize;
-                        let (near_k, far_k) = if near[b] < near[a] { (b, a) } else { (a, b) };
-                        stack.push((node.child[far_k], node.count[far_k], near[far_k]));
-                        (index, count) = (node.child[near_k], node.count[near_k]);
+                        let (near_k, far_k) = if near_of(b) < near_of(a) { (b, a) } else { (a, b) };
+                        let (i, c) = child(far_k);
+                        stack.push((i, c, near_of(far_k)));
+                        (index, count) = child(near_k);
                         continue;
                     }
                     _ => {
@@ -461,7 +469,8 @@ impl Bvh {
                         while m != 0 {
                             let k = m.trailing_zeros() as usize;
                             m &= m - 1;
-                            stack.push((node.child[k], node.count[k], near[k]));
+                            let (i, c) = child(k);
+                            stack.push((i, c, near_of(k)));
                         }
                         stack.sort_top_far_to_near(base);
                         let (i, c, _) = stack.pop().expect("just pushed");
@@ -469,20 +478,19 @@ impl Bvh {
                         continue;
                     }
                 }
-            } else {
-                if test.test(index as usize, count as usize, ray) {
-                    if any_hit {
-                        return true;
-                    }
-                    hit = true;
-                    t_max = lanes.t_max(ray.t_max);
+            } else if test.test(index as usize, count as usize, ray) {
+                if any_hit {
+                    return true;
                 }
+                hit = true;
+                t_max = lanes.t_max(ray.t_max);
+                cut = f32_up(ray.t_max);
             }
             loop {
                 let Some((i, c, entry)) = stack.pop() else {
                     return hit;
                 };
-                if (entry as f64) < ray.t_max {
+                if entry < cut {
                     (index, count) = (i, c);
                     break;
                 }
@@ -568,7 +576,7 @@ fn collapsed(tree: &BuildTree) -> Vec<Node8> {
     }
     // Counted first, so that the array is allocated once, exactly: growing
     // it would briefly hold twice its size next to the binary tree.
-    let mut out = Vec::with_capacity(count(tree, 0));
+    let mut out = super::huge_pages::vec_with_capacity(count(tree, 0));
     visit(tree, &mut out, 0);
     out
 }
@@ -637,6 +645,19 @@ impl Stack {
 /// distance (the reciprocal, the difference, the product) at both ends.
 const WIDEN_F32: f32 = 1.0 + 2.0 * (3.0 * f32::EPSILON / 2.0) / (1.0 - 3.0 * f32::EPSILON / 2.0);
 
+/// Bytes of one plane row of a [`Node8`] (eight `f32` lanes).
+const ROW: usize = WIDTH * std::mem::size_of::<f32>();
+
+/// The first lane of the plane row at byte offset `off` of `n` (a
+/// multiple of [`ROW`] below `6 · ROW`).
+#[inline(always)]
+fn plane_row(n: &Node8, off: usize) -> *const f32 {
+    debug_assert!(off.is_multiple_of(ROW) && off < 6 * ROW);
+    // SAFETY (for the caller's reads): `planes` is the node's first field
+    // and `off` names one of its rows.
+    unsafe { n.planes.as_ptr().cast::<u8>().add(off).cast::<f32>() }
+}
+
 /// A ray prepared for 8-wide `f32` slab tests. Per axis: which of a
 /// node's planes is the near one (by the ray's sign, Williams et al.), the
 /// reciprocal direction, and the origin rounded to `f32` twice: in the
@@ -645,6 +666,9 @@ const WIDEN_F32: f32 = 1.0 + 2.0 * (3.0 * f32::EPSILON / 2.0) / (1.0 - 3.0 * f32
 /// scalars: each node test broadcasts them (the compiler hoists that out
 /// of the walk's loop).
 struct RayLanes {
+    /// Byte offsets, within a node, of each axis's near and far plane row
+    /// (an offset rather than an index: the node test adds it to the
+    /// node's address, with no shift per visit).
     near_plane: [usize; 3],
     far_plane: [usize; 3],
     inv: [f32; 3],
@@ -657,8 +681,8 @@ impl RayLanes {
     #[inline(always)]
     fn new(ray: &Ray) -> Self {
         let mut s = Self {
-            near_plane: [0, 2, 4],
-            far_plane: [1, 3, 5],
+            near_plane: [0, 2 * ROW, 4 * ROW],
+            far_plane: [ROW, 3 * ROW, 5 * ROW],
             inv: [0.0; 3],
             origin_near: [0.0; 3],
             origin_far: [0.0; 3],
@@ -671,8 +695,8 @@ impl RayLanes {
             let o = ray.origin[axis];
             let (up, down) = (f32_up(o), f32_down(o));
             let negative = inv.is_sign_negative();
-            s.near_plane[axis] = 2 * axis + usize::from(negative);
-            s.far_plane[axis] = 2 * axis + 1 - usize::from(negative);
+            s.near_plane[axis] = (2 * axis + usize::from(negative)) * ROW;
+            s.far_plane[axis] = (2 * axis + 1 - usize::from(negative)) * ROW;
             s.inv[axis] = inv;
             // Towards +: the near distance (plane − o)·inv shrinks as o grows.
             let (near, far) = if negative { (down, up) } else { (up, down) };
@@ -723,8 +747,8 @@ impl RayLanes {
         }
         let [inv, near, far] = out.map(|row| [row[0], row[1], row[2]]);
         Self {
-            near_plane: [0, 1, 2].map(|axis| 2 * axis + (negative >> axis & 1)),
-            far_plane: [0, 1, 2].map(|axis| 2 * axis + 1 - (negative >> axis & 1)),
+            near_plane: [0, 1, 2].map(|axis| (2 * axis + (negative >> axis & 1)) * ROW),
+            far_plane: [0, 1, 2].map(|axis| (2 * axis + 1 - (negative >> axis & 1)) * ROW),
             inv,
             origin_near: near,
             origin_far: far,
@@ -751,9 +775,9 @@ impl RayLanes {
         let mut near_all = [0.0; WIDTH];
         let mut mask = 0;
         for half in 0..2 {
-            // SAFETY (all loads): the plane indices are below 6 by
-            // construction, and each half is four of a plane's eight lanes.
-            let plane = |k: usize| F4::load(unsafe { &*n.planes.get_unchecked(k).as_ptr().add(4 * half).cast() });
+            // SAFETY (all loads): the plane offsets are those of the six
+            // rows by construction, and each half is four of a row's eight lanes.
+            let plane = |off: usize| F4::load(unsafe { &*plane_row(n, off).add(4 * half).cast() });
             let near_t = |axis: usize| {
                 plane(self.near_plane[axis])
                     .sub(F4::splat(self.origin_near[axis]))
@@ -785,9 +809,10 @@ impl RayLanes {
     #[inline]
     unsafe fn entries_avx2(&self, n: &Node8, t_max: f32) -> (u32, [f32; WIDTH]) {
         use std::arch::x86_64::*;
-        // SAFETY: the plane indices are below 6 by construction; the
-        // node is 64-byte aligned, so each plane row (32 bytes) is too.
-        let plane = |k: usize| unsafe { _mm256_load_ps(n.planes.get_unchecked(k).as_ptr()) };
+        // SAFETY: the plane offsets are those of the six rows by
+        // construction; the node is 64-byte aligned, so each row (32
+        // bytes) is too.
+        let plane = |off: usize| unsafe { _mm256_load_ps(plane_row(n, off)) };
         let near_t = |axis: usize| {
             _mm256_mul_ps(
                 _mm256_sub_ps(plane(self.near_plane[axis]), _mm256_set1_ps(self.origin_near[axis])),
@@ -949,6 +974,11 @@ fn build_subtree(
     cost: LeafCost,
 ) -> usize {
     debug_assert_eq!(slots.len(), 2 * items.len() - 1);
+    if items.len() < PARALLEL_BUILD {
+        let mut used = 0;
+        build_compact(items, offset, depth, slots, base, &mut used, cost);
+        return used;
+    }
     let bounds = items.iter().fold(Aabb::EMPTY, |b, it| b.union(it.bounds.to_aabb()));
     let Some(mid) = split(items, &bounds, depth, cost) else {
         slots[0] = MaybeUninit::new(Node {
@@ -975,6 +1005,45 @@ fn build_subtree(
         (build_left(), build_right())
     };
     1 + nl + nr
+}
+
+/// Builds the subtree over `items` sequentially into the first slots of
+/// `slots` (global slot `base` on), in depth-first order from slot
+/// `*used`, which it advances past the nodes it makes: a node's left child
+/// follows it, its right child follows the left subtree. Unlike the fixed
+/// shares of [`build_subtree`] (which let parallel halves write disjoint
+/// slots), the nodes are packed, so the unused rest of the share is never
+/// written and its pages never become resident: with leaves of four
+/// primitives that is three quarters of the slots.
+fn build_compact(
+    items: &mut [BuildItem],
+    offset: usize,
+    depth: usize,
+    slots: &mut [MaybeUninit<Node>],
+    base: usize,
+    used: &mut usize,
+    cost: LeafCost,
+) {
+    let me = *used;
+    *used += 1;
+    let bounds = items.iter().fold(Aabb::EMPTY, |b, it| b.union(it.bounds.to_aabb()));
+    let Some(mid) = split(items, &bounds, depth, cost) else {
+        slots[me] = MaybeUninit::new(Node {
+            bounds: Box32::outward(&bounds),
+            first: offset as u32,
+            count: items.len() as u32,
+        });
+        return;
+    };
+    let (l, r) = items.split_at_mut(mid);
+    build_compact(l, offset, depth + 1, slots, base, used, cost);
+    let right = base + *used;
+    build_compact(r, offset + mid, depth + 1, slots, base, used, cost);
+    slots[me] = MaybeUninit::new(Node {
+        bounds: Box32::outward(&bounds),
+        first: right as u32,
+        count: 0,
+    });
 }
 
 /// Maps centroids to bins along each axis: `(c − min) · BINS / extent`.

@@ -67,11 +67,18 @@ impl Group {
     }
 
     /// The surface of the closest hit along `ray` and its candidate.
-    #[inline]
+    #[inline(always)]
     pub fn closest(&self, ray: &Ray) -> Option<(Member, Candidate)> {
         if let Some(only) = self.only_surface() {
             return only.intersect_candidate(ray).map(|c| (0, c));
         }
+        self.closest_of_many(ray)
+    }
+
+    /// [`Group::closest`] for a group of several surfaces: apart, so that
+    /// the one-surface case inlined into callers carries none of its stack.
+    #[inline(never)]
+    fn closest_of_many(&self, ray: &Ray) -> Option<(Member, Candidate)> {
         let mut r = *ray;
         let mut best: Option<(Member, Candidate)> = None;
         for (i, (s, _)) in self.unbounded.iter().enumerate() {
@@ -169,6 +176,13 @@ impl Group {
         if let Some(only) = self.only_surface() {
             return only.occluded(ray);
         }
+        self.occluded_by_many(ray)
+    }
+
+    /// [`Group::occluded`] for a group of several surfaces (apart, as
+    /// [`Group::closest_of_many`]).
+    #[inline(never)]
+    fn occluded_by_many(&self, ray: &Ray) -> bool {
         if self.unbounded.iter().any(|(s, _)| s.occluded(ray)) {
             return true;
         }

@@ -193,7 +193,8 @@ impl Mesh {
         // repeat never wins, since of equal hits the first lane is kept,
         // and unlike an empty triangle, which lies on the edge lines of
         // every ray, it lets a block that the ray misses be rejected early.
-        let mut blocks = vec![TriangleBlock::default(); file.len() / LANES];
+        let mut blocks = crate::accel::huge_pages::vec_with_capacity(file.len() / LANES);
+        blocks.resize(file.len() / LANES, TriangleBlock::default());
         for (j, &i) in file.iter().enumerate() {
             let i = if i == u32::MAX { file[j - j % LANES] } else { i };
             let tri = triangles[i as usize].map(|k| positions[k as usize]);

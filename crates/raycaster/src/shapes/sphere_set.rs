@@ -217,14 +217,21 @@ impl SphereStore {
 
     /// The same spheres in the order `order` (position `i` holds sphere
     /// `order[i]`), in the same form.
+    /// The traversal reads them in that order, so they go into a buffer
+    /// backed by huge pages where it is large (`accel::huge_pages`).
     fn permuted(&self, order: &[u32]) -> Self {
+        fn gather<T: Copy>(v: &[T], order: &[u32]) -> Vec<T> {
+            let mut out = crate::accel::huge_pages::vec_with_capacity(order.len());
+            out.extend(order.iter().map(|&i| v[i as usize]));
+            out
+        }
         match self {
             SphereStore::Fixed { decimals, values } => SphereStore::Fixed {
                 decimals: *decimals,
-                values: order.iter().map(|&i| values[i as usize]).collect(),
+                values: gather(values, order),
             },
-            SphereStore::Single(v) => SphereStore::Single(order.iter().map(|&i| v[i as usize]).collect()),
-            SphereStore::Double(v) => SphereStore::Double(order.iter().map(|&i| v[i as usize]).collect()),
+            SphereStore::Single(v) => SphereStore::Single(gather(v, order)),
+            SphereStore::Double(v) => SphereStore::Double(gather(v, order)),
         }
     }
 

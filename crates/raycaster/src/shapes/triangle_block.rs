@@ -124,8 +124,7 @@ macro_rules! hit4_avx2 {
     ($s:expr, $block:expr, $ray:expr) => {{
         use std::arch::x86_64::*;
         let [kx, ky, kz] = $s.k;
-        let o = [$s.origin.x, $s.origin.y, $s.origin.z];
-        let (ox, oy, oz) = (_mm256_set1_pd(o[kx]), _mm256_set1_pd(o[ky]), _mm256_set1_pd(o[kz]));
+        let [ox, oy, oz] = $s.origin_k.map(|o| _mm256_set1_pd(o));
         let (sx, sy) = (_mm256_set1_pd($s.shear.x), _mm256_set1_pd($s.shear.y));
         // SAFETY: each row is four readable f32s; unaligned loads.
         let load = |row: &[f32; LANES]| _mm256_cvtps_pd(unsafe { _mm_loadu_ps(row.as_ptr()) });
@@ -194,7 +193,9 @@ macro_rules! hit4_avx2 {
 pub struct Sheared {
     k: [usize; 3],
     shear: Vec3,
-    origin: Vec3,
+    /// The origin's components in the order `k` (permuted once per ray,
+    /// not once per block).
+    origin_k: [f64; 3],
 }
 
 impl Sheared {
@@ -205,10 +206,11 @@ impl Sheared {
         let kx = (kz + 1) % 3;
         let ky = (kx + 1) % 3;
         let dz = d[kz];
+        let o = ray.origin;
         Self {
             k: [kx, ky, kz],
             shear: Vec3::new(-d[kx] / dz, -d[ky] / dz, 1.0 / dz),
-            origin: ray.origin,
+            origin_k: [o[kx], o[ky], o[kz]],
         }
     }
 
@@ -216,9 +218,14 @@ impl Sheared {
     /// left unscaled (it is scaled once, for t).
     #[inline(always)]
     fn transform(&self, p: [f32; 3]) -> Vec3 {
-        let q = Vec3::new(p[0] as f64, p[1] as f64, p[2] as f64) - self.origin;
-        let z = q[self.k[2]];
-        Vec3::new(q[self.k[0]] + self.shear.x * z, q[self.k[1]] + self.shear.y * z, z)
+        let [kx, ky, kz] = self.k;
+        let [ox, oy, oz] = self.origin_k;
+        let z = p[kz] as f64 - oz;
+        Vec3::new(
+            (p[kx] as f64 - ox) + self.shear.x * z,
+            (p[ky] as f64 - oy) + self.shear.y * z,
+            z,
+        )
     }
 
     /// The watertight test of one triangle: t and the barycentrics of
