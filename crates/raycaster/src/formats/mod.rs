@@ -10,6 +10,7 @@ pub mod nff;
 pub mod obj;
 pub mod patch_file;
 pub mod ply;
+mod toml_split;
 
 use crate::scene::description::{ObjectDesc, ShapeDesc, TextureDesc};
 use crate::scene::{Scene, SceneDescription};
