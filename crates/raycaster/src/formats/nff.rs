@@ -180,8 +180,13 @@ pub fn parse_nff_with_lines(source: &str, file: &Path) -> Result<(SceneDescripti
             }
             "c" => Some(p.cylinder_or_cone(ctx)?),
             "s" if opaque => {
-                let (center, radius) = p.sphere_values(ctx)?;
-                run.push(center, radius, ctx.line);
+                match p.tokens.sphere_decimals() {
+                    Some(d) => run.push_decimal(d, ctx.line),
+                    None => {
+                        let (center, radius) = p.sphere_values(ctx)?;
+                        run.push(center, radius, ctx.line);
+                    }
+                }
                 None
             }
             "s" => Some(p.sphere(ctx)?),
@@ -288,6 +293,26 @@ impl SphereRun {
             self.few.clear();
             self.many = Some(store);
         }
+    }
+
+    /// [`SphereRun::push`] for a sphere read as plain decimals: straight
+    /// into the fixed-point store when it fits (no division), else as
+    /// parsed. The radius is made non-negative, as the general path does.
+    fn push_decimal(&mut self, d: [Decimal; 4], line: usize) {
+        if let Some(store) = &mut self.many {
+            let signed = |d: Decimal| {
+                if d.negative {
+                    -(d.mantissa as i64)
+                } else {
+                    d.mantissa as i64
+                }
+            };
+            let mantissas = [signed(d[0]), signed(d[1]), signed(d[2]), d[3].mantissa as i64];
+            if store.push_decimal(mantissas, d.map(|d| d.decimals)) {
+                return;
+            }
+        }
+        self.push([d[0].value(), d[1].value(), d[2].value()], d[3].value().abs(), line);
     }
 
     /// Appends the run to `objects` (with the current `material`) and
@@ -477,6 +502,66 @@ fn parse_number(text: &str) -> Option<f64> {
     Some(if negative { -x } else { x })
 }
 
+/// A number written as a plain decimal (optional sign, digits, at most one
+/// point), which [`parse_number`] reads by its exact fast path: the value
+/// is `mantissa / 10^decimals`, correctly rounded, negated if `negative`.
+/// Trailing zeros after the point are dropped (the same number).
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Decimal {
+    negative: bool,
+    mantissa: u64,
+    decimals: u8,
+}
+
+impl Decimal {
+    /// The word `b` when it is a plain decimal that [`parse_number`] would
+    /// read by its fast path; `None` for any other word.
+    #[inline(always)]
+    fn parse(b: &[u8]) -> Option<Self> {
+        let (negative, digits) = match b.first()? {
+            b'-' => (true, &b[1..]),
+            b'+' => (false, &b[1..]),
+            _ => (false, b),
+        };
+        let (mut mantissa, mut count, mut dot) = (0u64, 0usize, None);
+        for (i, &c) in digits.iter().enumerate() {
+            let d = c.wrapping_sub(b'0');
+            if d < 10 {
+                count += 1;
+                mantissa = mantissa.wrapping_mul(10).wrapping_add(d as u64);
+            } else if c == b'.' && dot.is_none() {
+                dot = Some(i);
+            } else {
+                return None;
+            }
+        }
+        let mut decimals = dot.map_or(0, |i| digits.len() - i - 1);
+        if count == 0 || count > 19 || mantissa > 1 << 53 || decimals > 22 {
+            return None;
+        }
+        while decimals > 0 && mantissa % 10 == 0 {
+            mantissa /= 10;
+            decimals -= 1;
+        }
+        Some(Self {
+            negative,
+            mantissa,
+            decimals: decimals as u8,
+        })
+    }
+
+    /// The value, bit for bit [`parse_number`]'s.
+    #[inline(always)]
+    fn value(self) -> f64 {
+        let x = self.mantissa as f64 / POW10[self.decimals as usize];
+        if self.negative {
+            -x
+        } else {
+            x
+        }
+    }
+}
+
 /// The token stream: words of each line up to its `#`, with one token of
 /// look-ahead.
 struct Tokens<'a> {
@@ -521,6 +606,41 @@ impl<'a> Tokens<'a> {
                 Words::Unicode(code.split_whitespace())
             };
         }
+    }
+
+    /// The four numbers of a sphere after its `s`, when they are the rest
+    /// of the current line and plain decimals (see [`Decimal`]), with a
+    /// radius that is not zero; they are consumed then. `None`, consuming
+    /// nothing, otherwise: the general path reads them (and reports what
+    /// is wrong). The fast path for the millions of `s` lines of a large
+    /// file.
+    #[inline]
+    fn sphere_decimals(&mut self) -> Option<[Decimal; 4]> {
+        let Words::Ascii(rest) = &self.words else {
+            return None;
+        };
+        if self.peeked.is_some() {
+            return None;
+        }
+        let mut words = rest.split_ascii_whitespace();
+        let mut out = [Decimal {
+            negative: false,
+            mantissa: 0,
+            decimals: 0,
+        }; 4];
+        for d in &mut out {
+            *d = Decimal::parse(words.next()?.as_bytes())?;
+            // −0 is no plain decimal for the fixed-point store.
+            if d.negative && d.mantissa == 0 {
+                return None;
+            }
+        }
+        if words.next().is_some() || out[3].mantissa == 0 {
+            return None;
+        }
+        self.words = Words::Ascii("");
+        self.last_line = self.line;
+        Some(out)
     }
 
     fn peek(&mut self) -> Option<Token<'a>> {
@@ -1107,6 +1227,59 @@ pp 3
         );
     }
 
+    /// Long sphere runs take the plain-decimal fast path where they can
+    /// (and the general one for exponents, −0, comments, a new largest
+    /// number of decimals, values past the fixed-point range): every
+    /// sphere comes out as `str::parse` reads its text.
+    #[test]
+    fn sphere_runs_hold_exactly_the_numbers_of_the_text() {
+        let mut rng = Rng(0x5eed_0f5f_e7e5);
+        let mut text = String::from(VIEW);
+        let mut expected = Vec::new();
+        for i in 0..400 {
+            let mut word = |k: usize| -> String {
+                let x = ((rng.next() % 200_000) as f64 - 100_000.0) / 1000.0;
+                let j = 4 * i + k;
+                match i {
+                    _ if j.is_multiple_of(37) => format!("{x:.1}"),
+                    _ if j.is_multiple_of(41) => format!("{x:e}"),
+                    _ if j.is_multiple_of(47) => format!("+{:.2}", x.abs()),
+                    300..350 if j.is_multiple_of(5) => format!("{:.7}", x / 10.0),
+                    370 if k == 1 => "-0".to_string(),
+                    390 => format!("{:.3}", x * 1e5),
+                    _ => format!("{x:.3}"),
+                }
+            };
+            let w: Vec<String> = (0..4).map(&mut word).collect();
+            let radius = if w[3].parse::<f64>().unwrap() == 0.0 {
+                "0.5".to_string()
+            } else {
+                w[3].clone()
+            };
+            let comment = if i % 50 == 7 { " # a comment" } else { "" };
+            text += &format!("s {} {} {} {radius}{comment}\n", w[0], w[1], w[2]);
+            expected.push([&w[0], &w[1], &w[2], &radius].map(|t| t.parse::<f64>().unwrap()));
+        }
+        let d = parse(&text).unwrap();
+        let [ObjectDesc {
+            shape: ShapeDesc::SphereList { spheres },
+            ..
+        }] = &d.objects[..]
+        else {
+            panic!("one run expected: {:?}", d.objects.len());
+        };
+        assert_eq!(spheres.len(), expected.len());
+        for (i, e) in expected.iter().enumerate() {
+            let s = spheres.get(i);
+            let got = [s.center.x, s.center.y, s.center.z, s.radius];
+            assert_eq!(
+                got.map(f64::to_bits),
+                [e[0], e[1], e[2], e[3].abs()].map(f64::to_bits),
+                "sphere {i}"
+            );
+        }
+    }
+
     #[test]
     fn comments_and_line_endings() {
         let d = parse("#only a comment\r\nv#glued comment\r\nfrom 0 0 0 # eye\r\nat 0 0 -1\r\nup 0 1 0\r\nangle 60\r\nhither 0\r\nresolution 4 1\r\n\r\n").unwrap();
@@ -1256,6 +1429,10 @@ pp 3
         for w in &words {
             let (fast, std) = (parse_number(w), w.parse::<f64>().ok());
             assert_eq!(fast.map(f64::to_bits), std.map(f64::to_bits), "{w:?}");
+            // A plain decimal's value is the parser's, bit for bit.
+            if let Some(d) = Decimal::parse(w.as_bytes()) {
+                assert_eq!(Some(d.value().to_bits()), std.map(f64::to_bits), "{w:?}");
+            }
         }
         // Words split as `split_whitespace` splits them.
         let line = " a\tb\x0Bc\x0Cd\re  f ";

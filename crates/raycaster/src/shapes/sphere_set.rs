@@ -183,6 +183,47 @@ impl SphereStore {
         }
     }
 
+    /// Appends the sphere whose centre and radius are the decimals
+    /// `mantissas[i] / 10^decimals[i]` (radius non-negative), as a reader
+    /// that has just parsed them from text knows them, without the
+    /// divisions of [`SphereStore::push`]: scaled to the store's common
+    /// number of decimals, each is the same rational number, so
+    /// [`SphereStore::get`] gives the same correctly rounded value that
+    /// parsing the text gives. Returns false, and appends nothing, where
+    /// that does not fit the fixed-point form as it is (a wider form, more
+    /// decimals than the store has, a value past `i32`): the caller then
+    /// pushes the parsed sphere instead.
+    #[inline]
+    pub fn push_decimal(&mut self, mantissas: [i64; 4], decimals: [u8; 4]) -> bool {
+        const POW10_INT: [i64; 10] = [
+            1,
+            10,
+            100,
+            1_000,
+            10_000,
+            100_000,
+            1_000_000,
+            10_000_000,
+            100_000_000,
+            1_000_000_000,
+        ];
+        let SphereStore::Fixed { decimals: k, values } = self else {
+            return false;
+        };
+        let mut m = [0i32; 4];
+        for i in 0..4 {
+            let Some(&f) = POW10_INT.get((*k).wrapping_sub(decimals[i]) as usize) else {
+                return false;
+            };
+            match i32::try_from(mantissas[i].saturating_mul(f)) {
+                Ok(x) => m[i] = x,
+                Err(_) => return false,
+            }
+        }
+        values.push(m);
+        true
+    }
+
     /// Moves to the next wider form that holds everything so far and `s`,
     /// then appends `s`.
     fn widen_and_push(&mut self, s: Sphere) {
