@@ -181,7 +181,13 @@ pub fn parse_nff_with_lines(source: &str, file: &Path) -> Result<(SceneDescripti
             "c" => Some(p.cylinder_or_cone(ctx)?),
             "s" if opaque => {
                 match p.tokens.sphere_decimals() {
-                    Some(d) => run.push_decimal(d, ctx.line),
+                    Some(d) => {
+                        run.push_decimal(d, ctx.line);
+                        // The lines after it, while they are spheres too.
+                        while let Some((d, line)) = p.tokens.next_sphere_line() {
+                            run.push_decimal(d, line);
+                        }
+                    }
                     None => {
                         let (center, radius) = p.sphere_values(ctx)?;
                         run.push(center, radius, ctx.line);
@@ -565,7 +571,10 @@ impl Decimal {
 /// The token stream: words of each line up to its `#`, with one token of
 /// look-ahead.
 struct Tokens<'a> {
-    lines: std::iter::Enumerate<std::str::Lines<'a>>,
+    /// The source after the current line.
+    rest: &'a str,
+    /// Lines taken from `rest` so far.
+    lines_read: usize,
     words: Words<'a>,
     /// Line of the words in `words`.
     line: usize,
@@ -577,12 +586,32 @@ struct Tokens<'a> {
 impl<'a> Tokens<'a> {
     fn new(source: &'a str) -> Self {
         Self {
-            lines: source.lines().enumerate(),
+            rest: source,
+            lines_read: 0,
             words: Words::Ascii(""),
             line: 1,
             last_line: 1,
             peeked: None,
         }
+    }
+
+    /// The next line and its number, split as `str::lines` splits (at
+    /// `\n` or `\r\n`; a last line needs no ending).
+    #[inline]
+    fn next_line(&mut self) -> Option<(usize, &'a str)> {
+        if self.rest.is_empty() {
+            return None;
+        }
+        let line = match self.rest.find('\n') {
+            Some(i) => {
+                let line = &self.rest[..i];
+                self.rest = &self.rest[i + 1..];
+                line.strip_suffix('\r').unwrap_or(line)
+            }
+            None => std::mem::take(&mut self.rest),
+        };
+        self.lines_read += 1;
+        Some((self.lines_read, line))
     }
 
     fn next(&mut self) -> Option<Token<'a>> {
@@ -594,8 +623,8 @@ impl<'a> Tokens<'a> {
                 self.last_line = self.line;
                 return Some(Token { text, line: self.line });
             }
-            let (index, line) = self.lines.next()?;
-            self.line = index + 1;
+            let (number, line) = self.next_line()?;
+            self.line = number;
             let code = match line.find('#') {
                 Some(hash) => &line[..hash],
                 None => line,
@@ -606,6 +635,60 @@ impl<'a> Tokens<'a> {
                 Words::Unicode(code.split_whitespace())
             };
         }
+    }
+
+    /// The next line as a whole sphere, `s` and four plain decimals
+    /// separated by spaces or tabs and nothing else (the form a program
+    /// writes a million times), when the current line is used up: its
+    /// numbers (radius not zero) and its line number, and the line is
+    /// consumed. `None`, consuming nothing, for any other line: the
+    /// general path reads it. One pass over the line's bytes.
+    #[inline]
+    fn next_sphere_line(&mut self) -> Option<([Decimal; 4], usize)> {
+        if self.peeked.is_some() || !matches!(self.words, Words::Ascii("")) {
+            return None;
+        }
+        let b = self.rest.as_bytes();
+        if b.len() < 2 || b[0] != b's' || !(b[1] == b' ' || b[1] == b'\t') {
+            return None;
+        }
+        let blank = |c: u8| c == b' ' || c == b'\t';
+        let mut i = 1;
+        let mut out = [Decimal {
+            negative: false,
+            mantissa: 0,
+            decimals: 0,
+        }; 4];
+        for d in &mut out {
+            while i < b.len() && blank(b[i]) {
+                i += 1;
+            }
+            let start = i;
+            while i < b.len() && !blank(b[i]) && b[i] != b'\n' && b[i] != b'\r' {
+                i += 1;
+            }
+            *d = Decimal::parse(&b[start..i])?;
+            if d.negative && d.mantissa == 0 {
+                return None;
+            }
+        }
+        while i < b.len() && blank(b[i]) {
+            i += 1;
+        }
+        let end = match &b[i..] {
+            [] => i,
+            [b'\n', ..] => i + 1,
+            [b'\r', b'\n', ..] => i + 2,
+            _ => return None,
+        };
+        if out[3].mantissa == 0 {
+            return None;
+        }
+        self.rest = &self.rest[end..];
+        self.lines_read += 1;
+        self.line = self.lines_read;
+        self.last_line = self.lines_read;
+        Some((out, self.lines_read))
     }
 
     /// The four numbers of a sphere after its `s`, when they are the rest
@@ -1278,6 +1361,27 @@ pp 3
                 "sphere {i}"
             );
         }
+    }
+
+    /// Lines read whole by the sphere fast path keep the line count: an
+    /// error after a run of them (with `\r\n` endings and tabs) names its line.
+    #[test]
+    fn lines_after_a_fast_sphere_run_are_numbered_right() {
+        let run = "s 1 2 3 0.5\r\ns\t-1.25 2 3\t0.5 \r\n".repeat(15);
+        let text = format!("{VIEW}{run}s 1 2 3 0\n");
+        let line = VIEW.lines().count() + 31;
+        let e = parse(&text).unwrap_err().to_string();
+        assert!(e.contains(&format!(":{line}:")) && e.contains("radius is 0"), "{e}");
+        let d = parse(&text.replace("3 0\n", "3 2\n")).unwrap();
+        let [ObjectDesc {
+            shape: ShapeDesc::SphereList { spheres },
+            ..
+        }] = &d.objects[..]
+        else {
+            panic!("one run expected");
+        };
+        assert_eq!(spheres.len(), 31);
+        assert_eq!(spheres.get(1).center.x, -1.25);
     }
 
     #[test]
