@@ -962,8 +962,9 @@ impl BuildTree<'_> {
 /// Builds the subtree over `items` (whose first primitive will sit at
 /// `offset`) into `slots` (exactly `2 · items.len() − 1` of them, the first
 /// being global slot `base`): its root in the first slot, the left subtree
-/// right after it, the right subtree after the left one's share. Halves of
-/// at least `PARALLEL_BUILD` primitives build their halves in parallel. Returns the
+/// right after it, the right subtree after the left one's share. Subtrees
+/// of at least `PARALLEL_BUILD` primitives build their halves in parallel;
+/// smaller ones are built sequentially by [`build_compact`]. Returns the
 /// number of nodes made.
 fn build_subtree(
     items: &mut [BuildItem],
@@ -994,16 +995,12 @@ fn build_subtree(
         first: right_base as u32,
         count: 0,
     });
-    let parallel = items.len() >= PARALLEL_BUILD;
     let (l, r) = items.split_at_mut(mid);
     let (left_slots, right_slots) = slots[1..].split_at_mut(2 * mid - 1);
-    let mut build_left = move || build_subtree(l, offset, depth + 1, left_slots, base + 1, cost);
-    let mut build_right = move || build_subtree(r, offset + mid, depth + 1, right_slots, right_base, cost);
-    let (nl, nr) = if parallel {
-        rayon::join(build_left, build_right)
-    } else {
-        (build_left(), build_right())
-    };
+    let (nl, nr) = rayon::join(
+        move || build_subtree(l, offset, depth + 1, left_slots, base + 1, cost),
+        move || build_subtree(r, offset + mid, depth + 1, right_slots, right_base, cost),
+    );
     1 + nl + nr
 }
 

@@ -568,6 +568,20 @@ impl Decimal {
     }
 }
 
+/// A sphere's four numbers for the fast path (see [`SphereRun::push_decimal`]):
+/// exactly four `words`, each a plain decimal, none −0 (which the
+/// fixed-point store cannot hold), the radius not zero (an error the
+/// general path reports).
+#[inline(always)]
+fn sphere_numbers<'w>(mut words: impl Iterator<Item = &'w str>) -> Option<[Decimal; 4]> {
+    let mut next = || {
+        let d = Decimal::parse(words.next()?.as_bytes())?;
+        (!(d.negative && d.mantissa == 0)).then_some(d)
+    };
+    let d = [next()?, next()?, next()?, next()?];
+    (words.next().is_none() && d[3].mantissa != 0).then_some(d)
+}
+
 /// The token stream: words of each line up to its `#`, with one token of
 /// look-ahead.
 struct Tokens<'a> {
@@ -637,66 +651,34 @@ impl<'a> Tokens<'a> {
         }
     }
 
-    /// The next line as a whole sphere, `s` and four plain decimals
-    /// separated by spaces or tabs and nothing else (the form a program
-    /// writes a million times), when the current line is used up: its
-    /// numbers (radius not zero) and its line number, and the line is
-    /// consumed. `None`, consuming nothing, for any other line: the
-    /// general path reads it. One pass over the line's bytes.
+    /// The next line as a whole sphere, `s` and four plain decimals and
+    /// nothing else (the form a program writes a million times), when the
+    /// current line is used up: its numbers and its line number, and the
+    /// line is consumed, with no look for `#` and no ASCII check (a word
+    /// with either is no plain decimal). `None`, consuming nothing, for
+    /// any other line: the general path reads it.
     #[inline]
     fn next_sphere_line(&mut self) -> Option<([Decimal; 4], usize)> {
         if self.peeked.is_some() || !matches!(self.words, Words::Ascii("")) {
             return None;
         }
-        let b = self.rest.as_bytes();
-        if b.len() < 2 || b[0] != b's' || !(b[1] == b' ' || b[1] == b'\t') {
-            return None;
-        }
-        let blank = |c: u8| c == b' ' || c == b'\t';
-        let mut i = 1;
-        let mut out = [Decimal {
-            negative: false,
-            mantissa: 0,
-            decimals: 0,
-        }; 4];
-        for d in &mut out {
-            while i < b.len() && blank(b[i]) {
-                i += 1;
-            }
-            let start = i;
-            while i < b.len() && !blank(b[i]) && b[i] != b'\n' && b[i] != b'\r' {
-                i += 1;
-            }
-            *d = Decimal::parse(&b[start..i])?;
-            if d.negative && d.mantissa == 0 {
-                return None;
-            }
-        }
-        while i < b.len() && blank(b[i]) {
-            i += 1;
-        }
-        let end = match &b[i..] {
-            [] => i,
-            [b'\n', ..] => i + 1,
-            [b'\r', b'\n', ..] => i + 2,
-            _ => return None,
+        let line = match self.rest.find('\n') {
+            Some(i) => &self.rest[..=i],
+            None => self.rest,
         };
-        if out[3].mantissa == 0 {
-            return None;
-        }
-        self.rest = &self.rest[end..];
+        let numbers = line.strip_prefix('s').filter(|r| r.starts_with([' ', '\t']))?;
+        let d = sphere_numbers(numbers.split_ascii_whitespace())?;
+        self.rest = &self.rest[line.len()..];
         self.lines_read += 1;
         self.line = self.lines_read;
         self.last_line = self.lines_read;
-        Some((out, self.lines_read))
+        Some((d, self.lines_read))
     }
 
     /// The four numbers of a sphere after its `s`, when they are the rest
-    /// of the current line and plain decimals (see [`Decimal`]), with a
-    /// radius that is not zero; they are consumed then. `None`, consuming
-    /// nothing, otherwise: the general path reads them (and reports what
-    /// is wrong). The fast path for the millions of `s` lines of a large
-    /// file.
+    /// of the current line (see [`sphere_numbers`]); they are consumed
+    /// then. `None`, consuming nothing, otherwise: the general path reads
+    /// them (and reports what is wrong).
     #[inline]
     fn sphere_decimals(&mut self) -> Option<[Decimal; 4]> {
         let Words::Ascii(rest) = &self.words else {
@@ -705,25 +687,10 @@ impl<'a> Tokens<'a> {
         if self.peeked.is_some() {
             return None;
         }
-        let mut words = rest.split_ascii_whitespace();
-        let mut out = [Decimal {
-            negative: false,
-            mantissa: 0,
-            decimals: 0,
-        }; 4];
-        for d in &mut out {
-            *d = Decimal::parse(words.next()?.as_bytes())?;
-            // −0 is no plain decimal for the fixed-point store.
-            if d.negative && d.mantissa == 0 {
-                return None;
-            }
-        }
-        if words.next().is_some() || out[3].mantissa == 0 {
-            return None;
-        }
+        let d = sphere_numbers(rest.split_ascii_whitespace())?;
         self.words = Words::Ascii("");
         self.last_line = self.line;
-        Some(out)
+        Some(d)
     }
 
     fn peek(&mut self) -> Option<Token<'a>> {

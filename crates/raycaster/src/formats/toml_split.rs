@@ -52,17 +52,10 @@ fn header(line: &str) -> Header {
         let end = rest.find(close)?;
         Some(rest[..end].trim())
     };
-    if let Some(name) = inner("[[", "]]") {
-        if name == "objects" {
-            return Header::Object;
-        }
-        if name.starts_with("objects.") || name.starts_with("objects .") {
-            return Header::ObjectPart;
-        }
-        return Header::Other;
-    }
-    match inner("[", "]") {
-        Some(name) if name.starts_with("objects.") || name.starts_with("objects .") => Header::ObjectPart,
+    let part = |name: &str| name.starts_with("objects.") || name.starts_with("objects .");
+    match (inner("[[", "]]"), inner("[", "]")) {
+        (Some("objects"), _) => Header::Object,
+        (Some(name), _) | (None, Some(name)) if part(name) => Header::ObjectPart,
         _ => Header::Other,
     }
 }
