@@ -198,7 +198,11 @@ impl Group {
     #[inline]
     pub fn occluded_cached(&self, ray: &Ray, last: &mut u32) -> bool {
         let surfaces = &self.surfaces;
-        if let Some(s) = surfaces.get(*last as usize) {
+        // The cached surface, once it has missed, is not tested again in
+        // the walk: a miss costs no more than the walk would anyway (a
+        // dear surface, e.g. an implicit one, is not tested twice).
+        let tried = *last as usize;
+        if let Some(s) = surfaces.get(tried) {
             if s.occluded(ray) {
                 return true;
             }
@@ -208,6 +212,9 @@ impl Group {
         }
         let mut r = *ray;
         self.bvh.traverse(&mut r, true, |i, r| {
+            if i == tried {
+                return false;
+            }
             let hit = surfaces[i].occluded(r);
             if hit && worth_caching(&surfaces[i]) {
                 *last = i as u32;
@@ -231,7 +238,10 @@ impl Group {
             let m = if m == 0 { fallback } else { m };
             materials[m as usize].transmit.min(1.0)
         };
-        if let Some(s) = surfaces.get(*last as usize) {
+        // As in `occluded_cached`, a cached blocker that missed is not
+        // tested again (it is opaque, so it changes nothing it misses).
+        let tried = *last as usize;
+        if let Some(s) = surfaces.get(tried) {
             if s.occluded(ray) {
                 return 0.0;
             }
@@ -251,6 +261,9 @@ impl Group {
         }
         let mut r = *ray;
         let blocked = self.bvh.traverse(&mut r, true, |i, r| {
+            if i == tried {
+                return false;
+            }
             match &surfaces[i] {
                 Surface::Instance(instance) => {
                     through *= instance.transmittance(r, materials, effective(tags[i].material, fallback));
