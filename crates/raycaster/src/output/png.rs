@@ -16,12 +16,53 @@ pub fn linear_to_srgb(x: f64) -> f64 {
     }
 }
 
+/// The 8-bit code of a linear value by the formula: `linear_to_srgb`
+/// scaled to 255 and rounded.
+#[inline]
+fn srgb8_by_formula(x: f64) -> u8 {
+    (linear_to_srgb(x) * 255.0 + 0.5) as u8
+}
+
+/// For each code `k` in 1..=255, the smallest linear value in (0, 1] that
+/// [`srgb8_by_formula`] maps to `k` or above. The formula is monotone, so
+/// the code of `x` is the number of thresholds at or below it: a binary
+/// search of 8 steps gives exactly the formula's byte without its `powf`
+/// (three per pixel, on one thread after the render).
+fn srgb8_thresholds() -> &'static [f64; 255] {
+    static TABLE: std::sync::OnceLock<[f64; 255]> = std::sync::OnceLock::new();
+    TABLE.get_or_init(|| {
+        std::array::from_fn(|i| {
+            let code = i as u8 + 1;
+            // Bisection on the bit patterns of [0, 1] (ordered as the values).
+            let (mut lo, mut hi) = (0u64, 1f64.to_bits());
+            while hi - lo > 1 {
+                let mid = lo + (hi - lo) / 2;
+                if srgb8_by_formula(f64::from_bits(mid)) >= code {
+                    hi = mid;
+                } else {
+                    lo = mid;
+                }
+            }
+            f64::from_bits(hi)
+        })
+    })
+}
+
+/// The 8-bit sRGB code of a linear value, exactly as [`srgb8_by_formula`].
+#[inline]
+pub fn srgb8(x: f64) -> u8 {
+    if x >= 1.0 {
+        return 255;
+    }
+    if !(x > 0.0) {
+        return 0; // also NaN, as the formula's cast gives
+    }
+    srgb8_thresholds().partition_point(|&t| t <= x) as u8
+}
+
 /// The film as 8-bit sRGB bytes, RGB order, row-major from the top.
 pub fn to_srgb8(film: &Film) -> Vec<u8> {
-    film.pixels
-        .iter()
-        .flat_map(|c| c.to_array().map(|x| (linear_to_srgb(x) * 255.0 + 0.5) as u8))
-        .collect()
+    film.pixels.iter().flat_map(|c| c.to_array().map(srgb8)).collect()
 }
 
 /// Writes `film` to `path` as an sRGB PNG, atomically.
@@ -45,6 +86,37 @@ pub fn write_png(film: &Film, path: &Path) -> io::Result<()> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn table_codes_equal_the_formula() {
+        // At and on either side of every threshold, and spread over [0, 1].
+        for &t in srgb8_thresholds() {
+            for x in [f64::from_bits(t.to_bits() - 1), t, f64::from_bits(t.to_bits() + 1)] {
+                assert_eq!(srgb8(x), srgb8_by_formula(x), "x = {x:e}");
+            }
+        }
+        let mut state = 0x853c_49e6_748f_ea9bu64;
+        for _ in 0..1_000_000 {
+            state = state
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            let x = (state >> 11) as f64 / (1u64 << 53) as f64 * 1.2 - 0.1;
+            assert_eq!(srgb8(x), srgb8_by_formula(x), "x = {x:e}");
+        }
+        for x in [
+            0.0,
+            -0.0,
+            -1.0,
+            1.0,
+            7.0,
+            f64::NAN,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            1e-300,
+        ] {
+            assert_eq!(srgb8(x), srgb8_by_formula(x), "x = {x:e}");
+        }
+    }
 
     #[test]
     fn srgb_curve_endpoints_and_midpoint() {
