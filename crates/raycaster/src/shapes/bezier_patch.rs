@@ -219,10 +219,32 @@ impl Patch {
 #[derive(Clone, Copy, Debug)]
 struct Piece {
     patch: u32,
+    /// Whether the corner triangles (c00, c10, c11) and (c00, c11, c01)
+    /// are too thin for their planes to guide Newton (see [`plane_hit`]):
+    /// fixed per piece, so decided once.
+    thin: [bool; 2],
     /// `[u0, u1, v0, v1]`.
     range: [f64; 4],
-    /// `S` at `(u0, v0)`, `(u1, v0)`, `(u0, v1)`, `(u1, v1)`.
-    corners: [Vec3; 4],
+    /// `S` at `(u0, v0)`: c00.
+    origin: Vec3,
+    /// The other corners relative to c00: `S` at `(u1, v0)`, `(u0, v1)`
+    /// and `(u1, v1)` minus c00 (the corner triangles' edges).
+    edges: [Vec3; 3],
+}
+
+impl Piece {
+    fn new(patch: u32, range: [f64; 4], [c00, c10, c01, c11]: [Vec3; 4]) -> Piece {
+        let edges = [c10 - c00, c01 - c00, c11 - c00];
+        let thin =
+            |e1: Vec3, e2: Vec3| e1.cross(e2).length_squared() <= 1e-24 * e1.length_squared() * e2.length_squared();
+        Piece {
+            patch,
+            thin: [thin(edges[0], edges[2]), thin(edges[2], edges[1])],
+            range,
+            origin: c00,
+            edges,
+        }
+    }
 }
 
 /// Splits the cubic `p` at ½ (de Casteljau).
@@ -278,11 +300,7 @@ fn bending(net: &Net, along_u: bool) -> f64 {
 /// Pieces of patch `patch` (net `net` over `range`), with their boxes.
 fn subdivide(patch: u32, net: &Net, range: [f64; 4], tolerance: f64, depth: u32, out: &mut Vec<(Piece, Aabb)>) {
     if depth >= MAX_SPLITS || deviation_from_bilinear(net) <= tolerance {
-        let piece = Piece {
-            patch,
-            range,
-            corners: [net[0], net[12], net[3], net[15]],
-        };
+        let piece = Piece::new(patch, range, [net[0], net[12], net[3], net[15]]);
         out.push((piece, Aabb::from_points(*net)));
         return;
     }
@@ -368,21 +386,21 @@ impl BezierPatches {
     }
 }
 
-/// Where the ray meets the plane of the triangle `a b c`: `(t, b1, b2)`
-/// with `p = (1 − b1 − b2) a + b1 b + b2 c`, or `None` for a degenerate
-/// triangle or a ray parallel to it (Möller–Trumbore without the bounds).
+/// Where the ray meets the plane of the triangle `a, a + e1, a + e2`:
+/// `(t, b1, b2)` with `p = a + b1 e1 + b2 e2`, or `None` for a ray
+/// parallel to it (Möller–Trumbore without the bounds). `o` is the ray
+/// origin minus `a`. The caller skips triangles too thin for their plane
+/// to mean anything (`Piece::thin`).
 #[inline]
-fn plane_hit(ray: &Ray, a: Vec3, b: Vec3, c: Vec3) -> Option<(f64, f64, f64)> {
-    let (e1, e2) = (b - a, c - a);
-    let p = ray.dir.cross(e2);
+fn plane_hit(dir: Vec3, o: Vec3, e1: Vec3, e2: Vec3) -> Option<(f64, f64, f64)> {
+    let p = dir.cross(e2);
     let det = e1.dot(p);
-    if e1.cross(e2).length_squared() <= 1e-24 * e1.length_squared() * e2.length_squared() || det == 0.0 {
+    if det == 0.0 {
         return None;
     }
     let inv = 1.0 / det;
-    let o = ray.origin - a;
     let q = o.cross(e1);
-    let hit = (e2.dot(q) * inv, o.dot(p) * inv, ray.dir.dot(q) * inv);
+    let hit = (e2.dot(q) * inv, o.dot(p) * inv, dir.dot(q) * inv);
     (hit.0.is_finite() && hit.1.is_finite() && hit.2.is_finite()).then_some(hit)
 }
 
@@ -395,11 +413,18 @@ fn plane_hit(ray: &Ray, a: Vec3, b: Vec3, c: Vec3) -> Option<(f64, f64, f64)> {
 /// could then still cross it.
 #[inline]
 fn first_guess(piece: &Piece, ray: &Ray) -> Option<(f64, f64, f64)> {
-    let [c00, c10, c01, c11] = piece.corners;
+    let [e10, e01, e11] = piece.edges;
+    let o = ray.origin - piece.origin;
     let inside = |b1: f64, b2: f64| b1.min(b2).min(1.0 - b1 - b2);
     // Triangle (c00, c10, c11): local (b1 + b2, b2); (c00, c11, c01): (b1, b1 + b2).
-    let lower = plane_hit(ray, c00, c10, c11).map(|(t, b1, b2)| (inside(b1, b2), b1 + b2, b2, t));
-    let upper = plane_hit(ray, c00, c11, c01).map(|(t, b1, b2)| (inside(b1, b2), b1, b1 + b2, t));
+    let lower = (!piece.thin[0])
+        .then(|| plane_hit(ray.dir, o, e10, e11))
+        .flatten()
+        .map(|(t, b1, b2)| (inside(b1, b2), b1 + b2, b2, t));
+    let upper = (!piece.thin[1])
+        .then(|| plane_hit(ray.dir, o, e11, e01))
+        .flatten()
+        .map(|(t, b1, b2)| (inside(b1, b2), b1, b1 + b2, t));
     let best = match (lower, upper) {
         (Some(a), Some(b)) => Some(if a.0 >= b.0 { a } else { b }),
         (a, b) => a.or(b),
@@ -409,7 +434,7 @@ fn first_guess(piece: &Piece, ray: &Ray) -> Option<(f64, f64, f64)> {
         Some((inside, _, _, _)) if inside < -CULL => None,
         Some((_, s, w, t)) => Some((clamp(s), clamp(w), t)),
         None => {
-            let centre = 0.25 * (c00 + c10 + c01 + c11);
+            let centre = piece.origin + 0.25 * (e10 + e01 + e11);
             let t = (centre - ray.origin).dot(ray.dir) / ray.dir.length_squared();
             Some((0.5, 0.5, t))
         }
