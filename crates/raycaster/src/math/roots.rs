@@ -240,7 +240,7 @@ fn quadratic_roots_in(a: f64, b: f64, c: f64, lo: f64, hi: f64, out: &mut [f64])
 /// and Stability of Numerical Algorithms", §5.1), which leaves room for
 /// coefficients that are themselves a few roundings off.
 #[inline]
-pub(crate) fn horner(c: &[f64], t: f64) -> (f64, f64, f64) {
+pub(crate) fn horner<const N: usize>(c: &[f64; N], t: f64) -> (f64, f64, f64) {
     let (mut p, mut dp, mut size) = (c[0], 0.0, c[0].abs());
     let at = t.abs();
     for &ck in &c[1..] {
@@ -252,23 +252,24 @@ pub(crate) fn horner(c: &[f64], t: f64) -> (f64, f64, f64) {
     (p, dp, 4.0 * n * f64::EPSILON * size)
 }
 
-/// The sign of `c` at `t`: ±1, or 0 when the value is within its rounding
-/// bound of zero.
+/// The sign of `c` at `t` (±1, or 0 when the value is within its
+/// rounding bound of zero) and the value itself.
 #[inline]
-fn sign_at(c: &[f64], t: f64) -> i8 {
+fn sign_and_value_at<const N: usize>(c: &[f64; N], t: f64) -> (i8, f64) {
     let (p, _, bound) = horner(c, t);
-    if p.abs() <= bound || !p.is_finite() {
+    let sign = if p.abs() <= bound || !p.is_finite() {
         0
     } else if p > 0.0 {
         1
     } else {
         -1
-    }
+    };
+    (sign, p)
 }
 
 /// The roots of `c` in `[lo, hi]`, given its critical points in `(lo, hi)`
 /// (sorted, distinct), into `out` (ascending); returns the count.
-fn roots_on_monotone_pieces(c: &[f64], crit: &[f64], lo: f64, hi: f64, out: &mut [f64]) -> usize {
+fn roots_on_monotone_pieces<const N: usize>(c: &[f64; N], crit: &[f64], lo: f64, hi: f64, out: &mut [f64]) -> usize {
     let mut n = 0;
     each_root_on_monotone_pieces(c, crit, lo, hi, |x| {
         out[n] = x;
@@ -288,21 +289,28 @@ fn roots_on_monotone_pieces(c: &[f64], crit: &[f64], lo: f64, hi: f64, out: &mut
 /// rounding is a root itself, emitted twice at a critical point where the
 /// sign does not change across it (a double root). Pieces after the one
 /// where `emit` stops are not solved.
-fn each_root_on_monotone_pieces(c: &[f64], crit: &[f64], lo: f64, hi: f64, mut emit: impl FnMut(f64) -> bool) {
+fn each_root_on_monotone_pieces<const N: usize>(
+    c: &[f64; N],
+    crit: &[f64],
+    lo: f64,
+    hi: f64,
+    mut emit: impl FnMut(f64) -> bool,
+) {
     let mut knots = [0.0; 5];
     let mut signs = [0i8; 5];
+    let mut values = [0.0; 5];
     let mut k = 0;
-    let mut add = |x: f64, knots: &mut [f64; 5], signs: &mut [i8; 5]| {
+    let mut add = |x: f64, knots: &mut [f64; 5], signs: &mut [i8; 5], values: &mut [f64; 5]| {
         knots[k] = x;
-        signs[k] = sign_at(c, x);
+        (signs[k], values[k]) = sign_and_value_at(c, x);
         k += 1;
     };
-    add(lo, &mut knots, &mut signs);
+    add(lo, &mut knots, &mut signs, &mut values);
     for &x in crit {
-        add(x, &mut knots, &mut signs);
+        add(x, &mut knots, &mut signs, &mut values);
     }
     if hi > lo {
-        add(hi, &mut knots, &mut signs);
+        add(hi, &mut knots, &mut signs, &mut values);
     }
     for i in 0..k {
         if signs[i] == 0 {
@@ -313,7 +321,13 @@ fn each_root_on_monotone_pieces(c: &[f64], crit: &[f64], lo: f64, hi: f64, mut e
             if interior && signs[i - 1] != 0 && signs[i - 1] == signs[i + 1] && !emit(knots[i]) {
                 return;
             }
-        } else if i + 1 < k && signs[i + 1] == -signs[i] && !emit(bracketed_newton(c, knots[i], knots[i + 1], signs[i]))
+        } else if i + 1 < k
+            && signs[i + 1] == -signs[i]
+            && !emit(bracketed_newton(
+                c,
+                (knots[i], values[i]),
+                (knots[i + 1], values[i + 1]),
+            ))
         {
             return;
         }
@@ -348,27 +362,49 @@ fn split(a: f64, b: f64) -> f64 {
     }
 }
 
-/// The root of `c` in `(a, b)`, where `c` has sign `sign_a` (±1) at `a` and
-/// the opposite sign at `b`: Newton's method kept inside the shrinking
-/// bracket, with a bisection whenever a Newton step would leave it or would
-/// not be less than 0.4 of the previous step (so steps shrink at least
-/// geometrically: no forced bisection slows the quadratic convergence near
-/// the root). Stops when the step falls below an ulp or the bracket cannot
-/// shrink further.
-fn bracketed_newton(c: &[f64], mut a: f64, mut b: f64, sign_a: i8) -> f64 {
-    let rising = sign_a < 0;
-    let mut x = split(a, b);
+/// The root of `c` in `(a, b)`, given the values `fa`, `fb` at the ends
+/// (non-zero, of opposite signs): Newton's method kept inside the
+/// shrinking bracket. It starts at the secant point of the bracket (on a
+/// monotone piece, usually a few digits from the root, where the midpoint
+/// may be far from it). A Newton step that would leave the bracket, or
+/// would not be less than 0.4 of the previous step, is replaced by the
+/// secant point of the current bracket when that lies well inside it (in
+/// its middle 90 %), else by a split (bisection), and never by two secant
+/// points in a row (regula falsi can creep from one end): so steps shrink
+/// at least geometrically, no forced bisection slows the quadratic
+/// convergence near the root, and the bracket keeps holding the root.
+/// Stops when the step falls below an ulp or the bracket cannot shrink
+/// further.
+fn bracketed_newton<const N: usize>(c: &[f64; N], (mut a, mut fa): (f64, f64), (mut b, mut fb): (f64, f64)) -> f64 {
+    let rising = fa < 0.0;
+    // The secant point of [a, b] when it lies in the bracket's middle 90 %.
+    let secant = |a: f64, fa: f64, b: f64, fb: f64| {
+        let x = a - fa * ((b - a) / (fb - fa));
+        let margin = 0.05 * (b - a);
+        (x > a + margin && x < b - margin).then_some(x)
+    };
+    let mut x = secant(a, fa, b, fb).unwrap_or_else(|| split(a, b));
     let mut last_step = b - a;
+    let mut last_was_secant = true;
     for _ in 0..MAX_ITERATIONS {
-        let (p, dp, _) = horner(c, x);
+        let (p, dp, noise) = horner(c, x);
         if p == 0.0 {
             return x;
         }
-        // Keep the root between a (sign_a side) and b.
+        // Zero to the rounding of the evaluation: one last Newton step
+        // (for a simple root, from this close, it lands within ulps of the
+        // computed root), then stop, since further values are noise (a
+        // double root's neighbourhood, where Newton converges only
+        // linearly, no longer takes dozens of steps).
+        if p.abs() <= noise {
+            let last = x - p / dp;
+            return if last > a.min(b) && last < a.max(b) { last } else { x };
+        }
+        // Keep the root between a (fa's side) and b.
         if (p > 0.0) == rising {
-            b = x;
+            (b, fb) = (x, p);
         } else {
-            a = x;
+            (a, fa) = (x, p);
         }
         let newton = x - p / dp;
         let inside = newton > a && newton < b;
@@ -376,13 +412,27 @@ fn bracketed_newton(c: &[f64], mut a: f64, mut b: f64, sign_a: i8) -> f64 {
         if inside && (newton - x).abs() <= 2.0 * f64::EPSILON * x.abs() {
             return newton;
         }
-        // A Newton step not well below half the one before is replaced by
-        // a split: Newton creeping far from a root (halving x each step
-        // where a t² term dominates, 3/4 of it on t⁴) would otherwise take
-        // hundreds of steps. Near a simple root Newton converges
-        // quadratically and passes this test; no forced splits there.
+        // A Newton step not well below half the one before is replaced:
+        // Newton creeping far from a root (halving x each step where a t²
+        // term dominates, 3/4 of it on t⁴) would otherwise take hundreds of
+        // steps. Near a simple root Newton converges quadratically and
+        // passes this test.
         let step_ok = inside && (newton - x).abs() <= 0.4 * last_step.abs();
-        let next = if step_ok { newton } else { split(a, b) };
+        let next = if step_ok {
+            last_was_secant = false;
+            newton
+        } else {
+            match (!last_was_secant).then(|| secant(a, fa, b, fb)).flatten() {
+                Some(s) => {
+                    last_was_secant = true;
+                    s
+                }
+                None => {
+                    last_was_secant = false;
+                    split(a, b)
+                }
+            }
+        };
         last_step = next - x;
         if next == x || next <= a || next >= b {
             return x;
@@ -573,9 +623,12 @@ mod tests {
     #[test]
     fn first_root_is_the_first_accepted_in_the_list() {
         let c = quartic([1.0, 1.0, 3.0, -2.0]);
-        assert_eq!(first_quartic_root_in(c, -5.0, 5.0, |_| true), Some(-2.0));
-        assert_eq!(first_quartic_root_in(c, -5.0, 5.0, |x| x > -2.0), Some(1.0));
-        assert_eq!(first_quartic_root_in(c, -5.0, 5.0, |x| x > 1.0), Some(3.0));
+        // Simple roots come back to a few ulps (the module's guarantee).
+        let near =
+            |found: Option<f64>, root: f64| found.is_some_and(|x| (x - root).abs() <= 4.0 * f64::EPSILON * root.abs());
+        assert!(near(first_quartic_root_in(c, -5.0, 5.0, |_| true), -2.0));
+        assert!(near(first_quartic_root_in(c, -5.0, 5.0, |x| x > -2.0), 1.0));
+        assert!(near(first_quartic_root_in(c, -5.0, 5.0, |x| x > 1.0 + 1e-9), 3.0));
         assert_eq!(first_quartic_root_in(c, -5.0, 2.5, |x| x > 1.0), None);
         assert_eq!(first_quartic_root_in(c, 5.0, 2.5, |_| true), None);
     }
