@@ -54,8 +54,8 @@ pub fn srgb8(x: f64) -> u8 {
     if x >= 1.0 {
         return 255;
     }
-    if !(x > 0.0) {
-        return 0; // also NaN, as the formula's cast gives
+    if x.is_nan() || x <= 0.0 {
+        return 0; // NaN too, as the formula's cast gives
     }
     srgb8_thresholds().partition_point(|&t| t <= x) as u8
 }
