@@ -90,13 +90,31 @@ pub fn solve_quartic(c: [f64; 5]) -> ([f64; 4], usize) {
 /// ascending. An empty interval (`lo > hi`, or NaN) has none.
 pub fn cubic_roots_in(c: [f64; 4], lo: f64, hi: f64) -> ([f64; 3], usize) {
     let mut out = [0.0; 3];
+    let mut n = 0;
+    each_cubic_root_in(c, lo, hi, |x| {
+        out[n] = x;
+        n += 1;
+        n < out.len()
+    });
+    (out, n)
+}
+
+/// Hands the roots that [`cubic_roots_in`] lists to `emit`, in the same
+/// order, until `emit` returns false: the pieces after it are not solved.
+fn each_cubic_root_in(c: [f64; 4], lo: f64, hi: f64, mut emit: impl FnMut(f64) -> bool) {
     if lo.is_nan() || hi.is_nan() || lo > hi {
-        return (out, 0);
+        return;
     }
     let c = normalized(c);
     if c[0] == 0.0 {
+        let mut out = [0.0; 3];
         let n = quadratic_roots_in(c[1], c[2], c[3], lo, hi, &mut out);
-        return (out, n);
+        for &x in &out[..n] {
+            if !emit(x) {
+                return;
+            }
+        }
+        return;
     }
     // Critical points: the derivative's roots, in closed form.
     let mut crit = [0.0; 2];
@@ -109,8 +127,7 @@ pub fn cubic_roots_in(c: [f64; 4], lo: f64, hi: f64) -> ([f64; 3], usize) {
             }
         }
     }
-    let n = roots_on_monotone_pieces(&c, &crit[..m], lo, hi, &mut out);
-    (out, n)
+    each_root_on_monotone_pieces(&c, &crit[..m], lo, hi, emit);
 }
 
 /// Real roots in `[lo, hi]` of the quartic `c` (as [`solve_quartic`]),
@@ -134,7 +151,11 @@ pub fn quartic_roots_in(c: [f64; 5], lo: f64, hi: f64) -> ([f64; 4], usize) {
 
 /// The smallest root in `[lo, hi]` of the quartic `c` for which `accept`
 /// holds (as [`quartic_roots_in`] would list it), solving no piece beyond
-/// it: what a closest-hit query needs.
+/// it: what a closest-hit query needs. The quartic's critical points (the
+/// derivative's roots) are found one at a time as the walk reaches them,
+/// so a root before the first one costs one cubic piece, not three; the
+/// knots, their signs and every solve are those of [`quartic_roots_in`],
+/// so the root is the same, bit for bit.
 pub fn first_quartic_root_in(c: [f64; 5], lo: f64, hi: f64, accept: impl Fn(f64) -> bool) -> Option<f64> {
     if lo.is_nan() || hi.is_nan() || lo > hi {
         return None;
@@ -144,15 +165,65 @@ pub fn first_quartic_root_in(c: [f64; 5], lo: f64, hi: f64, accept: impl Fn(f64)
         let (r, n) = cubic_roots_in([c[1], c[2], c[3], c[4]], lo, hi);
         return r[..n].iter().copied().find(|&x| accept(x));
     }
-    let crit = quartic_critical_points(&c, lo, hi);
-    let mut found = None;
-    each_root_on_monotone_pieces(&c, &crit.0[..crit.1], lo, hi, |x| {
-        if accept(x) {
-            found = Some(x);
+    let derivative = [4.0 * c[0], 3.0 * c[1], 2.0 * c[2], c[3]];
+    let (sign, value) = sign_and_value_at(&c, lo);
+    let mut walk = FirstRoot {
+        c: &c,
+        last: (lo, sign, value),
+        found: None,
+        accept,
+    };
+    // The derivative's roots strictly inside and distinct (a double root
+    // comes twice) are the quartic's knots, as in `quartic_critical_points`.
+    each_cubic_root_in(derivative, lo, hi, |x| {
+        if x > lo && x < hi && x > walk.last.0 {
+            walk.push(x);
         }
-        found.is_none()
+        walk.found.is_none()
     });
-    found
+    if walk.found.is_none() && hi > lo {
+        walk.push(hi);
+    }
+    if walk.found.is_none() && walk.last.1 == 0 {
+        walk.offer(walk.last.0);
+    }
+    walk.found
+}
+
+/// The knots of a quartic's monotone pieces taken one at a time, each
+/// settled when the next is known (the rules of
+/// [`each_root_on_monotone_pieces`]), keeping the first root `accept` holds for.
+struct FirstRoot<'a, A: Fn(f64) -> bool> {
+    c: &'a [f64; 5],
+    /// The last knot, its sign and value (not yet settled).
+    last: (f64, i8, f64),
+    found: Option<f64>,
+    accept: A,
+}
+
+impl<A: Fn(f64) -> bool> FirstRoot<'_, A> {
+    /// The next knot `x`, above the last; settles the last one: a root
+    /// there when its value is zero within rounding, else the root of the
+    /// piece between them when their signs are opposite. (A double root's
+    /// second report, at the same point, cannot change the first accepted.)
+    #[inline]
+    fn push(&mut self, x: f64) {
+        let (sign, value) = sign_and_value_at(self.c, x);
+        let (at, at_sign, at_value) = self.last;
+        if at_sign == 0 {
+            self.offer(at);
+        } else if sign == -at_sign {
+            self.offer(bracketed_newton(self.c, (at, at_value), (x, value)));
+        }
+        self.last = (x, sign, value);
+    }
+
+    #[inline]
+    fn offer(&mut self, root: f64) {
+        if self.found.is_none() && (self.accept)(root) {
+            self.found = Some(root);
+        }
+    }
 }
 
 /// The distinct critical points of the quartic `c` (non-zero leading
