@@ -160,28 +160,29 @@ struct LocalRay {
     u_end: f64,
 }
 
-impl LocalRay {
-    /// The ray in the solve's units, or `None` when it misses the box or
-    /// is culled by [`Self::misses_between_cylinders`].
+/// The ray clipped to the torus's box, in the torus's own units: what the
+/// cull needs, before any normalisation (most rays stop here).
+#[derive(Clone, Copy, Debug)]
+struct Clipped {
+    /// Ray parameter where the clipped interval starts.
+    t_start: f64,
+    /// The ray's point there.
+    start: Vec3,
+    /// The ray's direction (any length).
+    dir: Vec3,
+    /// Length of the clipped interval in ray parameter.
+    t_len: f64,
+}
+
+impl Clipped {
     #[inline]
     fn new(torus: &Torus, ray: &Ray) -> Option<Self> {
-        Self::unculled(torus, ray).filter(|local| !local.misses_between_cylinders(torus))
-    }
-
-    #[inline]
-    fn unculled(torus: &Torus, ray: &Ray) -> Option<Self> {
-        let len = ray.dir.length();
-        if !(len > 0.0 && len.is_finite()) {
-            return None;
-        }
         let (lo, hi) = clipped_interval(&torus.bounds(), ray)?;
-        let size = torus.size();
         Some(Self {
             t_start: lo,
-            t_per_u: size / len,
-            origin: ray.at(lo) / size,
-            dir: ray.dir / len,
-            u_end: (hi - lo) * len / size,
+            start: ray.at(lo),
+            dir: ray.dir,
+            t_len: hi - lo,
         })
     }
 
@@ -190,24 +191,57 @@ impl LocalRay {
     /// the distance from the axis): most rays that cross the box but not
     /// the tube, settled without the quartic. `ρ²` is a convex quadratic
     /// along the ray, so its minimum over the segment is at the vertex or
-    /// an end and its maximum at an end. The radii are widened by 1e-9 (in
-    /// units of `R + r`, a million times the rounding of these few
-    /// operations), so no segment that touches the tube is rejected.
+    /// an end and its maximum at an end. The radii are widened by 1e-9 of
+    /// `R + r` (a million times the rounding of these few operations on
+    /// points of the box), so no segment that touches the tube is rejected.
     #[inline]
     fn misses_between_cylinders(&self, torus: &Torus) -> bool {
         const SLACK: f64 = 1e-9;
-        let (o, d) = (self.origin, self.dir);
+        let (o, d, w) = (self.start, self.dir, self.t_len);
+        let size = torus.size();
         let a = d.x * d.x + d.z * d.z;
         let b = o.x * d.x + o.z * d.z;
         let rho2 = |u: f64| (o.x + u * d.x).powi(2) + (o.z + u * d.z).powi(2);
-        let (at_start, at_end) = (rho2(0.0), rho2(self.u_end));
-        let hole = (torus.major - torus.minor) / torus.size() - SLACK;
+        let (at_start, at_end) = (rho2(0.0), rho2(w));
+        let hole = (torus.major - torus.minor) - SLACK * size;
         if hole > 0.0 && at_start < hole * hole && at_end < hole * hole {
             return true;
         }
-        let vertex = if a > 0.0 { (-b / a).clamp(0.0, self.u_end) } else { 0.0 };
+        let vertex = if a > 0.0 { (-b / a).clamp(0.0, w) } else { 0.0 };
         let nearest = at_start.min(at_end).min(rho2(vertex));
-        nearest > (1.0 + SLACK) * (1.0 + SLACK)
+        let outer = (1.0 + SLACK) * size;
+        nearest > outer * outer
+    }
+
+    /// The segment in the solve's units, `None` for a direction of zero or
+    /// infinite length.
+    #[inline]
+    fn local(&self, torus: &Torus) -> Option<LocalRay> {
+        let len = self.dir.length();
+        if !(len > 0.0 && len.is_finite()) {
+            return None;
+        }
+        let size = torus.size();
+        Some(LocalRay {
+            t_start: self.t_start,
+            t_per_u: size / len,
+            origin: self.start / size,
+            dir: self.dir / len,
+            u_end: self.t_len * len / size,
+        })
+    }
+}
+
+impl LocalRay {
+    /// The ray in the solve's units, or `None` when it misses the box or
+    /// is culled by [`Clipped::misses_between_cylinders`].
+    #[inline]
+    fn new(torus: &Torus, ray: &Ray) -> Option<Self> {
+        let clipped = Clipped::new(torus, ray)?;
+        if clipped.misses_between_cylinders(torus) {
+            return None;
+        }
+        clipped.local(torus)
     }
 
     #[inline]
@@ -356,8 +390,8 @@ mod tests {
                     continue;
                 }
                 let ray = Ray::new(p - 3.0 * t.size() * dir.normalize(), dir);
-                if let Some(local) = LocalRay::unculled(&t, &ray) {
-                    assert!(!local.misses_between_cylinders(&t), "R = {big}, r = {small}, {ray:?}");
+                if let Some(clipped) = Clipped::new(&t, &ray) {
+                    assert!(!clipped.misses_between_cylinders(&t), "R = {big}, r = {small}, {ray:?}");
                     kept += 1;
                 }
             }
@@ -365,13 +399,13 @@ mod tests {
         assert!(kept > 90000, "{kept}");
         // And it does cull: a ray down the hole, one past the rim's corner.
         let t = ring();
-        let down_the_hole = LocalRay::unculled(&t, &Ray::new(Vec3::new(0.3, 5.0, 0.2), -Vec3::Y)).unwrap();
+        let down_the_hole = Clipped::new(&t, &Ray::new(Vec3::new(0.3, 5.0, 0.2), -Vec3::Y)).unwrap();
         assert!(down_the_hole.misses_between_cylinders(&t));
-        let corner = LocalRay::unculled(&t, &Ray::new(Vec3::new(2.4, 0.0, -5.0), Vec3::new(0.0, 0.0, 1.0)));
+        let corner = Clipped::new(&t, &Ray::new(Vec3::new(2.4, 0.0, -5.0), Vec3::new(0.0, 0.0, 1.0)));
         assert!(corner.is_some_and(|l| !l.misses_between_cylinders(&t)));
         let past_corner = Ray::new(Vec3::new(-2.6, 0.0, 7.4), Vec3::new(1.0, 0.0, -1.0));
-        let local = LocalRay::unculled(&t, &past_corner).unwrap();
-        assert!(local.misses_between_cylinders(&t));
+        let clipped = Clipped::new(&t, &past_corner).unwrap();
+        assert!(clipped.misses_between_cylinders(&t));
     }
 
     #[test]
