@@ -22,13 +22,15 @@ pub(crate) fn box_interval(bounds: &Aabb, ray: &Ray) -> Option<(f64, f64)> {
     let inv = ray.dir.recip();
     let (mut t_enter, mut t_exit) = (f64::NEG_INFINITY, f64::INFINITY);
     for a in 0..3 {
-        let (lo, hi) = if inv[a] < 0.0 {
-            (bounds.max[a], bounds.min[a])
+        let to_min = (bounds.min[a] - ray.origin[a]) * inv[a];
+        let to_max = (bounds.max[a] - ray.origin[a]) * inv[a];
+        let (near, far) = if inv[a] < 0.0 {
+            (to_max, to_min)
         } else {
-            (bounds.min[a], bounds.max[a])
+            (to_min, to_max)
         };
-        let near = (lo - ray.origin[a]) * inv[a];
-        let far = (hi - ray.origin[a]) * inv[a];
+        // Plain comparisons: a NaN distance never wins (and the ends
+        // never become NaN, so no NaN-aware `max`/`min` is needed).
         if near > t_enter {
             t_enter = near;
         }
@@ -49,8 +51,9 @@ pub(crate) fn box_interval(bounds: &Aabb, ray: &Ray) -> Option<(f64, f64)> {
 #[inline]
 pub(crate) fn clipped_interval(bounds: &Aabb, ray: &Ray) -> Option<(f64, f64)> {
     let (t_enter, t_exit) = box_interval(bounds, ray)?;
-    let lo = t_enter.max(ray.t_min);
-    let hi = t_exit.min(ray.t_max);
+    // Neither end is NaN (see above); a NaN `t_min`/`t_max` empties it.
+    let lo = if t_enter > ray.t_min { t_enter } else { ray.t_min };
+    let hi = if t_exit < ray.t_max { t_exit } else { ray.t_max };
     (lo <= hi).then_some((lo, hi))
 }
 
