@@ -35,7 +35,7 @@
 /// just off a surface). The discriminant is computed as `b² - 4ac` with a
 /// fused multiply-add for the product, which keeps tangent rays stable.
 /// Returns `None` when there is no real root or `a == 0` (not a quadratic).
-#[inline]
+#[inline(always)]
 pub fn solve_quadratic(a: f64, b: f64, c: f64) -> Option<(f64, f64)> {
     if a == 0.0 {
         return None;

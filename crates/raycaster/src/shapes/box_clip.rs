@@ -14,7 +14,7 @@ use crate::math::Vec3;
 /// `(t_enter, t_exit)` of the ray's whole line with the closed box, or
 /// `None` when the line misses it or the direction is zero. The ray's own
 /// `(t_min, t_max)` is not applied.
-#[inline]
+#[inline(always)]
 pub(crate) fn box_interval(bounds: &Aabb, ray: &Ray) -> Option<(f64, f64)> {
     if ray.dir == Vec3::ZERO {
         return None;
@@ -48,7 +48,7 @@ pub(crate) fn box_interval(bounds: &Aabb, ray: &Ray) -> Option<(f64, f64)> {
 /// The part of the ray's interval `(t_min, t_max)` inside the box, as the
 /// closed interval `[lo, hi]` (roots at `lo == t_min` or `hi == t_max` are
 /// then rejected by [`Ray::accepts`]), or `None` when it is empty.
-#[inline]
+#[inline(always)]
 pub(crate) fn clipped_interval(bounds: &Aabb, ray: &Ray) -> Option<(f64, f64)> {
     let (t_enter, t_exit) = box_interval(bounds, ray)?;
     // Neither end is NaN (see above); a NaN `t_min`/`t_max` empties it.

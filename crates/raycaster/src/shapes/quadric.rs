@@ -106,9 +106,32 @@ impl Quadric {
 
     /// The nearest root in the ray's interval inside the box: `(t, u,
     /// local origin, a)`, with the hit at `origin + u·dir` relative to the
-    /// centre.
+    /// centre. Where the CPU has FMA the same code is compiled for it, so
+    /// that the discriminant's fused multiply-adds are instructions, not
+    /// libm calls that spill every live register (the same bits: Rust
+    /// never fuses other operations).
     #[inline]
     fn closest(&self, ray: &Ray) -> Option<(f64, f64, Vec3, f64)> {
+        #[cfg(target_arch = "x86_64")]
+        if crate::accel::bvh::has_avx2_fma() {
+            // SAFETY: the CPU has AVX2 and FMA.
+            return unsafe { self.closest_fma(ray) };
+        }
+        self.closest_any_cpu(ray)
+    }
+
+    /// [`Quadric::closest`] compiled for AVX2 and FMA.
+    ///
+    /// # Safety
+    /// The CPU must have AVX2 and FMA.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn closest_fma(&self, ray: &Ray) -> Option<(f64, f64, Vec3, f64)> {
+        self.closest_any_cpu(ray)
+    }
+
+    #[inline(always)]
+    fn closest_any_cpu(&self, ray: &Ray) -> Option<(f64, f64, Vec3, f64)> {
         let (lo, hi) = clipped_interval(&self.bounds, ray)?;
         let origin = (ray.origin - self.center) + lo * ray.dir;
         let q = &self.local;
@@ -141,13 +164,13 @@ fn about(q: &[f64; 10], c: Vec3) -> [f64; 10] {
 }
 
 /// The quadratic part `Ax² + By² + Cz² + Dxy + Exz + Fyz` at `d`.
-#[inline]
+#[inline(always)]
 fn quadratic_form(q: &[f64; 10], d: Vec3) -> f64 {
     q[0] * d.x * d.x + q[1] * d.y * d.y + q[2] * d.z * d.z + q[3] * d.x * d.y + q[4] * d.x * d.z + q[5] * d.y * d.z
 }
 
 /// `f(p)`.
-#[inline]
+#[inline(always)]
 fn value(q: &[f64; 10], p: Vec3) -> f64 {
     quadratic_form(q, p) + q[6] * p.x + q[7] * p.y + q[8] * p.z + q[9]
 }
@@ -163,7 +186,7 @@ fn value_error(q: &[f64; 10], p: Vec3) -> f64 {
 }
 
 /// `∇f(p)`.
-#[inline]
+#[inline(always)]
 fn gradient(q: &[f64; 10], p: Vec3) -> Vec3 {
     Vec3::new(
         2.0 * q[0] * p.x + q[3] * p.y + q[4] * p.z + q[6],
