@@ -62,13 +62,11 @@ struct Node {
 }
 
 /// Whether the CPU has what the AVX2 walks are compiled for (every CPU
-/// with AVX2 has BMI1 and POPCNT too; checked all the same). The answer is
-/// cached by the standard library: one load and a bit test.
+/// with AVX2 has BMI1 and POPCNT too; checked all the same).
 #[cfg(target_arch = "x86_64")]
 #[inline(always)]
 pub fn has_avx2() -> bool {
-    use std::arch::is_x86_feature_detected as has;
-    has!("avx2") && has!("bmi1") && has!("popcnt")
+    cpu_level() >= CPU_AVX2
 }
 
 /// [`has_avx2`] and FMA: what the mesh and sphere-set leaf tests are
@@ -76,7 +74,36 @@ pub fn has_avx2() -> bool {
 #[cfg(target_arch = "x86_64")]
 #[inline(always)]
 pub fn has_avx2_fma() -> bool {
-    has_avx2() && std::arch::is_x86_feature_detected!("fma")
+    cpu_level() >= CPU_AVX2_FMA
+}
+
+#[cfg(target_arch = "x86_64")]
+const CPU_AVX2: u8 = 2;
+#[cfg(target_arch = "x86_64")]
+const CPU_AVX2_FMA: u8 = 3;
+
+/// What the CPU offers, detected once: 1 baseline, [`CPU_AVX2`],
+/// [`CPU_AVX2_FMA`]; 0 until the first call. One relaxed load per query
+/// (the standard library's own cache costs a few checks per feature, and
+/// the shapes ask once per test).
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+fn cpu_level() -> u8 {
+    use std::sync::atomic::{AtomicU8, Ordering};
+    static LEVEL: AtomicU8 = AtomicU8::new(0);
+    let level = LEVEL.load(Ordering::Relaxed);
+    if level != 0 {
+        return level;
+    }
+    use std::arch::is_x86_feature_detected as has;
+    let avx2 = has!("avx2") && has!("bmi1") && has!("popcnt");
+    let level = match (avx2, has!("fma")) {
+        (true, true) => CPU_AVX2_FMA,
+        (true, false) => CPU_AVX2,
+        _ => 1,
+    };
+    LEVEL.store(level, Ordering::Relaxed);
+    level
 }
 
 /// Children of one traversal node.
