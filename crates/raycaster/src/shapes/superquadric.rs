@@ -91,6 +91,8 @@ pub struct Superquadric {
     p: f64,
     /// `2/e1`: the power between the xz "radius" and y.
     q: f64,
+    /// [`negligible_ratio`] of `p` and `q`, fixed per shape.
+    tiny: [f64; 2],
 }
 
 impl Superquadric {
@@ -105,10 +107,12 @@ impl Superquadric {
     /// where hits may then be reported as touching or missed.
     pub fn new(radii: Vec3, exponents: [f64; 2]) -> Superquadric {
         debug_assert!(radii.cmpgt(Vec3::ZERO).all() && exponents.iter().all(|&e| e > 0.0));
+        let (p, q) = (2.0 / exponents[1], 2.0 / exponents[0]);
         Superquadric {
             radii,
-            p: 2.0 / exponents[1],
-            q: 2.0 / exponents[0],
+            p,
+            q,
+            tiny: [negligible_ratio(p), negligible_ratio(q)],
         }
     }
 
@@ -165,8 +169,8 @@ impl Superquadric {
             d: ray.dir / self.radii,
             p: self.p,
             q: self.q,
-            tiny_p: negligible_ratio(self.p),
-            tiny_q: negligible_ratio(self.q),
+            tiny_p: self.tiny[0],
+            tiny_q: self.tiny[1],
             any,
         };
         let root = if self.p >= 1.0 && self.q >= 1.0 {
