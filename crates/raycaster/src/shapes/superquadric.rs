@@ -68,7 +68,7 @@
 //! from atan2(x, z), `v` from 0 at the −Y pole to 1 at the +Y pole.
 
 use super::implicit::unit_or;
-use super::Shape;
+use super::{Candidate, Shape};
 use crate::geometry::{Aabb, Hit, Ray};
 #[cfg(test)]
 use crate::math::expr::{Number, Slope};
@@ -837,9 +837,9 @@ fn magnitudes_move_together(axes: [(Interval, f64); 3]) -> bool {
     !(grows && shrinks)
 }
 
-impl Shape for Superquadric {
-    fn intersect(&self, ray: &Ray) -> Option<Hit> {
-        let root = self.closest_root(ray, false)?;
+impl Superquadric {
+    /// The hit for a root of this ray.
+    fn hit_at(&self, ray: &Ray, root: Root) -> Hit {
         let point = ray.at(root.t);
         let (_, gradient) = self.level_and_gradient(point);
         let outward = unit_or(point, Vec3::Y);
@@ -852,7 +852,34 @@ impl Shape for Superquadric {
         let error = root.width * along + rounding;
         let u = 0.5 + outward.x.atan2(outward.z) / (2.0 * PI);
         let v = 1.0 - outward.y.clamp(-1.0, 1.0).acos() / PI;
-        Some(Hit::new(root.t, point, error, normal, Vec2::new(u, v)))
+        Hit::new(root.t, point, error, normal, Vec2::new(u, v))
+    }
+}
+
+impl Shape for Superquadric {
+    fn intersect(&self, ray: &Ray) -> Option<Hit> {
+        self.closest_root(ray, false).map(|root| self.hit_at(ray, root))
+    }
+
+    /// The root's distance, with its bracket's width (what the hit's error
+    /// needs) in the first barycentric slot, so that [`Shape::hit_from`]
+    /// does not search again (the search costs a hit about ten thousand
+    /// instructions).
+    fn intersect_candidate(&self, ray: &Ray) -> Option<Candidate> {
+        let root = self.closest_root(ray, false)?;
+        let mut c = Candidate::at(root.t);
+        c.barycentrics[0] = root.width;
+        Some(c)
+    }
+
+    fn hit_from(&self, ray: &Ray, candidate: &Candidate) -> Option<Hit> {
+        // Only the width matters to the hit; the kind is not kept.
+        let root = Root {
+            t: candidate.t,
+            width: candidate.barycentrics[0],
+            kind: RootKind::Crossing,
+        };
+        Some(self.hit_at(ray, root))
     }
 
     fn intersect_t(&self, ray: &Ray) -> Option<f64> {

@@ -46,7 +46,7 @@
 //! [0, 1).
 
 use super::box_clip::clipped_interval;
-use super::{Shape, MAX_CROSSINGS};
+use super::{Candidate, Shape, MAX_CROSSINGS};
 use crate::geometry::{Aabb, Hit, Ray};
 use crate::math::roots::{first_quartic_root_in, quartic_roots_in};
 use crate::math::{max_abs, Vec2, Vec3, ERROR_SCALE};
@@ -87,14 +87,26 @@ impl Torus {
         Some((local, u, n))
     }
 
-    /// The nearest root in `(t_min, t_max)`: its `t` and the hit point
-    /// (the quartic's later pieces are not solved).
+    /// The nearest root in `(t_min, t_max)`: its `t` and its local
+    /// parameter `u` (the quartic's later pieces are not solved).
     #[inline]
-    fn closest(&self, ray: &Ray) -> Option<(f64, Vec3)> {
+    fn closest(&self, ray: &Ray) -> Option<(f64, f64)> {
         let local = LocalRay::new(self, ray)?;
         let accepted = |u: f64| ray.accepts(local.t_at(u));
         let u = first_quartic_root_in(local.quartic(self), 0.0, local.u_end, accepted)?;
-        Some((local.t_at(u), local.point_at(u) * self.size()))
+        Some((local.t_at(u), u))
+    }
+
+    /// The hit at the root `u` of [`Torus::closest`] for this ray (whose
+    /// `t_max` may have changed since: the local frame depends only on the
+    /// start of the clipped interval).
+    fn hit_at(&self, ray: &Ray, t: f64, u: f64) -> Option<Hit> {
+        let local = Clipped::new(self, ray)?.local(self)?;
+        let near = local.point_at(u) * self.size();
+        let fallback = -ray.dir.normalize();
+        let (point, normal) = self.project(near, fallback);
+        let error = ERROR_SCALE * (self.size() + max_abs(point));
+        Some(Hit::new(t, point, error, normal, self.uv(point)))
     }
 
     /// The point `p` (near the surface) moved onto it, and the outward unit
@@ -290,11 +302,23 @@ impl LocalRay {
 impl Shape for Torus {
     #[inline]
     fn intersect(&self, ray: &Ray) -> Option<Hit> {
-        let (t, near) = self.closest(ray)?;
-        let fallback = -ray.dir.normalize();
-        let (point, normal) = self.project(near, fallback);
-        let error = ERROR_SCALE * (self.size() + max_abs(point));
-        Some(Hit::new(t, point, error, normal, self.uv(point)))
+        let (t, u) = self.closest(ray)?;
+        self.hit_at(ray, t, u)
+    }
+
+    /// The root's distance, with its local parameter in the first
+    /// barycentric slot, so that [`Shape::hit_from`] builds the hit without
+    /// solving the quartic again.
+    #[inline]
+    fn intersect_candidate(&self, ray: &Ray) -> Option<Candidate> {
+        let (t, u) = self.closest(ray)?;
+        let mut c = Candidate::at(t);
+        c.barycentrics[0] = u;
+        Some(c)
+    }
+
+    fn hit_from(&self, ray: &Ray, candidate: &Candidate) -> Option<Hit> {
+        self.hit_at(ray, candidate.t, candidate.barycentrics[0])
     }
 
     #[inline]
