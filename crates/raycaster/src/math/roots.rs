@@ -136,7 +136,7 @@ fn each_cubic_root_in(c: [f64; 4], lo: f64, hi: f64, mut emit: impl FnMut(f64) -
 /// the ray's clipped interval are searched for.
 pub fn quartic_roots_in(c: [f64; 5], lo: f64, hi: f64) -> ([f64; 4], usize) {
     let mut out = [0.0; 4];
-    if lo.is_nan() || hi.is_nan() || lo > hi {
+    if lo.is_nan() || hi.is_nan() || lo > hi || (lo == 0.0 && clear_of_zero_from_0(&c, hi)) {
         return (out, 0);
     }
     let c = normalized(c);
@@ -157,7 +157,7 @@ pub fn quartic_roots_in(c: [f64; 5], lo: f64, hi: f64) -> ([f64; 4], usize) {
 /// knots, their signs and every solve are those of [`quartic_roots_in`],
 /// so the root is the same, bit for bit.
 pub fn first_quartic_root_in(c: [f64; 5], lo: f64, hi: f64, accept: impl Fn(f64) -> bool) -> Option<f64> {
-    if lo.is_nan() || hi.is_nan() || lo > hi {
+    if lo.is_nan() || hi.is_nan() || lo > hi || (lo == 0.0 && clear_of_zero_from_0(&c, hi)) {
         return None;
     }
     let c = normalized(c);
@@ -224,6 +224,38 @@ impl<A: Fn(f64) -> bool> FirstRoot<'_, A> {
             self.found = Some(root);
         }
     }
+}
+
+/// Whether the quartic `c` keeps one sign on `[0, w]` by more than the
+/// rounding bound the solvers judge signs with: then they find no root
+/// there (every knot has that sign), and none need be looked for. A ray
+/// that passes a torus's tube at some distance is settled so, without a
+/// critical point.
+///
+/// Why it holds: on `s = u/w ∈ [0, 1]` the quartic is `Σ bⱼ Bⱼ(s)` in the
+/// Bernstein basis, a convex combination of its Bernstein coefficients
+/// `bⱼ`, so it lies between the least and the largest of them. They are
+/// computed from `aₖ = cₖ wᵏ` with a few roundings each (under 16ε of
+/// `Σ|aₖ|`), and Horner's bound ([`horner`]) is at most 16ε `Σ|aₖ|` on
+/// `[0, w]`; the margin, 64ε `Σ|aₖ|`, covers both twice. NaN or infinite
+/// values fail the test (and go to the solver).
+#[inline]
+fn clear_of_zero_from_0(c: &[f64; 5], w: f64) -> bool {
+    let w2 = w * w;
+    // Power coefficients in s, lowest first.
+    let a = [c[4], c[3] * w, c[2] * w2, c[1] * (w2 * w), c[0] * (w2 * w2)];
+    let b = [
+        a[0],
+        a[0] + 0.25 * a[1],
+        a[0] + 0.5 * a[1] + a[2] / 6.0,
+        a[0] + 0.75 * a[1] + 0.5 * a[2] + 0.25 * a[3],
+        a[0] + a[1] + a[2] + a[3] + a[4],
+    ];
+    let margin = 64.0 * f64::EPSILON * (a[0].abs() + a[1].abs() + a[2].abs() + a[3].abs() + a[4].abs());
+    let (least, largest) = b
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), &x| (l.min(x), h.max(x)));
+    least > margin || largest < -margin
 }
 
 /// The distinct critical points of the quartic `c` (non-zero leading
@@ -689,6 +721,55 @@ mod tests {
                 prev = (x, h);
             }
         }
+    }
+
+    #[test]
+    fn clear_of_zero_only_where_no_root_is() {
+        // Quartics with four real roots spread around [0, 2], scaled and
+        // shifted up or down: whenever the Bernstein test says "clear",
+        // the full solver finds nothing, and no dense sample changes sign;
+        // the test says "clear" for many of them (it is not vacuous), and
+        // never for a quartic with a sign change in the interval.
+        let mut state = 0x1234_5678_9abc_def1u64;
+        let mut next = || {
+            state = state
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (state >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let (mut clear, mut changing) = (0, 0);
+        for _ in 0..20_000 {
+            let roots = [0.0; 4].map(|_| next() * 6.0 - 2.0);
+            let mut c = quartic(roots);
+            c[4] += (next() - 0.5) * 4.0;
+            let scale = 10f64.powf(next() * 6.0 - 3.0);
+            let c = c.map(|x| x * scale);
+            let w = 2.0 * next();
+            let samples = (0..=400).map(|i| horner(&c, w * i as f64 / 400.0).0);
+            let sign_change = samples.clone().any(|v| v < 0.0) && samples.clone().any(|v| v > 0.0);
+            if clear_of_zero_from_0(&c, w) {
+                clear += 1;
+                assert!(!sign_change, "{c:?} on [0, {w}]");
+                // The solver, which skips nothing, agrees.
+                let (_, n) = quartic_roots_in_without_cull(c, 0.0, w);
+                assert_eq!(n, 0, "{c:?} on [0, {w}]");
+            } else if sign_change {
+                changing += 1;
+            }
+        }
+        assert!(
+            clear > 5_000 && changing > 1_000,
+            "clear {clear}, with a sign change {changing}"
+        );
+    }
+
+    /// [`quartic_roots_in`] as it would run without the Bernstein test.
+    fn quartic_roots_in_without_cull(c: [f64; 5], lo: f64, hi: f64) -> ([f64; 4], usize) {
+        let mut out = [0.0; 4];
+        let c = normalized(c);
+        let (crit, m) = quartic_critical_points(&c, lo, hi);
+        let n = roots_on_monotone_pieces(&c, &crit[..m], lo, hi, &mut out);
+        (out, n)
     }
 
     #[test]
