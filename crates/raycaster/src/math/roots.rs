@@ -7,10 +7,15 @@
 //! way, one degree down, ending at the closed-form quadratic) split the
 //! interval into pieces on which the polynomial is monotone, so each piece
 //! holds at most one root. A piece whose ends have opposite signs holds
-//! exactly one, found by Newton's method kept inside the bracket (a step
-//! that would leave it, or would not shrink fast enough, is replaced by
-//! bisection, as in Numerical Recipes' `rtsafe`), so it converges to the
-//! last ulps and never escapes or diverges.
+//! exactly one, found by Newton's method kept inside the bracket, started
+//! at the bracket's secant point (a step that would leave the bracket, or
+//! would not shrink fast enough, is replaced by the secant point or by
+//! bisection, as in Numerical Recipes' `rtsafe`), so it never escapes or
+//! diverges; it stops when a step is an ulp or two, or when the value is
+//! within Horner's rounding bound (after one last Newton step), where
+//! further steps would chase noise. On an interval from 0, a quartic whose
+//! Bernstein coefficients keep one sign by more than the rounding margin
+//! has no root there, and is settled without its critical points.
 //!
 //! Guarantees: a sign change of the polynomial between two points of the
 //! interval whose values exceed the rounding-error bound of Horner's rule
