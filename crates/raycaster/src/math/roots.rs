@@ -506,7 +506,7 @@ fn bracketed_newton<const N: usize>(c: &[f64; N], (mut a, mut fa): (f64, f64), (
         // linearly, no longer takes dozens of steps).
         if p.abs() <= noise {
             let last = x - p / dp;
-            return if last > a.min(b) && last < a.max(b) { last } else { x };
+            return if last > a && last < b { last } else { x };
         }
         // Keep the root between a (fa's side) and b.
         if (p > 0.0) == rising {

@@ -59,7 +59,7 @@ use std::cell::OnceCell;
 use super::{Candidate, Shape};
 use crate::geometry::{Aabb, Hit, Ray};
 use crate::math::expr::UniPoly;
-use crate::math::interval_search::{any_root, first_root, AlongRay, Enclosure, Root, RootKind};
+use crate::math::interval_search::{any_root, first_root, AlongRay, Enclosure, Root};
 use crate::math::{max_abs, Expr, ExprError, Interval, Vec2, Vec3, ERROR_SCALE};
 
 /// The surface `f = 0` inside a box.
@@ -262,23 +262,13 @@ impl Shape for Implicit {
         self.closest_root(ray).map(|r| r.t)
     }
 
-    /// The root's bracket width rides in `barycentrics[0]`, so that
-    /// [`Shape::hit_from`] builds the hit without searching again.
+    /// See [`Candidate::of_root`].
     fn intersect_candidate(&self, ray: &Ray) -> Option<Candidate> {
-        let root = self.closest_root(ray)?;
-        let mut c = Candidate::at(root.t);
-        c.barycentrics[0] = root.width;
-        Some(c)
+        self.closest_root(ray).map(Candidate::of_root)
     }
 
     fn hit_from(&self, ray: &Ray, candidate: &Candidate) -> Option<Hit> {
-        // Only the width matters to the hit; the kind is not kept.
-        let root = Root {
-            t: candidate.t,
-            width: candidate.barycentrics[0],
-            kind: RootKind::Crossing,
-        };
-        Some(self.hit_at(ray, root))
+        Some(self.hit_at(ray, candidate.root()))
     }
 
     /// [`any_root`]: true exactly when [`Shape::intersect`] would hit,

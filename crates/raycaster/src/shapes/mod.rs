@@ -42,6 +42,7 @@ pub use transformed::Transformed;
 pub use triangle::{Triangle, VertexAttributes};
 
 use crate::geometry::{Aabb, Hit, Ray};
+use crate::math::interval_search::{Root, RootKind};
 use crate::scene::Instance;
 use std::sync::Arc;
 
@@ -58,7 +59,9 @@ pub struct Candidate {
     pub primitive: u32,
     /// Where the shape keeps it (a mesh's stored triangle).
     pub slot: u32,
-    /// Barycentrics of vertices 1 and 2 (triangles), else unused.
+    /// Barycentrics of vertices 1 and 2 (triangles); for a root found by
+    /// search (implicit surfaces, superquadrics) its bracket's width in the
+    /// first; the torus's local root parameter in the first; else unused.
     pub barycentrics: [f64; 2],
     /// For an instance: which surface of its definition was hit.
     pub member: u32,
@@ -74,6 +77,27 @@ impl Candidate {
             slot: 0,
             barycentrics: [0.0; 2],
             member: 0,
+        }
+    }
+
+    /// A searched root as a candidate: its distance, and its bracket's
+    /// width (what the hit's error needs) in the first barycentric slot,
+    /// so that [`Shape::hit_from`] builds the hit without searching again.
+    #[inline]
+    pub(crate) fn of_root(root: Root) -> Self {
+        let mut c = Self::at(root.t);
+        c.barycentrics[0] = root.width;
+        c
+    }
+
+    /// The root [`Candidate::of_root`] holds (its kind is not kept: only
+    /// the distance and the width matter to the hit).
+    #[inline]
+    pub(crate) fn root(&self) -> Root {
+        Root {
+            t: self.t,
+            width: self.barycentrics[0],
+            kind: RootKind::Crossing,
         }
     }
 }

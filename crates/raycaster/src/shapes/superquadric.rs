@@ -861,25 +861,14 @@ impl Shape for Superquadric {
         self.closest_root(ray, false).map(|root| self.hit_at(ray, root))
     }
 
-    /// The root's distance, with its bracket's width (what the hit's error
-    /// needs) in the first barycentric slot, so that [`Shape::hit_from`]
-    /// does not search again (the search costs a hit about ten thousand
-    /// instructions).
+    /// See [`Candidate::of_root`] (the search costs a hit about ten
+    /// thousand instructions: it is not run again for the hit).
     fn intersect_candidate(&self, ray: &Ray) -> Option<Candidate> {
-        let root = self.closest_root(ray, false)?;
-        let mut c = Candidate::at(root.t);
-        c.barycentrics[0] = root.width;
-        Some(c)
+        self.closest_root(ray, false).map(Candidate::of_root)
     }
 
     fn hit_from(&self, ray: &Ray, candidate: &Candidate) -> Option<Hit> {
-        // Only the width matters to the hit; the kind is not kept.
-        let root = Root {
-            t: candidate.t,
-            width: candidate.barycentrics[0],
-            kind: RootKind::Crossing,
-        };
-        Some(self.hit_at(ray, root))
+        Some(self.hit_at(ray, candidate.root()))
     }
 
     fn intersect_t(&self, ray: &Ray) -> Option<f64> {
