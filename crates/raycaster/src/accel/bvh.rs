@@ -26,40 +26,8 @@ use crate::geometry::{Aabb, Ray};
 use crate::math::Vec3;
 use std::mem::MaybeUninit;
 
-const BINS: usize = 16;
-/// Deepest tree the build makes; the traversal stack holds this many nodes.
-const MAX_DEPTH: usize = 64;
-/// Cost of one traversal step relative to one primitive test.
-const TRAVERSAL_COST: f64 = 1.0;
-/// Largest leaf the SAH may choose to keep.
-const MAX_LEAF: usize = 8;
-
-/// What the SAH charges for a leaf.
-#[derive(Clone, Copy, Debug)]
-pub struct LeafCost {
-    /// Primitives tested together (SIMD lanes): one test per started block.
-    pub block: usize,
-    /// One test's cost, in traversal steps (a step tests one box).
-    pub test: f64,
-}
-
-impl LeafCost {
-    /// The cost of a leaf of `n` primitives.
-    #[inline]
-    fn leaf(&self, n: usize) -> f64 {
-        n.div_ceil(self.block) as f64 * self.test
-    }
-}
-
-#[derive(Clone, Copy, Debug)]
-struct Node {
-    bounds: Box32,
-    /// Inner: index of the right child (the left one follows the node).
-    /// Leaf: index of the first primitive.
-    first: u32,
-    /// 0 for inner nodes, else the number of primitives.
-    count: u32,
-}
+use super::sah_build::{BuildItem, BuildTree, Node, MAX_DEPTH};
+pub use super::sah_build::{LeafCost, PARALLEL_BUILD};
 
 /// Whether the CPU has what the AVX2 walks are compiled for (every CPU
 /// with AVX2 has BMI1 and POPCNT too; checked all the same).
@@ -184,32 +152,18 @@ pub struct Bvh {
     build_threads: usize,
 }
 
-/// A primitive during the build: its `f32` box and its number (28 bytes;
-/// the centroid is recomputed when needed rather than stored).
-struct BuildItem {
-    bounds: Box32,
-    index: u32,
-}
-
-impl BuildItem {
-    #[inline(always)]
-    fn centroid(&self) -> Vec3 {
-        self.bounds.to_aabb().center()
-    }
-}
-
 /// A box in `f32`, rounded outwards from its `f64` original, so that it
 /// still holds everything the original held. The build and the traversal
 /// nodes store boxes this way (half the bytes); the arithmetic is `f64`.
 #[derive(Clone, Copy, Debug)]
-struct Box32 {
-    min: [f32; 3],
-    max: [f32; 3],
+pub(super) struct Box32 {
+    pub min: [f32; 3],
+    pub max: [f32; 3],
 }
 
 impl Box32 {
     #[inline]
-    fn outward(b: &Aabb) -> Self {
+    pub fn outward(b: &Aabb) -> Self {
         Self {
             min: [0, 1, 2].map(|k| f32_down(b.min[k])),
             max: [0, 1, 2].map(|k| f32_up(b.max[k])),
@@ -217,7 +171,7 @@ impl Box32 {
     }
 
     #[inline(always)]
-    fn to_aabb(self) -> Aabb {
+    pub fn to_aabb(self) -> Aabb {
         Aabb {
             min: Vec3::new(self.min[0] as f64, self.min[1] as f64, self.min[2] as f64),
             max: Vec3::new(self.max[0] as f64, self.max[1] as f64, self.max[2] as f64),
@@ -255,12 +209,7 @@ impl Bvh {
     /// primitives much dearer to test than a box (a torus, an implicit
     /// surface), the SAH then keeps fewer of them per leaf.
     pub fn build_costed(count: usize, cost: LeafCost, bounds_of: impl Fn(usize) -> Aabb) -> (Bvh, Vec<u32>) {
-        let mut items: Vec<BuildItem> = (0..count)
-            .map(|i| BuildItem {
-                bounds: Box32::outward(&bounds_of(i)),
-                index: i as u32,
-            })
-            .collect();
+        let mut items: Vec<BuildItem> = (0..count).map(|i| BuildItem::new(&bounds_of(i), i as u32)).collect();
         let mut bvh = Bvh {
             root: None,
             node_count: 0,
@@ -270,22 +219,10 @@ impl Bvh {
         if items.is_empty() {
             return (bvh, Vec::new());
         }
-        // A binary tree over n primitives has at most 2n − 1 nodes: each
-        // subtree gets exactly that many slots, so that the two halves of
-        // a split fill disjoint parts of one array, in parallel, with no
-        // copy. Subtrees built sequentially pack their nodes at the start
-        // of their share (`build_compact`): the slots left over by leaves
-        // of several primitives are never written, and their pages never
-        // become resident.
-        let mut slots: Vec<MaybeUninit<Node>> = Vec::with_capacity(2 * items.len() - 1);
-        // SAFETY: `MaybeUninit` needs no initialisation.
-        unsafe { slots.set_len(2 * items.len() - 1) };
-        bvh.node_count = build_subtree(&mut items, 0, 0, &mut slots, 0, cost);
-        let order: Vec<u32> = items.iter().map(|it| it.index).collect();
-        drop(items);
-        let tree = BuildTree { slots: &slots };
-        bvh.root = Some(*tree.node(0));
-        bvh.nodes = collapsed(&tree);
+        (bvh.root, bvh.node_count, bvh.nodes) = super::sah_build::build(&mut items, cost, |tree, count| {
+            (Some(*tree.node(0)), count, collapsed(tree))
+        });
+        let order: Vec<u32> = items.iter().map(BuildItem::index).collect();
         (bvh, order)
     }
 
@@ -938,221 +875,6 @@ impl RayBoxTest {
         let far = lower(lower(lower(t_max, xf * WIDEN), yf * WIDEN), zf * WIDEN);
         (near <= far).then_some(near)
     }
-}
-
-/// Subtrees with at least this many primitives build their two halves in
-/// parallel (`rayon::join`); smaller ones are built serially. Tests of the
-/// parallel build need more primitives than this.
-pub const PARALLEL_BUILD: usize = 4096;
-
-/// Where to split `items` (sorted in place so that the first part comes
-/// first), or `None` for a leaf. Binned SAH; a leaf is kept when it is
-/// cheaper than any split and holds at most `MAX_LEAF` primitives.
-fn split(items: &mut [BuildItem], bounds: &Aabb, depth: usize, cost: LeafCost) -> Option<usize> {
-    let n = items.len();
-    if n <= 1 || depth + 1 >= MAX_DEPTH {
-        return None;
-    }
-    let centroid_bounds = Aabb::from_points(items.iter().map(|it| it.centroid()));
-    let mid = match best_split(items, &centroid_bounds, bounds.surface_area(), cost) {
-        Some((axis, bin, split_cost)) if split_cost < cost.leaf(n) || n > MAX_LEAF => {
-            partition(items, axis, bin, &centroid_bounds)
-        }
-        // All centroids coincide: split the list in half.
-        None if n > MAX_LEAF => n / 2,
-        _ => return None,
-    };
-    Some(if mid == 0 || mid == n { n / 2 } else { mid })
-}
-
-/// The build's binary tree: slots of which the reachable ones are written.
-struct BuildTree<'a> {
-    slots: &'a [MaybeUninit<Node>],
-}
-
-impl BuildTree<'_> {
-    /// Node `i`, which must be reachable from the root.
-    #[inline]
-    fn node(&self, i: usize) -> &Node {
-        // SAFETY: `build_subtree` writes every node it links: the root of
-        // each subtree, and a child index only after building that child.
-        unsafe { self.slots[i].assume_init_ref() }
-    }
-
-    /// The children of inner node `i`.
-    #[inline]
-    fn children(&self, i: usize) -> [usize; 2] {
-        [i + 1, self.node(i).first as usize]
-    }
-}
-
-/// Builds the subtree over `items` (whose first primitive will sit at
-/// `offset`) into `slots` (exactly `2 · items.len() − 1` of them, the first
-/// being global slot `base`): its root in the first slot, the left subtree
-/// right after it, the right subtree after the left one's share. Subtrees
-/// of at least `PARALLEL_BUILD` primitives build their halves in parallel;
-/// smaller ones are built sequentially by [`build_compact`]. Returns the
-/// number of nodes made.
-fn build_subtree(
-    items: &mut [BuildItem],
-    offset: usize,
-    depth: usize,
-    slots: &mut [MaybeUninit<Node>],
-    base: usize,
-    cost: LeafCost,
-) -> usize {
-    debug_assert_eq!(slots.len(), 2 * items.len() - 1);
-    if items.len() < PARALLEL_BUILD {
-        let mut used = 0;
-        build_compact(items, offset, depth, slots, base, &mut used, cost);
-        return used;
-    }
-    let bounds = items.iter().fold(Aabb::EMPTY, |b, it| b.union(it.bounds.to_aabb()));
-    let Some(mid) = split(items, &bounds, depth, cost) else {
-        slots[0] = MaybeUninit::new(Node {
-            bounds: Box32::outward(&bounds),
-            first: offset as u32,
-            count: items.len() as u32,
-        });
-        return 1;
-    };
-    let right_base = base + 2 * mid;
-    slots[0] = MaybeUninit::new(Node {
-        bounds: Box32::outward(&bounds),
-        first: right_base as u32,
-        count: 0,
-    });
-    let (l, r) = items.split_at_mut(mid);
-    let (left_slots, right_slots) = slots[1..].split_at_mut(2 * mid - 1);
-    let (nl, nr) = rayon::join(
-        move || build_subtree(l, offset, depth + 1, left_slots, base + 1, cost),
-        move || build_subtree(r, offset + mid, depth + 1, right_slots, right_base, cost),
-    );
-    1 + nl + nr
-}
-
-/// Builds the subtree over `items` sequentially into the first slots of
-/// `slots` (global slot `base` on), in depth-first order from slot
-/// `*used`, which it advances past the nodes it makes: a node's left child
-/// follows it, its right child follows the left subtree. Unlike the fixed
-/// shares of [`build_subtree`] (which let parallel halves write disjoint
-/// slots), the nodes are packed, so the unused rest of the share is never
-/// written and its pages never become resident: with leaves of four
-/// primitives that is three quarters of the slots.
-fn build_compact(
-    items: &mut [BuildItem],
-    offset: usize,
-    depth: usize,
-    slots: &mut [MaybeUninit<Node>],
-    base: usize,
-    used: &mut usize,
-    cost: LeafCost,
-) {
-    let me = *used;
-    *used += 1;
-    let bounds = items.iter().fold(Aabb::EMPTY, |b, it| b.union(it.bounds.to_aabb()));
-    let Some(mid) = split(items, &bounds, depth, cost) else {
-        slots[me] = MaybeUninit::new(Node {
-            bounds: Box32::outward(&bounds),
-            first: offset as u32,
-            count: items.len() as u32,
-        });
-        return;
-    };
-    let (l, r) = items.split_at_mut(mid);
-    build_compact(l, offset, depth + 1, slots, base, used, cost);
-    let right = base + *used;
-    build_compact(r, offset + mid, depth + 1, slots, base, used, cost);
-    slots[me] = MaybeUninit::new(Node {
-        bounds: Box32::outward(&bounds),
-        first: right as u32,
-        count: 0,
-    });
-}
-
-/// Maps centroids to bins along each axis: `(c − min) · BINS / extent`.
-struct Binning {
-    min: Vec3,
-    scale: Vec3,
-}
-
-impl Binning {
-    fn new(centroids: &Aabb) -> Self {
-        let e = centroids.extent();
-        let s = |x: f64| if x > 0.0 { BINS as f64 / x } else { 0.0 };
-        Self {
-            min: centroids.min,
-            scale: Vec3::new(s(e.x), s(e.y), s(e.z)),
-        }
-    }
-
-    #[inline(always)]
-    fn bin(&self, c: Vec3, axis: usize) -> usize {
-        (((c[axis] - self.min[axis]) * self.scale[axis]) as usize).min(BINS - 1)
-    }
-}
-
-/// The cheapest binned SAH split: (axis, last bin of the left side, cost
-/// in units of primitive tests). One pass over the items fills the bins of
-/// all three axes.
-fn best_split(items: &[BuildItem], centroids: &Aabb, parent_area: f64, leaf: LeafCost) -> Option<(usize, usize, f64)> {
-    let binning = Binning::new(centroids);
-    let mut bin_bounds = [[Aabb::EMPTY; BINS]; 3];
-    let mut bin_count = [[0usize; BINS]; 3];
-    for it in items {
-        let bounds = it.bounds.to_aabb();
-        let c = bounds.center();
-        for axis in 0..3 {
-            let b = binning.bin(c, axis);
-            bin_bounds[axis][b] = bin_bounds[axis][b].union(bounds);
-            bin_count[axis][b] += 1;
-        }
-    }
-    let mut best: Option<(usize, usize, f64)> = None;
-    for axis in 0..3 {
-        if binning.scale[axis] == 0.0 {
-            continue;
-        }
-        let (bins, counts) = (&bin_bounds[axis], &bin_count[axis]);
-        // Sweep from the right to get the right-side areas and counts.
-        let mut right_area = [0.0; BINS];
-        let mut right_count = [0usize; BINS];
-        let (mut acc, mut cnt) = (Aabb::EMPTY, 0);
-        for b in (1..BINS).rev() {
-            acc = acc.union(bins[b]);
-            cnt += counts[b];
-            right_area[b] = acc.surface_area();
-            right_count[b] = cnt;
-        }
-        let (mut acc, mut cnt) = (Aabb::EMPTY, 0);
-        for b in 0..BINS - 1 {
-            acc = acc.union(bins[b]);
-            cnt += counts[b];
-            if cnt == 0 || right_count[b + 1] == 0 {
-                continue;
-            }
-            let cost = TRAVERSAL_COST
-                + (acc.surface_area() * leaf.leaf(cnt) + right_area[b + 1] * leaf.leaf(right_count[b + 1]))
-                    / parent_area.max(f64::MIN_POSITIVE);
-            if best.is_none_or(|(_, _, c)| cost < c) {
-                best = Some((axis, b, cost));
-            }
-        }
-    }
-    best
-}
-
-/// Moves items whose centroid bin is ≤ `bin` to the front; returns their count.
-fn partition(items: &mut [BuildItem], axis: usize, bin: usize, centroids: &Aabb) -> usize {
-    let binning = Binning::new(centroids);
-    let mut i = 0;
-    for j in 0..items.len() {
-        if binning.bin(items[j].centroid(), axis) <= bin {
-            items.swap(i, j);
-            i += 1;
-        }
-    }
-    i
 }
 
 #[cfg(test)]

@@ -65,6 +65,12 @@ impl F4 {
         unsafe { _mm_movemask_ps(_mm_cmple_ps(self.0, o.0)) as u32 }
     }
 
+    /// The SSE register.
+    #[inline(always)]
+    pub fn m128(self) -> __m128 {
+        self.0
+    }
+
     #[inline(always)]
     pub fn to_array(self) -> [f32; 4] {
         let mut out = [0.0; 4];

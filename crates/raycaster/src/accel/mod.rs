@@ -3,5 +3,6 @@
 pub mod bvh;
 pub mod huge_pages;
 mod lanes;
+mod sah_build;
 
 pub use bvh::{Bvh, LeafTest};
