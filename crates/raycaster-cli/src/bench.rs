@@ -46,6 +46,26 @@ pub struct BenchArgs {
     /// dump format (EMBDUMP1) to this file.
     #[arg(long, value_name = "FILE")]
     pub dump: Option<PathBuf>,
+    /// With --embree: the modes to run, as a comma list (embree-bench's
+    /// --modes).
+    #[arg(
+        long,
+        value_enum,
+        value_delimiter = ',',
+        default_value = "primary-1ray,incoherent-1ray"
+    )]
+    pub modes: Vec<EmbreeMode>,
+}
+
+/// A ray set of `bench --embree`, named as embree-bench names it.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum EmbreeMode {
+    /// Camera rays through the pixel centres, made and recorded in the pass.
+    #[value(name = "primary-1ray")]
+    Primary,
+    /// embree-bench's seeded random rays in the scene's box.
+    #[value(name = "incoherent-1ray")]
+    Incoherent,
 }
 
 pub fn run(args: BenchArgs) -> Result<(), Failure> {

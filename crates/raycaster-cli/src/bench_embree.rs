@@ -12,7 +12,7 @@
 //! Each pass is timed; the best of `--reps` is reported. `build_ms` is the
 //! best of three builds in that line's pool.
 
-use crate::bench::BenchArgs;
+use crate::bench::{BenchArgs, EmbreeMode};
 use crate::Failure;
 use raycaster::formats::LoadedScene;
 use raycaster::geometry::Ray;
@@ -122,6 +122,9 @@ pub fn run(
             header = true;
         }
         pool.install(|| -> Result<(), Failure> {
+            if !args.modes.contains(&EmbreeMode::Primary) {
+                return Ok(());
+            }
             let mut records = vec![Record::default(); (w * h) as usize];
             let tiles_x = w.div_ceil(16);
             let tiles = (tiles_x * h.div_ceil(16)) as usize;
@@ -158,6 +161,12 @@ pub fn run(
                     write_dump(path, w, h, &records)?;
                 }
             }
+            Ok(())
+        })?;
+        pool.install(|| {
+            if !args.modes.contains(&EmbreeMode::Incoherent) {
+                return;
+            }
             let mut found = vec![Record::default(); incoherent.len()];
             let (best, hits) = best_of(args.reps, || {
                 found
@@ -174,8 +183,7 @@ pub fn run(
                     .sum()
             });
             line("incoherent-1ray", threads, incoherent.len(), build_ms, best, hits);
-            Ok(())
-        })?;
+        });
     }
     Ok(())
 }

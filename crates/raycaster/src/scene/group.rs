@@ -9,6 +9,10 @@ use crate::geometry::{Aabb, Hit, Ray};
 use crate::shading::Material;
 use crate::shapes::{Candidate, Shape, Surface};
 
+/// Groups of at most this many bounded surfaces test each in turn rather
+/// than walk their BVH (see [`Group::is_few`]).
+const FEW_SURFACES: usize = 3;
+
 /// Surfaces with their BVH (bounded ones) or tested by every ray (planes).
 #[derive(Debug, Default)]
 pub struct Group {
@@ -88,16 +92,34 @@ impl Group {
             }
         }
         let surfaces = &self.surfaces;
-        self.bvh
-            .traverse(&mut r, false, |i, r| match surfaces[i].intersect_candidate(r) {
-                Some(c) => {
-                    r.t_max = c.t;
-                    best = Some((i as u32, c));
-                    true
-                }
-                None => false,
+        let mut test = |i: usize, r: &mut Ray| match surfaces[i].intersect_candidate(r) {
+            Some(c) => {
+                r.t_max = c.t;
+                best = Some((i as u32, c));
+                true
+            }
+            None => false,
+        };
+        if self.is_few() {
+            (0..surfaces.len()).for_each(|i| {
+                test(i, &mut r);
             });
+        } else {
+            self.bvh.traverse(&mut r, false, test);
+        }
         best
+    }
+
+    /// Whether the bounded surfaces are so few that testing each costs
+    /// less than walking their BVH: a walk's set-up (the ray's `f32`
+    /// lanes, the root's test) costs more than a polygon's test, and a
+    /// sphere set or a mesh tests its own root box anyway. Embree, too,
+    /// runs a scene's few acceleration structures (one per primitive
+    /// type) one after another. The order does not matter for the
+    /// closest hit, only for exact ties in `t`.
+    #[inline(always)]
+    fn is_few(&self) -> bool {
+        self.surfaces.len() <= FEW_SURFACES
     }
 
     /// The group's one surface, when it has a single bounded one and no
@@ -112,16 +134,29 @@ impl Group {
     }
 
     /// The primitive number and barycentrics of a candidate of
-    /// [`Group::closest`], where the candidate alone gives them (a mesh's
-    /// triangles, with no instance in between); `None` where only the full
-    /// [`Group::hit`] can tell.
+    /// [`Group::closest`] (for the same ray), where the candidate alone
+    /// gives them (a mesh's triangles, a sphere set's spheres, a plain
+    /// polygon's plane coordinates, with no instance in between);
+    /// `None` where only the full [`Group::hit`] can tell.
     #[inline]
-    pub fn primitive_of(&self, member: Member, candidate: &Candidate) -> Option<(u32, [f64; 2])> {
+    pub fn primitive_of(&self, ray: &Ray, member: Member, candidate: &Candidate) -> Option<(u32, [f64; 2])> {
         let (surface, tag) = self.entry(member);
         match surface {
             Surface::Mesh(_) if !tag.objects_per_primitive => {
                 Some((tag.primitive + candidate.primitive, candidate.barycentrics))
             }
+            // A sphere has no barycentrics: (0, 0), as Embree reports for
+            // its sphere points. The number is the one `hit` gives.
+            Surface::Spheres(_) => {
+                let own = if tag.objects_per_primitive {
+                    0
+                } else {
+                    candidate.primitive
+                };
+                Some((tag.primitive + own, [0.0; 2]))
+            }
+            // A plain polygon's (u, v) are its plane coordinates.
+            Surface::Polygon(p) => p.plain_uv_at(ray, candidate.t).map(|uv| (tag.primitive, [uv.x, uv.y])),
             _ => None,
         }
     }
@@ -187,6 +222,9 @@ impl Group {
             return true;
         }
         let surfaces = &self.surfaces;
+        if self.is_few() {
+            return surfaces.iter().any(|s| s.occluded(ray));
+        }
         let mut r = *ray;
         self.bvh.traverse(&mut r, true, |i, r| surfaces[i].occluded(r))
     }
@@ -347,5 +385,81 @@ fn effective(material: u32, fallback: u32) -> u32 {
         fallback
     } else {
         material
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use crate::formats;
+    use crate::geometry::Ray;
+    use crate::math::Vec3;
+    use crate::render::sampling::PixelRng;
+    use std::path::Path;
+
+    /// A floor polygon under a run of spheres (one sphere set), as
+    /// balls.nff is: few surfaces, tested one after another. Some spheres
+    /// sit on the floor.
+    fn few() -> String {
+        let mut nff = String::from(
+            "v\nfrom 3 2 2\nat 0 0 0\nup 0 0 1\nangle 40\nhither 0.01\nresolution 32 32\n\
+             l 4 3 2\nf 1 0.5 0.2 0.8 0 10 0 1\np 4\n5 5 -0.5\n-5 5 -0.5\n-5 -5 -0.5\n5 -5 -0.5\n",
+        );
+        for i in 0..40 {
+            let a = i as f64 * 0.7;
+            nff += &format!(
+                "s {:.3} {:.3} {:.3} {:.3}\n",
+                2.0 * a.cos(),
+                2.0 * a.sin(),
+                (i % 5) as f64 * 0.3 - 0.5,
+                0.1 + 0.01 * (i % 7) as f64
+            );
+        }
+        nff
+    }
+
+    fn rays(n: usize) -> Vec<Ray> {
+        let mut rng = PixelRng::from_state(3);
+        let mut u = move || (rng.next_u64() >> 11) as f64 / (1u64 << 53) as f64;
+        (0..n)
+            .map(|_| {
+                let o = Vec3::new(u() * 8.0 - 4.0, u() * 8.0 - 4.0, u() * 3.0 - 0.4);
+                let d = Vec3::new(u() - 0.5, u() - 0.5, u() - 0.5).normalize();
+                Ray::new(o, d)
+            })
+            .collect()
+    }
+
+    #[test]
+    fn few_surfaces_give_the_closest_hit_and_what_the_full_hit_says() {
+        let loaded = formats::parse(few(), Path::new("few.nff")).unwrap();
+        let scene = loaded.build().unwrap();
+        let group = &scene.geometry;
+        assert!(group.is_few(), "{} surfaces", group.surfaces.len());
+        let (mut hits, mut floor, mut spheres) = (0, 0, 0);
+        for ray in rays(20_000) {
+            // Every surface on its own: the closest of them.
+            let brute = group
+                .surfaces
+                .iter()
+                .filter_map(|s| crate::shapes::Shape::intersect_t(s, &ray))
+                .min_by(f64::total_cmp);
+            let found = group.closest(&ray);
+            assert_eq!(found.map(|(_, c)| c.t), brute);
+            let occluded = group.occluded(&ray);
+            assert_eq!(occluded, brute.is_some());
+            let Some((h, _)) = scene.intersect(&ray) else { continue };
+            hits += 1;
+            let (t, prim, uv) = scene.intersect_primitive(&ray).unwrap();
+            assert_eq!((t, prim), (h.t, h.primitive));
+            if h.object == 0 {
+                // The polygon (the file's first object): its plane coordinates.
+                floor += 1;
+                assert_eq!(uv, [h.barycentrics.x, h.barycentrics.y]);
+            } else {
+                spheres += 1;
+                assert_eq!(uv, [0.0; 2]);
+            }
+        }
+        assert!(hits > 1000 && floor > 100 && spheres > 100, "{hits} {floor} {spheres}");
     }
 }

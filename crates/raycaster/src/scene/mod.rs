@@ -89,13 +89,14 @@ impl Scene {
 
     /// What a ray-casting kernel's closest-hit query returns (Embree's
     /// `rtcIntersect1`): the distance, the primitive's number and the
-    /// barycentrics of the closest hit, without the shading data of
+    /// barycentrics of the closest hit (a triangle's; (0, 0) on a sphere
+    /// set's sphere, as Embree's; other surfaces' (u, v)), without the shading data of
     /// [`Scene::intersect`] (taken only where the walk's candidate cannot
     /// tell them).
     #[inline]
     pub fn intersect_primitive(&self, ray: &Ray) -> Option<(f64, u32, [f64; 2])> {
         let (member, candidate) = self.geometry.closest(ray)?;
-        if let Some((primitive, b)) = self.geometry.primitive_of(member, &candidate) {
+        if let Some((primitive, b)) = self.geometry.primitive_of(ray, member, &candidate) {
             return Some((candidate.t, primitive, b));
         }
         let (h, _) = self.geometry.hit(ray, member, &candidate)?;

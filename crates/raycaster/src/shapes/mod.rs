@@ -327,6 +327,7 @@ impl Shape for Surface {
             Surface::Patches(s) => s.hit_from(ray, candidate),
             Surface::Quadric(s) => s.hit_from(ray, candidate),
             Surface::Torus(s) => s.hit_from(ray, candidate),
+            Surface::Polygon(s) => s.hit_from(ray, candidate),
             _ => self.intersect(ray),
         }
     }

@@ -27,7 +27,7 @@
 //! in the plane, in scene units, with origin at vertex 0, u along the first
 //! edge and v = normal × u.
 
-use super::Shape;
+use super::{Candidate, Shape};
 use crate::geometry::{Aabb, Hit, Ray};
 use crate::math::{max_abs, Color, Vec2, Vec3, ERROR_SCALE};
 
@@ -57,7 +57,9 @@ pub struct Polygon {
     normal: Vec3,
     /// Vertex 0: the point of the plane that `t` is measured from.
     anchor: Vec3,
-    drop_axis: usize,
+    /// The two coordinates kept by the projection (the others' than the
+    /// normal's largest), so that the hit test never computes the third.
+    kept_axes: [usize; 2],
     u_axis: Vec3,
     v_axis: Vec3,
     bounds: Aabb,
@@ -167,7 +169,7 @@ impl Polygon {
             projected,
             planar,
             normal,
-            drop_axis,
+            kept_axes: [a, b],
             u_axis,
             v_axis,
             attributes: has_attributes.then(|| Box::new(attributes)),
@@ -209,9 +211,9 @@ impl Polygon {
         inside
     }
 
-    /// Ray parameter and (unprojected) hit point, if the ray meets the inside.
+    /// Ray parameter, if the ray meets the inside.
     #[inline]
-    fn hit_t(&self, ray: &Ray) -> Option<(f64, Vec3)> {
+    fn hit_t(&self, ray: &Ray) -> Option<f64> {
         let denom = self.normal.dot(ray.dir);
         if denom == 0.0 {
             return None;
@@ -223,9 +225,11 @@ impl Polygon {
         if !ray.accepts(t) {
             return None;
         }
-        let p = ray.at(t);
-        let (a, b) = ((self.drop_axis + 1) % 3, (self.drop_axis + 2) % 3);
-        self.contains_projected(Vec2::new(p[a], p[b])).then_some((t, p))
+        // The two kept coordinates of `ray.at(t)`, as it computes them.
+        let (o, d) = (ray.origin.to_array(), ray.dir.to_array());
+        let [a, b] = self.kept_axes;
+        let q = Vec2::new(o[a] + t * d[a], o[b] + t * d[b]);
+        self.contains_projected(q).then_some(t)
     }
 
     /// Blends per-vertex values at planar point `q` with mean value
@@ -280,13 +284,57 @@ impl Polygon {
 
 impl Shape for Polygon {
     fn intersect(&self, ray: &Ray) -> Option<Hit> {
-        let (t, p) = self.hit_t(ray)?;
-        let v0 = self.vertices[0];
-        let rel = p - v0;
+        self.hit_t(ray).map(|t| self.hit_at(ray, t))
+    }
+
+    /// The candidate's distance is the plane's: no need to test the
+    /// outline again.
+    fn hit_from(&self, ray: &Ray, candidate: &Candidate) -> Option<Hit> {
+        Some(self.hit_at(ray, candidate.t))
+    }
+
+    fn intersect_t(&self, ray: &Ray) -> Option<f64> {
+        self.hit_t(ray)
+    }
+
+    fn occluded(&self, ray: &Ray) -> bool {
+        self.hit_t(ray).is_some()
+    }
+
+    /// A flat surface is crossed at most once.
+    fn crossings(&self, ray: &Ray) -> u32 {
+        u32::from(self.occluded(ray))
+    }
+
+    fn bounds(&self) -> Aabb {
+        self.bounds
+    }
+}
+
+impl Polygon {
+    /// The point at `t` projected onto the plane, relative to vertex 0,
+    /// and its coordinates in the plane's basis.
+    #[inline]
+    fn in_plane(&self, ray: &Ray, t: f64) -> (Vec3, Vec2) {
+        let rel = ray.at(t) - self.vertices[0];
         let rel = rel - self.normal * self.normal.dot(rel);
+        (rel, Vec2::new(rel.dot(self.u_axis), rel.dot(self.v_axis)))
+    }
+
+    /// The (u, v) that [`Shape::intersect`]'s hit has at parameter `t`,
+    /// where the polygon has no per-vertex data (else `None`): the plane
+    /// coordinates, without the rest of the hit.
+    #[inline]
+    pub fn plain_uv_at(&self, ray: &Ray, t: f64) -> Option<Vec2> {
+        self.attributes.is_none().then(|| self.in_plane(ray, t).1)
+    }
+
+    /// The hit at parameter `t`, where the ray meets the inside.
+    fn hit_at(&self, ray: &Ray, t: f64) -> Hit {
+        let v0 = self.vertices[0];
+        let (rel, planar) = self.in_plane(ray, t);
         let point = v0 + rel;
         let error = ERROR_SCALE * (max_abs(v0) + max_abs(rel));
-        let planar = Vec2::new(rel.dot(self.u_axis), rel.dot(self.v_axis));
         let mut hit = Hit::new(t, point, error, self.normal, planar);
         if let Some(attr) = &self.attributes {
             let (mut n, mut c, mut uv) = (Vec3::ZERO, Color::ZERO, Vec2::ZERO);
@@ -312,24 +360,7 @@ impl Shape for Polygon {
                 hit.barycentrics = uv;
             }
         }
-        Some(hit)
-    }
-
-    fn intersect_t(&self, ray: &Ray) -> Option<f64> {
-        self.hit_t(ray).map(|(t, _)| t)
-    }
-
-    fn occluded(&self, ray: &Ray) -> bool {
-        self.hit_t(ray).is_some()
-    }
-
-    /// A flat surface is crossed at most once.
-    fn crossings(&self, ray: &Ray) -> u32 {
-        u32::from(self.occluded(ray))
-    }
-
-    fn bounds(&self) -> Aabb {
-        self.bounds
+        hit
     }
 }
 
@@ -573,5 +604,42 @@ mod tests {
             .unwrap();
         assert!(p.normal().dot(h.point - o).abs() <= h.point_error * 3.0);
         assert_valid_hit(&h);
+    }
+
+    /// The hit made from a candidate is the one `intersect` makes, on a
+    /// concave polygon with per-vertex colours and on a plain one, for
+    /// rays from both sides, grazing ones included.
+    #[test]
+    fn hit_from_a_candidate_is_the_intersection() {
+        let star: Vec<Vec3> = (0..10)
+            .map(|i| {
+                let a = i as f64 * std::f64::consts::PI / 5.0;
+                let r = if i % 2 == 0 { 2.0 } else { 0.8 };
+                Vec3::new(r * a.cos(), r * a.sin(), 0.3 * r * a.cos())
+            })
+            .collect();
+        let colors = Some((0..10).map(|i| Color::splat(i as f64 / 10.0)).collect());
+        let attributes = PolygonAttributes {
+            colors,
+            ..Default::default()
+        };
+        let polygons = [
+            Polygon::new(star.clone()).unwrap(),
+            Polygon::with_attributes(star, attributes).unwrap(),
+        ];
+        let mut hits = 0;
+        for p in &polygons {
+            for i in 0..2000 {
+                let (x, y) = ((i % 50) as f64 * 0.09 - 2.2, (i / 50) as f64 * 0.11 - 2.2);
+                let z = if i % 3 == 0 { -3.0 } else { 3.0 };
+                let dir = Vec3::new(0.1, -0.05, if i % 7 == 0 { -z * 1e-9 } else { -z }).normalize();
+                let ray = Ray::new(Vec3::new(x, y, z), dir);
+                let whole = p.intersect(&ray);
+                let from = p.intersect_candidate(&ray).and_then(|c| p.hit_from(&ray, &c));
+                assert_eq!(from, whole);
+                hits += usize::from(whole.is_some());
+            }
+        }
+        assert!(hits > 500, "{hits}");
     }
 }
