@@ -24,6 +24,7 @@
 use super::lanes::F4;
 use crate::geometry::{Aabb, Ray};
 use crate::math::Vec3;
+use rayon::prelude::*;
 use std::mem::MaybeUninit;
 
 use super::sah_build::{BuildItem, BuildTree, Node, MAX_DEPTH};
@@ -194,22 +195,27 @@ impl Bvh {
     /// Like [`Bvh::build`], over `count` primitives whose boxes
     /// `bounds_of(i)` gives, so that callers need not hold a box array.
     /// Only the traversal nodes are kept once the tree is packed.
-    pub fn build_with(count: usize, bounds_of: impl Fn(usize) -> Aabb) -> (Bvh, Vec<u32>) {
+    pub fn build_with(count: usize, bounds_of: impl Fn(usize) -> Aabb + Sync) -> (Bvh, Vec<u32>) {
         Self::build_blocked(count, 1, bounds_of)
     }
 
     /// Like [`Bvh::build_with`], for primitives tested `block` at a time
     /// (SIMD lanes): the SAH charges a leaf one test per started block, so
     /// that it prefers leaves that fill their blocks.
-    pub fn build_blocked(count: usize, block: usize, bounds_of: impl Fn(usize) -> Aabb) -> (Bvh, Vec<u32>) {
+    pub fn build_blocked(count: usize, block: usize, bounds_of: impl Fn(usize) -> Aabb + Sync) -> (Bvh, Vec<u32>) {
         Self::build_costed(count, LeafCost { block, test: 1.0 }, bounds_of)
     }
 
     /// Like [`Bvh::build_with`], with the leaf cost model `cost`: for
     /// primitives much dearer to test than a box (a torus, an implicit
     /// surface), the SAH then keeps fewer of them per leaf.
-    pub fn build_costed(count: usize, cost: LeafCost, bounds_of: impl Fn(usize) -> Aabb) -> (Bvh, Vec<u32>) {
-        let mut items: Vec<BuildItem> = (0..count).map(|i| BuildItem::new(&bounds_of(i), i as u32)).collect();
+    pub fn build_costed(count: usize, cost: LeafCost, bounds_of: impl Fn(usize) -> Aabb + Sync) -> (Bvh, Vec<u32>) {
+        // In parallel (as the order below): at two threads, these serial
+        // passes were a quarter of a million spheres' build.
+        let mut items: Vec<BuildItem> = (0..count)
+            .into_par_iter()
+            .map(|i| BuildItem::new(&bounds_of(i), i as u32))
+            .collect();
         let mut bvh = Bvh {
             root: None,
             node_count: 0,
@@ -222,7 +228,7 @@ impl Bvh {
         (bvh.root, bvh.node_count, bvh.nodes) = super::sah_build::build(&mut items, cost, |tree, count| {
             (Some(*tree.node(0)), count, collapsed(tree))
         });
-        let order: Vec<u32> = items.iter().map(BuildItem::index).collect();
+        let order: Vec<u32> = items.par_iter().map(BuildItem::index).collect();
         (bvh, order)
     }
 

@@ -27,6 +27,7 @@ use crate::accel::bvh::has_avx2_fma;
 use crate::accel::Bvh;
 use crate::geometry::{Aabb, Hit, Ray};
 use crate::math::Vec3;
+use rayon::prelude::*;
 
 /// Largest decimal exponent of the fixed-point form (`10^22` is the
 /// largest power of ten that is exact in `f64`).
@@ -261,9 +262,10 @@ impl SphereStore {
     /// The traversal reads them in that order, so they go into a buffer
     /// backed by huge pages where it is large (`accel::huge_pages`).
     fn permuted(&self, order: &[u32]) -> Self {
-        fn gather<T: Copy>(v: &[T], order: &[u32]) -> Vec<T> {
+        fn gather<T: Copy + Send + Sync>(v: &[T], order: &[u32]) -> Vec<T> {
             let mut out = crate::accel::huge_pages::vec_with_capacity(order.len());
-            out.extend(order.iter().map(|&i| v[i as usize]));
+            // Into the capacity just reserved (huge pages), in parallel.
+            out.par_extend(order.par_iter().map(|&i| v[i as usize]));
             out
         }
         match self {
