@@ -524,28 +524,54 @@ impl Decimal {
     /// read by its fast path; `None` for any other word.
     #[inline(always)]
     fn parse(b: &[u8]) -> Option<Self> {
-        let (negative, digits) = match b.first()? {
-            b'-' => (true, &b[1..]),
-            b'+' => (false, &b[1..]),
-            _ => (false, b),
-        };
-        let (mut mantissa, mut count, mut dot) = (0u64, 0usize, None);
-        for (i, &c) in digits.iter().enumerate() {
-            let d = c.wrapping_sub(b'0');
-            if d < 10 {
-                count += 1;
-                mantissa = mantissa.wrapping_mul(10).wrapping_add(d as u64);
-            } else if c == b'.' && dot.is_none() {
-                dot = Some(i);
-            } else {
-                return None;
+        let mut i = 0;
+        let d = Self::scan(b, &mut i)?;
+        (i == b.len()).then_some(d)
+    }
+
+    /// The plain decimal that starts at `b[*i]`, read up to the first byte
+    /// that cannot continue it (not a digit, or a second point), where
+    /// `*i` is left: the caller decides whether that byte may end a word.
+    /// `None` where the digits read are no plain decimal of the fast path.
+    #[inline(always)]
+    fn scan(b: &[u8], i: &mut usize) -> Option<Self> {
+        let mut j = *i;
+        let negative = match b.get(j) {
+            Some(b'-') => {
+                j += 1;
+                true
             }
+            Some(b'+') => {
+                j += 1;
+                false
+            }
+            _ => false,
+        };
+        let start = j;
+        let mut mantissa = 0u64;
+        // The digits before the point, then (after one point) those after
+        // it: two tight loops, with no test for the point in either.
+        let mut digits = |j: &mut usize| {
+            while let Some(d) = b.get(*j).map(|c| c.wrapping_sub(b'0')).filter(|&d| d < 10) {
+                mantissa = mantissa.wrapping_mul(10).wrapping_add(d as u64);
+                *j += 1;
+            }
+        };
+        digits(&mut j);
+        let mut decimals = 0;
+        let dot = b.get(j) == Some(&b'.');
+        if dot {
+            j += 1;
+            let first = j;
+            digits(&mut j);
+            decimals = j - first;
         }
-        let mut decimals = dot.map_or(0, |i| digits.len() - i - 1);
+        *i = j;
+        let count = j - start - usize::from(dot);
         if count == 0 || count > 19 || mantissa > 1 << 53 || decimals > 22 {
             return None;
         }
-        while decimals > 0 && mantissa % 10 == 0 {
+        while decimals > 0 && mantissa.is_multiple_of(10) {
             mantissa /= 10;
             decimals -= 1;
         }
@@ -573,13 +599,58 @@ impl Decimal {
 /// fixed-point store cannot hold), the radius not zero (an error the
 /// general path reports).
 #[inline(always)]
-fn sphere_numbers<'w>(mut words: impl Iterator<Item = &'w str>) -> Option<[Decimal; 4]> {
-    let mut next = || {
-        let d = Decimal::parse(words.next()?.as_bytes())?;
-        (!(d.negative && d.mantissa == 0)).then_some(d)
-    };
+fn sphere_numbers<'w>(mut words: impl Iterator<Item = &'w [u8]>) -> Option<[Decimal; 4]> {
+    let mut next = || usable(Decimal::parse(words.next()?)?);
     let d = [next()?, next()?, next()?, next()?];
     (words.next().is_none() && d[3].mantissa != 0).then_some(d)
+}
+
+/// The line at the start of `b` when it is `s`, a space or tab, and four
+/// words of [`sphere_numbers`] separated by ASCII whitespace, and nothing
+/// else: the numbers and the line's length with its `\n`. One pass over
+/// the bytes, where finding the line's end, splitting it into words and
+/// reading each took three (the same words: ASCII whitespace, `\r`
+/// included, separates them; any other byte, `#` or non-ASCII, is part
+/// of a word, which is then no plain decimal).
+#[inline(always)]
+fn sphere_line(b: &[u8]) -> Option<([Decimal; 4], usize)> {
+    if b.len() < 2 || b[0] != b's' || !matches!(b[1], b' ' | b'\t') {
+        return None;
+    }
+    let space = |c: u8| matches!(c, b' ' | b'\t' | b'\x0C' | b'\r');
+    let ends_word = |c: Option<&u8>| c.is_none_or(|&c| space(c) || c == b'\n');
+    let mut i = 2;
+    let mut d = [Decimal {
+        negative: false,
+        mantissa: 0,
+        decimals: 0,
+    }; 4];
+    for x in &mut d {
+        while i < b.len() && space(b[i]) {
+            i += 1;
+        }
+        *x = usable(Decimal::scan(b, &mut i)?)?;
+        if !ends_word(b.get(i)) {
+            return None;
+        }
+    }
+    if d[3].mantissa == 0 {
+        return None;
+    }
+    while i < b.len() && space(b[i]) {
+        i += 1;
+    }
+    match b.get(i) {
+        None => Some((d, i)),
+        Some(b'\n') => Some((d, i + 1)),
+        Some(_) => None,
+    }
+}
+
+/// `d` unless it is −0, which the fixed-point store cannot hold.
+#[inline(always)]
+fn usable(d: Decimal) -> Option<Decimal> {
+    (!(d.negative && d.mantissa == 0)).then_some(d)
 }
 
 /// The token stream: words of each line up to its `#`, with one token of
@@ -662,13 +733,8 @@ impl<'a> Tokens<'a> {
         if self.peeked.is_some() || !matches!(self.words, Words::Ascii("")) {
             return None;
         }
-        let line = match self.rest.find('\n') {
-            Some(i) => &self.rest[..=i],
-            None => self.rest,
-        };
-        let numbers = line.strip_prefix('s').filter(|r| r.starts_with([' ', '\t']))?;
-        let d = sphere_numbers(numbers.split_ascii_whitespace())?;
-        self.rest = &self.rest[line.len()..];
+        let (d, len) = sphere_line(self.rest.as_bytes())?;
+        self.rest = &self.rest[len..];
         self.lines_read += 1;
         self.line = self.lines_read;
         self.last_line = self.lines_read;
@@ -687,7 +753,7 @@ impl<'a> Tokens<'a> {
         if self.peeked.is_some() {
             return None;
         }
-        let d = sphere_numbers(rest.split_ascii_whitespace())?;
+        let d = sphere_numbers(rest.split_ascii_whitespace().map(str::as_bytes))?;
         self.words = Words::Ascii("");
         self.last_line = self.line;
         Some(d)
@@ -1328,6 +1394,78 @@ pp 3
                 "sphere {i}"
             );
         }
+    }
+
+    /// `sphere_line` accepts exactly the lines that the definition it
+    /// replaced accepts (the line up to its `\n`, `s` and a space or tab,
+    /// then four words of `sphere_numbers` split at ASCII whitespace), with
+    /// the same numbers and length, on lines made to break it.
+    #[test]
+    fn sphere_line_is_the_split_words_definition() {
+        let reference = |b: &[u8]| -> Option<([Decimal; 4], usize)> {
+            let line = match b.iter().position(|&c| c == b'\n') {
+                Some(i) => &b[..=i],
+                None => b,
+            };
+            let text = std::str::from_utf8(line).ok()?;
+            let numbers = text.strip_prefix('s').filter(|r| r.starts_with([' ', '\t']))?;
+            let d = sphere_numbers(numbers.split_ascii_whitespace().map(str::as_bytes))?;
+            Some((d, line.len()))
+        };
+        let good = [
+            "1",
+            "-2.5",
+            "+3.",
+            ".5",
+            "12.345678",
+            "0.10",
+            "-0.25",
+            "9007199254740992",
+            "0.000",
+            "0",
+        ];
+        let bad = [
+            "-0",
+            "-0.0",
+            "1e3",
+            "1.2.3",
+            "--1",
+            "-",
+            ".",
+            "+",
+            "7#",
+            "#",
+            "1,5",
+            "é",
+            "99999999999999999999",
+            "9007199254740993",
+            "1.00000000000000000000001",
+        ];
+        let gaps = [" ", "\t", "  ", " \x0C", "\r ", "\x0B"];
+        let ends = ["\n", "\r\n", "", " \n", " # c\n", " 5\n", "\ns 1 2 3 4\n"];
+        let mut rng = Rng(0x5151_7e57);
+        let (mut accepted, mut tried) = (0, 0);
+        for _ in 0..20_000 {
+            let mut pick = |n: usize| (rng.next() % n as u64) as usize;
+            let count = [3, 4, 4, 4, 4, 4, 5][pick(7)];
+            let mut line = String::from(if pick(20) == 0 { "s" } else { "s " });
+            for k in 0..count {
+                if k > 0 {
+                    line += gaps[pick(gaps.len())];
+                }
+                line += if pick(12) == 0 {
+                    bad[pick(bad.len())]
+                } else {
+                    good[pick(good.len())]
+                };
+            }
+            line += ends[pick(ends.len())];
+            let got = sphere_line(line.as_bytes());
+            assert_eq!(got, reference(line.as_bytes()), "{line:?}");
+            tried += 1;
+            accepted += usize::from(got.is_some());
+        }
+        assert!(accepted > 500 && accepted < tried / 2, "{accepted} of {tried}");
     }
 
     /// Lines read whole by the sphere fast path keep the line count: an
