@@ -76,6 +76,26 @@ pub(super) struct Node {
     pub count: u32,
 }
 
+impl Node {
+    /// A leaf of `count` primitives from `first`.
+    fn leaf(bounds: Box32, first: usize, count: usize) -> MaybeUninit<Self> {
+        MaybeUninit::new(Self {
+            bounds,
+            first: first as u32,
+            count: count as u32,
+        })
+    }
+
+    /// An inner node whose right child is node `right`.
+    fn inner(bounds: Box32, right: usize) -> MaybeUninit<Self> {
+        MaybeUninit::new(Self {
+            bounds,
+            first: right as u32,
+            count: 0,
+        })
+    }
+}
+
 /// A primitive during the build: its box rounded outwards to `f32`, lane 3
 /// of `min` holding its number (as bits), lane 3 of `max` unused. 32
 /// bytes, so that each half loads as one vector; the centroid is computed
@@ -636,19 +656,11 @@ fn build_subtree(
         return used;
     }
     let Some((mid, ls, rs)) = split(items, span, depth, cost) else {
-        slots[0] = MaybeUninit::new(Node {
-            bounds: span.bounds,
-            first: offset as u32,
-            count: items.len() as u32,
-        });
+        slots[0] = Node::leaf(span.bounds, offset, items.len());
         return 1;
     };
     let right_base = base + 2 * mid;
-    slots[0] = MaybeUninit::new(Node {
-        bounds: span.bounds,
-        first: right_base as u32,
-        count: 0,
-    });
+    slots[0] = Node::inner(span.bounds, right_base);
     let (l, r) = items.split_at_mut(mid);
     let (left_slots, right_slots) = slots[1..].split_at_mut(2 * mid - 1);
     let (nl, nr) = rayon::join(
@@ -680,22 +692,14 @@ fn build_compact(
     let me = *used;
     *used += 1;
     let Some((mid, ls, rs)) = split(items, span, depth, cost) else {
-        slots[me] = MaybeUninit::new(Node {
-            bounds: span.bounds,
-            first: offset as u32,
-            count: items.len() as u32,
-        });
+        slots[me] = Node::leaf(span.bounds, offset, items.len());
         return;
     };
     let (l, r) = items.split_at_mut(mid);
     build_compact(l, &ls, offset, depth + 1, slots, base, used, cost);
     let right = base + *used;
     build_compact(r, &rs, offset + mid, depth + 1, slots, base, used, cost);
-    slots[me] = MaybeUninit::new(Node {
-        bounds: span.bounds,
-        first: right as u32,
-        count: 0,
-    });
+    slots[me] = Node::inner(span.bounds, right);
 }
 
 #[cfg(test)]

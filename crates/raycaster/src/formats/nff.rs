@@ -617,8 +617,10 @@ fn sphere_line(b: &[u8]) -> Option<([Decimal; 4], usize)> {
     if b.len() < 2 || b[0] != b's' || !matches!(b[1], b' ' | b'\t') {
         return None;
     }
-    let space = |c: u8| matches!(c, b' ' | b'\t' | b'\x0C' | b'\r');
-    let ends_word = |c: Option<&u8>| c.is_none_or(|&c| space(c) || c == b'\n');
+    // ASCII whitespace, as `split_ascii_whitespace` splits at; `\n` ends
+    // the line.
+    let space = |c: u8| c != b'\n' && c.is_ascii_whitespace();
+    let ends_word = |c: Option<&u8>| c.is_none_or(u8::is_ascii_whitespace);
     let mut i = 2;
     let mut d = [Decimal {
         negative: false,

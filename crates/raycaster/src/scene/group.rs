@@ -101,9 +101,9 @@ impl Group {
             None => false,
         };
         if self.is_few() {
-            (0..surfaces.len()).for_each(|i| {
+            for i in 0..surfaces.len() {
                 test(i, &mut r);
-            });
+            }
         } else {
             self.bvh.traverse(&mut r, false, test);
         }
@@ -141,22 +141,15 @@ impl Group {
     #[inline]
     pub fn primitive_of(&self, ray: &Ray, member: Member, candidate: &Candidate) -> Option<(u32, [f64; 2])> {
         let (surface, tag) = self.entry(member);
+        // The number `hit` gives.
+        let (_, primitive) = tag.ids(candidate.primitive);
         match surface {
-            Surface::Mesh(_) if !tag.objects_per_primitive => {
-                Some((tag.primitive + candidate.primitive, candidate.barycentrics))
-            }
+            Surface::Mesh(_) if !tag.objects_per_primitive => Some((primitive, candidate.barycentrics)),
             // A sphere has no barycentrics: (0, 0), as Embree reports for
-            // its sphere points. The number is the one `hit` gives.
-            Surface::Spheres(_) => {
-                let own = if tag.objects_per_primitive {
-                    0
-                } else {
-                    candidate.primitive
-                };
-                Some((tag.primitive + own, [0.0; 2]))
-            }
+            // its sphere points.
+            Surface::Spheres(_) => Some((primitive, [0.0; 2])),
             // A plain polygon's (u, v) are its plane coordinates.
-            Surface::Polygon(p) => p.plain_uv_at(ray, candidate.t).map(|uv| (tag.primitive, [uv.x, uv.y])),
+            Surface::Polygon(p) => p.plain_uv_at(ray, candidate.t).map(|uv| (primitive, [uv.x, uv.y])),
             _ => None,
         }
     }
@@ -195,13 +188,7 @@ impl Group {
                 (h, tag.material)
             }
         };
-        if tag.objects_per_primitive {
-            h.object = tag.object + candidate.primitive;
-            h.primitive = tag.primitive;
-        } else {
-            h.object = tag.object;
-            h.primitive = tag.primitive + candidate.primitive;
-        }
+        (h.object, h.primitive) = tag.ids(candidate.primitive);
         Some((h, material))
     }
 

@@ -35,6 +35,19 @@ pub struct SurfaceTag {
     pub objects_per_primitive: bool,
 }
 
+impl SurfaceTag {
+    /// The object and primitive numbers of the surface's primitive
+    /// `primitive` (its number within the surface, as a candidate has it).
+    #[inline]
+    pub fn ids(&self, primitive: u32) -> (u32, u32) {
+        if self.objects_per_primitive {
+            (self.object + primitive, self.primitive)
+        } else {
+            (self.object, self.primitive + primitive)
+        }
+    }
+}
+
 /// Image and integrator settings.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct RenderSettings {

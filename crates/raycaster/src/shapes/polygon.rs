@@ -280,38 +280,7 @@ impl Polygon {
             f(i, weight(i) / total);
         }
     }
-}
 
-impl Shape for Polygon {
-    fn intersect(&self, ray: &Ray) -> Option<Hit> {
-        self.hit_t(ray).map(|t| self.hit_at(ray, t))
-    }
-
-    /// The candidate's distance is the plane's: no need to test the
-    /// outline again.
-    fn hit_from(&self, ray: &Ray, candidate: &Candidate) -> Option<Hit> {
-        Some(self.hit_at(ray, candidate.t))
-    }
-
-    fn intersect_t(&self, ray: &Ray) -> Option<f64> {
-        self.hit_t(ray)
-    }
-
-    fn occluded(&self, ray: &Ray) -> bool {
-        self.hit_t(ray).is_some()
-    }
-
-    /// A flat surface is crossed at most once.
-    fn crossings(&self, ray: &Ray) -> u32 {
-        u32::from(self.occluded(ray))
-    }
-
-    fn bounds(&self) -> Aabb {
-        self.bounds
-    }
-}
-
-impl Polygon {
     /// The point at `t` projected onto the plane, relative to vertex 0,
     /// and its coordinates in the plane's basis.
     #[inline]
@@ -361,6 +330,35 @@ impl Polygon {
             }
         }
         hit
+    }
+}
+
+impl Shape for Polygon {
+    fn intersect(&self, ray: &Ray) -> Option<Hit> {
+        self.hit_t(ray).map(|t| self.hit_at(ray, t))
+    }
+
+    /// The candidate's distance is the plane's: no need to test the
+    /// outline again.
+    fn hit_from(&self, ray: &Ray, candidate: &Candidate) -> Option<Hit> {
+        Some(self.hit_at(ray, candidate.t))
+    }
+
+    fn intersect_t(&self, ray: &Ray) -> Option<f64> {
+        self.hit_t(ray)
+    }
+
+    fn occluded(&self, ray: &Ray) -> bool {
+        self.hit_t(ray).is_some()
+    }
+
+    /// A flat surface is crossed at most once.
+    fn crossings(&self, ray: &Ray) -> u32 {
+        u32::from(self.occluded(ray))
+    }
+
+    fn bounds(&self) -> Aabb {
+        self.bounds
     }
 }
 
