@@ -125,36 +125,40 @@ pub fn run(
             if !args.modes.contains(&EmbreeMode::Primary) {
                 return Ok(());
             }
-            let mut records = vec![Record::default(); (w * h) as usize];
+            // Written in place tile by tile (tile-major, 256 records a
+            // tile), as embree-bench writes each ray's record; put in pixel
+            // order after the timing, for the dump.
             let tiles_x = w.div_ceil(16);
             let tiles = (tiles_x * h.div_ceil(16)) as usize;
+            let mut by_tile = vec![Record::default(); tiles * 256];
             let (best, hits) = best_of(args.reps, || {
-                let out: Vec<(usize, Vec<Record>)> = (0..tiles)
-                    .into_par_iter()
-                    .map(|t| {
+                by_tile
+                    .par_chunks_mut(256)
+                    .enumerate()
+                    .map(|(t, out)| {
                         let (x0, y0) = ((t as u32 % tiles_x) * 16, (t as u32 / tiles_x) * 16);
-                        let mut tile = Vec::with_capacity(256);
+                        let mut hits = 0;
                         for y in y0..(y0 + 16).min(h) {
                             for x in x0..(x0 + 16).min(w) {
                                 let ray = scene.camera.ray(x as f64 + 0.5, y as f64 + 0.5);
-                                tile.push(record(&scene, &ray));
+                                let r = record(&scene, &ray);
+                                hits += usize::from(r.hit);
+                                out[((y - y0) * 16 + x - x0) as usize] = r;
                             }
                         }
-                        (t, tile)
+                        hits
                     })
-                    .collect();
-                let mut hits = 0;
-                for (t, tile) in out {
-                    let (x0, y0) = ((t as u32 % tiles_x) * 16, (t as u32 / tiles_x) * 16);
-                    let tw = (x0 + 16).min(w) - x0;
-                    for (k, r) in tile.into_iter().enumerate() {
-                        let (x, y) = (x0 + k as u32 % tw, y0 + k as u32 / tw);
-                        hits += usize::from(r.hit);
-                        records[(y * w + x) as usize] = r;
+                    .sum()
+            });
+            let mut records = vec![Record::default(); (w * h) as usize];
+            for (t, tile) in by_tile.chunks(256).enumerate() {
+                let (x0, y0) = ((t as u32 % tiles_x) * 16, (t as u32 / tiles_x) * 16);
+                for y in y0..(y0 + 16).min(h) {
+                    for x in x0..(x0 + 16).min(w) {
+                        records[(y * w + x) as usize] = tile[((y - y0) * 16 + x - x0) as usize];
                     }
                 }
-                hits
-            });
+            }
             line("primary-1ray", threads, records.len(), build_ms, best, hits);
             if threads == 1 {
                 if let Some(path) = &args.dump {

@@ -15,14 +15,24 @@ use crate::geometry::{Aabb, Hit, Ray};
 use crate::math::{max_abs, Vec2, Vec3, ERROR_SCALE};
 use std::f64::consts::PI;
 
-/// A sphere given by centre and radius (> 0).
+/// A sphere given by centre and radius (> 0). Laid out as four `f64`
+/// `[x, y, z, r]`, which the four-sphere test loads as such.
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[repr(C)]
 pub struct Sphere {
     /// Centre.
     pub center: Vec3,
     /// Radius, > 0.
     pub radius: f64,
 }
+
+const _: () = assert!(
+    std::mem::size_of::<Sphere>() == 32
+        && std::mem::offset_of!(Sphere, center.x) == 0
+        && std::mem::offset_of!(Sphere, center.y) == 8
+        && std::mem::offset_of!(Sphere, center.z) == 16
+        && std::mem::offset_of!(Sphere, radius) == 24
+);
 
 impl Sphere {
     /// A sphere; `radius` must be positive.

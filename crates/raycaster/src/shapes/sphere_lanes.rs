@@ -76,8 +76,8 @@ impl SphereStore {
                 // SAFETY: four rows of four i32 from `first` exist (caller).
                 let rows =
                     [0, 1, 2, 3].map(|k| unsafe { _mm_loadu_si128(values.as_ptr().add(first + k).cast::<__m128i>()) });
-                let s = super::sphere_set::pow10(*decimals);
-                let (b, inv) = (_mm256_set1_pd(s), _mm256_set1_pd(1.0 / s));
+                let (s, inv_s) = super::sphere_set::pow10_and_inverse(*decimals);
+                let (b, inv) = (_mm256_set1_pd(s), _mm256_set1_pd(inv_s));
                 let [x, y, z, r] = transpose(rows).map(|v| divide(_mm256_cvtepi32_pd(v), b, inv));
                 Lanes4 { x, y, z, r }
             }
@@ -89,38 +89,89 @@ impl SphereStore {
                 Lanes4 { x, y, z, r }
             }
             SphereStore::Double(v) => {
-                let s = &v[first..first + 4];
-                let lane = |f: fn(&super::Sphere) -> f64| _mm256_set_pd(f(&s[3]), f(&s[2]), f(&s[1]), f(&s[0]));
+                // SAFETY: four `Sphere`s from `first` exist (caller), each
+                // four `f64` [x, y, z, r] (`repr(C)`, asserted in sphere.rs).
+                let rows = [0, 1, 2, 3].map(|k| unsafe { _mm256_loadu_pd(v.as_ptr().add(first + k).cast::<f64>()) });
+                let xz01 = _mm256_unpacklo_pd(rows[0], rows[1]); // x0 x1 z0 z1
+                let yr01 = _mm256_unpackhi_pd(rows[0], rows[1]); // y0 y1 r0 r1
+                let xz23 = _mm256_unpacklo_pd(rows[2], rows[3]);
+                let yr23 = _mm256_unpackhi_pd(rows[2], rows[3]);
                 Lanes4 {
-                    x: lane(|s| s.center.x),
-                    y: lane(|s| s.center.y),
-                    z: lane(|s| s.center.z),
-                    r: lane(|s| s.radius),
+                    x: _mm256_permute2f128_pd::<0x20>(xz01, xz23),
+                    y: _mm256_permute2f128_pd::<0x20>(yr01, yr23),
+                    z: _mm256_permute2f128_pd::<0x31>(xz01, xz23),
+                    r: _mm256_permute2f128_pd::<0x31>(yr01, yr23),
                 }
             }
         }
     }
 }
 
+/// What [`closest_roots4`] needs of a ray besides its `t_max`, in lanes:
+/// set up once per ray, not once per leaf (a ray visits several).
+pub struct RayLanes4 {
+    ox: __m256d,
+    oy: __m256d,
+    oz: __m256d,
+    dx: __m256d,
+    dy: __m256d,
+    dz: __m256d,
+    /// `a = |d|²`, `a²` and `1 / a`.
+    a: __m256d,
+    a2: __m256d,
+    inv_a: __m256d,
+    /// `t_min`, `a · t_min` and `a · |t_min|`.
+    t_min: __m256d,
+    a_t_min: __m256d,
+    a_abs_t_min: __m256d,
+    /// `a` as a scalar, for the `t_max` terms of each call.
+    a_scalar: f64,
+}
+
+impl RayLanes4 {
+    /// The lanes of `ray` (whose direction must not be zero).
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    pub fn new(ray: &Ray) -> Self {
+        let splat = _mm256_set1_pd;
+        let (d, o) = (ray.dir, ray.origin);
+        let a = d.length_squared();
+        RayLanes4 {
+            ox: splat(o.x),
+            oy: splat(o.y),
+            oz: splat(o.z),
+            dx: splat(d.x),
+            dy: splat(d.y),
+            dz: splat(d.z),
+            a: splat(a),
+            a2: splat(a * a),
+            inv_a: splat(1.0 / a),
+            t_min: splat(ray.t_min),
+            a_t_min: splat(a * ray.t_min),
+            a_abs_t_min: splat(a * ray.t_min.abs()),
+            a_scalar: a,
+        }
+    }
+}
+
 /// For the first `lanes` (1 to 4) spheres of `s`: the mask of those with a
-/// root in the ray's interval, and per lane the closest such root — lane by lane what
-/// `Sphere::closest_root` computes (see the module docs; the ray's
+/// root in the ray's interval `(t_min, t_max)`, and per lane the closest such root — lane by lane what
+/// `Sphere::closest_root` computes for the ray of `ray` with that `t_max` (see the module docs; the ray's
 /// direction must not be zero, which `closest_root` rejects up front).
 ///
 /// A safe function with target features: callable only from code compiled
 /// for AVX2, or through `unsafe` where the CPU has it.
 #[inline]
 #[target_feature(enable = "avx2")]
-pub fn closest_roots4(s: &Lanes4, ray: &Ray, lanes: usize) -> (u32, [f64; 4]) {
+pub fn closest_roots4(s: &Lanes4, ray: &RayLanes4, t_max: f64, lanes: usize) -> (u32, [f64; 4]) {
     let splat = _mm256_set1_pd;
-    let (d, o) = (ray.dir, ray.origin);
-    let (dx, dy, dz) = (splat(d.x), splat(d.y), splat(d.z));
-    let a = d.length_squared();
-    let av = splat(a);
+    let (dx, dy, dz) = (ray.dx, ray.dy, ray.dz);
+    let av = ray.a;
+    let a = ray.a_scalar;
     // Quadratic::new
-    let ocx = _mm256_sub_pd(splat(o.x), s.x);
-    let ocy = _mm256_sub_pd(splat(o.y), s.y);
-    let ocz = _mm256_sub_pd(splat(o.z), s.z);
+    let ocx = _mm256_sub_pd(ray.ox, s.x);
+    let ocy = _mm256_sub_pd(ray.oy, s.y);
+    let ocz = _mm256_sub_pd(ray.oz, s.z);
     let dot = |ax, ay, az, bx, by, bz| {
         _mm256_add_pd(
             _mm256_add_pd(_mm256_mul_pd(ax, bx), _mm256_mul_pd(ay, by)),
@@ -134,15 +185,15 @@ pub fn closest_roots4(s: &Lanes4, ray: &Ray, lanes: usize) -> (u32, [f64; 4]) {
     // Quadratic::culled
     let r2 = _mm256_mul_pd(s.r, s.r);
     let slack = splat(TANGENT_SLACK);
-    let wide = _mm256_mul_pd(_mm256_mul_pd(splat(a * a), r2), slack);
+    let wide = _mm256_mul_pd(_mm256_mul_pd(ray.a2, r2), slack);
     let far_line = _mm256_cmp_pd::<_CMP_GT_OQ>(g2, wide);
     let wide = _mm256_mul_pd(_mm256_mul_pd(av, r2), slack);
     let abs_b = _mm256_andnot_pd(splat(-0.0), b);
-    let margin = |t: f64| _mm256_mul_pd(splat(4.0 * f64::EPSILON), _mm256_add_pd(abs_b, splat(a * t.abs())));
+    let margin = |a_abs_t| _mm256_mul_pd(splat(4.0 * f64::EPSILON), _mm256_add_pd(abs_b, a_abs_t));
     let zero = _mm256_setzero_pd();
     let neg_b = _mm256_xor_pd(b, splat(-0.0));
-    let beyond = _mm256_sub_pd(_mm256_sub_pd(neg_b, splat(a * ray.t_max)), margin(ray.t_max));
-    let before = _mm256_sub_pd(_mm256_add_pd(splat(a * ray.t_min), b), margin(ray.t_min));
+    let beyond = _mm256_sub_pd(_mm256_sub_pd(neg_b, splat(a * t_max)), margin(splat(a * t_max.abs())));
+    let before = _mm256_sub_pd(_mm256_add_pd(ray.a_t_min, b), margin(ray.a_abs_t_min));
     let outside = |e| {
         _mm256_and_pd(
             _mm256_cmp_pd::<_CMP_GT_OQ>(e, zero),
@@ -163,7 +214,7 @@ pub fn closest_roots4(s: &Lanes4, ray: &Ray, lanes: usize) -> (u32, [f64; 4]) {
         return (0, [0.0; 4]);
     }
     // Quadratic::solve
-    let inv_a = splat(1.0 / a);
+    let inv_a = ray.inv_a;
     let lf = _mm256_sqrt_pd(_mm256_mul_pd(_mm256_mul_pd(g2, inv_a), inv_a));
     let disc = _mm256_mul_pd(_mm256_mul_pd(av, _mm256_sub_pd(s.r, lf)), _mm256_add_pd(s.r, lf));
     let no_root = _mm256_cmp_pd::<_CMP_LT_OQ>(disc, zero);
@@ -179,7 +230,7 @@ pub fn closest_roots4(s: &Lanes4, ray: &Ray, lanes: usize) -> (u32, [f64; 4]) {
     let lo = _mm256_blendv_pd(t1, t0, ordered);
     let hi = _mm256_blendv_pd(t0, t1, ordered);
     // Sphere::closest_root: the near root if the ray accepts it, else the far one.
-    let (t_min, t_max) = (splat(ray.t_min), splat(ray.t_max));
+    let (t_min, t_max) = (ray.t_min, splat(t_max));
     let accepts = |t| {
         _mm256_and_pd(
             _mm256_cmp_pd::<_CMP_GT_OQ>(t, t_min),

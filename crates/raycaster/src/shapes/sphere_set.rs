@@ -65,10 +65,18 @@ impl Default for SphereStore {
     }
 }
 
-/// `10^k`, exact (`k` at most `MAX_DECIMALS`).
+/// `1 / 10^k` rounded to nearest, which is the literal `1e-k` (a
+/// correctly rounded division of exact values; a test checks it).
+const INV_POW10: [f64; MAX_DECIMALS + 1] = [
+    1e0, 1e-1, 1e-2, 1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-9, 1e-10, 1e-11, 1e-12, 1e-13, 1e-14, 1e-15, 1e-16, 1e-17,
+    1e-18, 1e-19, 1e-20, 1e-21, 1e-22,
+];
+
+/// `10^k` and `1 / 10^k` rounded to nearest, without a division.
+#[cfg(target_arch = "x86_64")]
 #[inline(always)]
-pub(super) fn pow10(k: u8) -> f64 {
-    POW10[k as usize]
+pub(super) fn pow10_and_inverse(k: u8) -> (f64, f64) {
+    (POW10[k as usize], INV_POW10[k as usize])
 }
 
 /// `x · 10^k` as an `i32` when `m / 10^k` gives `x` back exactly.
@@ -459,10 +467,21 @@ impl SphereSet {
     /// Tests spheres `first .. first + count` four at a time (the store's
     /// last few one at a time), shortening `ray` to the closest hit, and
     /// returns its slot and t. With `any_hit` it stops at the first.
+    /// Always inlined into the walks (compiled for AVX2), with the ray's
+    /// lanes set up once per ray.
+    ///
+    /// # Safety
+    /// The CPU must have AVX2 and FMA.
     #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2,fma")]
-    #[inline]
-    fn leaf_avx2(&self, first: usize, count: usize, ray: &mut Ray, any_hit: bool) -> Option<(usize, f64)> {
+    #[inline(always)]
+    unsafe fn leaf_avx2(
+        &self,
+        lanes: &super::sphere_lanes::RayLanes4,
+        first: usize,
+        count: usize,
+        ray: &mut Ray,
+        any_hit: bool,
+    ) -> Option<(usize, f64)> {
         let (end, len) = (first + count, self.spheres.len());
         let mut best = None;
         let mut k = first;
@@ -479,8 +498,10 @@ impl SphereSet {
                 continue;
             }
             // SAFETY: four spheres from `k` exist; the CPU has AVX2.
-            let lanes = unsafe { self.spheres.lanes4(k) };
-            let (mut m, t) = super::sphere_lanes::closest_roots4(&lanes, ray, (end - k).min(4));
+            let spheres = unsafe { self.spheres.lanes4(k) };
+            // SAFETY: the CPU has AVX2 (caller).
+            let (mut m, t) =
+                unsafe { super::sphere_lanes::closest_roots4(&spheres, lanes, ray.t_max, (end - k).min(4)) };
             // The first of the closest, as testing one by one would keep.
             let mut lane: Option<usize> = None;
             while m != 0 {
@@ -512,12 +533,13 @@ impl SphereSet {
     #[target_feature(enable = "avx2,fma,bmi1,popcnt")]
     unsafe fn closest_avx2(&self, ray: &Ray) -> Option<Candidate> {
         let mut best = None;
+        let lanes = super::sphere_lanes::RayLanes4::new(ray);
         // SAFETY: the CPU has AVX2 (caller).
         unsafe {
             self.bvh.walk_avx2(
                 &mut ray.clone(),
                 false,
-                |first: usize, count: usize, r: &mut Ray| match self.leaf_avx2(first, count, r, false) {
+                |first: usize, count: usize, r: &mut Ray| match self.leaf_avx2(&lanes, first, count, r, false) {
                     Some((k, t)) => {
                         best = Some(self.candidate(k, t));
                         true
@@ -536,11 +558,12 @@ impl SphereSet {
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2,fma,bmi1,popcnt")]
     unsafe fn occluded_avx2(&self, ray: &Ray) -> bool {
+        let lanes = super::sphere_lanes::RayLanes4::new(ray);
         // SAFETY: the CPU has AVX2 (caller).
         unsafe {
             self.bvh
                 .walk_avx2(&mut ray.clone(), true, |first: usize, count: usize, r: &mut Ray| {
-                    self.leaf_avx2(first, count, r, true).is_some()
+                    self.leaf_avx2(&lanes, first, count, r, true).is_some()
                 })
         }
     }
@@ -741,12 +764,19 @@ mod tests {
         if !has_avx2_fma() {
             return;
         }
+        for k in 0..=MAX_DECIMALS as u8 {
+            assert_eq!(
+                pow10_and_inverse(k).1.to_bits(),
+                (1.0 / POW10[k as usize]).to_bits(),
+                "1 / 10^{k}"
+            );
+        }
         let check = |m: [i32; 4], k: u8| {
-            let s = pow10(k);
+            let (s, inv_s) = pow10_and_inverse(k);
             // SAFETY: the CPU has AVX2 and FMA.
             let got = unsafe {
                 let a = _mm256_set_pd(m[3] as f64, m[2] as f64, m[1] as f64, m[0] as f64);
-                let q = super::super::sphere_lanes::divide(a, _mm256_set1_pd(s), _mm256_set1_pd(1.0 / s));
+                let q = super::super::sphere_lanes::divide(a, _mm256_set1_pd(s), _mm256_set1_pd(inv_s));
                 let mut out = [0.0; 4];
                 _mm256_storeu_pd(out.as_mut_ptr(), q);
                 out
