@@ -22,6 +22,9 @@ pub struct Group {
     bvh: Bvh,
     /// Infinite surfaces (planes), tested by every ray.
     unbounded: Vec<(Surface, SurfaceTag)>,
+    /// For a group of few surfaces, the order its closest-hit test takes
+    /// them in: smallest box first (see [`Group::new`]).
+    few_order: Vec<u32>,
     /// How many primitives the group numbers (see [`Group::with_primitive_count`]).
     primitive_count: u32,
 }
@@ -48,11 +51,27 @@ impl Group {
             .iter()
             .map(|&i| slots[i as usize].take().expect("BVH order is a permutation"))
             .unzip();
+        let surfaces: Vec<Surface> = surfaces;
+        // The closest hit does not depend on the order (but for exact ties
+        // in t); its cost does: a surface tested after a nearer hit is
+        // culled by t early. Small things usually stand in front of large
+        // ones (a model on its floor, balls.nff), so the smallest box
+        // goes first.
+        let mut few_order: Vec<u32> = if surfaces.len() <= FEW_SURFACES {
+            (0..surfaces.len() as u32).collect()
+        } else {
+            Vec::new()
+        };
+        few_order.sort_by(|&a, &b| {
+            let area = |i: u32| surfaces[i as usize].bounds().surface_area();
+            area(a).total_cmp(&area(b))
+        });
         Group {
             surfaces,
             tags,
             bvh,
             unbounded,
+            few_order,
             primitive_count: 0,
         }
     }
@@ -101,8 +120,8 @@ impl Group {
             None => false,
         };
         if self.is_few() {
-            for i in 0..surfaces.len() {
-                test(i, &mut r);
+            for &i in &self.few_order {
+                test(i as usize, &mut r);
             }
         } else {
             self.bvh.traverse(&mut r, false, test);

@@ -50,8 +50,9 @@ pub struct PolygonAttributes {
 #[derive(Clone, Debug, PartialEq)]
 pub struct Polygon {
     vertices: Vec<Vec3>,
-    /// Vertices projected on the dominant coordinate plane (crossings test).
-    projected: Vec<Vec2>,
+    /// The outline's edges projected on the dominant coordinate plane, in
+    /// blocks of four (crossings test).
+    edges: Vec<EdgeBlock>,
     /// Vertices in the plane's own orthonormal basis (uv, interpolation).
     planar: Vec<Vec2>,
     normal: Vec3,
@@ -64,6 +65,47 @@ pub struct Polygon {
     v_axis: Vec3,
     bounds: Aabb,
     attributes: Option<Box<PolygonAttributes>>,
+}
+
+/// Four edges of a projected outline, lane by lane: edge k runs from
+/// vertex j = k − 1 to vertex i = k (cyclically). `dy` = iy − jy and
+/// `dx` = ix − jx are the differences the crossings test takes, computed
+/// once. Unused lanes have all zeros: iy = jy never crosses.
+#[derive(Clone, Debug, PartialEq)]
+struct EdgeBlock {
+    jx: [f64; 4],
+    jy: [f64; 4],
+    iy: [f64; 4],
+    dy: [f64; 4],
+    dx: [f64; 4],
+}
+
+impl EdgeBlock {
+    /// The edges of the closed outline through `pts`, in blocks of four.
+    fn outline(pts: &[Vec2]) -> Vec<EdgeBlock> {
+        let n = pts.len();
+        (0..n.div_ceil(4))
+            .map(|b| {
+                let mut e = EdgeBlock {
+                    jx: [0.0; 4],
+                    jy: [0.0; 4],
+                    iy: [0.0; 4],
+                    dy: [0.0; 4],
+                    dx: [0.0; 4],
+                };
+                for k in 0..4.min(n - 4 * b) {
+                    let i = 4 * b + k;
+                    let (vi, vj) = (pts[i], pts[(i + n - 1) % n]);
+                    e.jx[k] = vj.x;
+                    e.jy[k] = vj.y;
+                    e.iy[k] = vi.y;
+                    e.dy[k] = vi.y - vj.y;
+                    e.dx[k] = vi.x - vj.x;
+                }
+                e
+            })
+            .collect()
+    }
 }
 
 /// Why a polygon cannot be built.
@@ -149,7 +191,8 @@ impl Polygon {
         }
         let drop_axis = normal.abs().max_position();
         let (a, b) = ((drop_axis + 1) % 3, (drop_axis + 2) % 3);
-        let projected = vertices.iter().map(|p| Vec2::new(p[a], p[b])).collect();
+        let projected: Vec<Vec2> = vertices.iter().map(|p| Vec2::new(p[a], p[b])).collect();
+        let edges = EdgeBlock::outline(&projected);
         let first_edge = vertices
             .iter()
             .map(|&p| p - v0)
@@ -166,7 +209,7 @@ impl Polygon {
             bounds: Aabb::from_points(vertices.iter().copied()),
             anchor: v0,
             vertices,
-            projected,
+            edges,
             planar,
             normal,
             kept_axes: [a, b],
@@ -186,29 +229,24 @@ impl Polygon {
         self.normal
     }
 
-    /// Even–odd crossings test of a point given in the projected plane.
+    /// Even–odd crossings test of a point given in the projected plane:
+    /// for each edge (from vertex j to vertex i), whether it crosses the
+    /// line y = p.y (half-open rule on y: a vertex exactly at p.y counts
+    /// once) left of p. Haines' multiply form: the division of the
+    /// textbook test, cross-multiplied with the sign of dy. Every edge's
+    /// answer is computed (no branch per edge, which a pixel's neighbours
+    /// would mispredict) and the parities combined.
     #[inline]
     fn contains_projected(&self, p: Vec2) -> bool {
-        let pts = &self.projected;
-        let mut inside = false;
-        let mut j = pts.len() - 1;
-        for i in 0..pts.len() {
-            let (vi, vj) = (pts[i], pts[j]);
-            // Half-open rule on y: a vertex exactly at p.y counts once.
-            if (vi.y > p.y) != (vj.y > p.y) {
-                // Is p left of the edge's crossing of the line y = p.y?
-                // Haines' multiply form: the division of the textbook test,
-                // cross-multiplied with the sign of dy (no divide per edge).
-                let dy = vi.y - vj.y;
-                let lhs = (p.x - vj.x) * dy;
-                let rhs = (p.y - vj.y) * (vi.x - vj.x);
-                if (dy > 0.0) == (lhs < rhs) {
-                    inside = !inside;
-                }
+        let mut odd = false;
+        for e in &self.edges {
+            for k in 0..4 {
+                let crosses = (e.iy[k] > p.y) != (e.jy[k] > p.y);
+                let left = (e.dy[k] > 0.0) == ((p.x - e.jx[k]) * e.dy[k] < (p.y - e.jy[k]) * e.dx[k]);
+                odd ^= crosses & left;
             }
-            j = i;
         }
-        inside
+        odd
     }
 
     /// Ray parameter, if the ray meets the inside.
