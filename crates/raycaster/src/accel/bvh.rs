@@ -615,6 +615,9 @@ impl Stack {
 /// distance (the reciprocal, the difference, the product) at both ends.
 const WIDEN_F32: f32 = 1.0 + 2.0 * (3.0 * f32::EPSILON / 2.0) / (1.0 - 3.0 * f32::EPSILON / 2.0);
 
+/// `1 / WIDEN_F32` in `f64`, rounded to nearest.
+const INV_WIDEN: f64 = 1.0 / WIDEN_F32 as f64;
+
 /// Bytes of one plane row of a [`Node8`] (eight `f32` lanes).
 const ROW: usize = WIDTH * std::mem::size_of::<f32>();
 
@@ -691,7 +694,8 @@ impl RayLanes {
     unsafe fn new_avx2(ray: &Ray) -> Self {
         use std::arch::x86_64::*;
         let (o, d) = (ray.origin, ray.dir);
-        let o = _mm256_set_pd(0.0, o.z, o.y, o.x);
+        // Lane 3 carries t_min, whose rounding down is the same steps.
+        let o = _mm256_set_pd(ray.t_min, o.z, o.y, o.x);
         let inv = _mm256_cvtpd_ps(_mm256_div_pd(_mm256_set1_pd(1.0), _mm256_set_pd(1.0, d.z, d.y, d.x)));
         let y = _mm256_cvtpd_ps(o);
         let back = _mm256_cvtps_pd(y);
@@ -708,28 +712,34 @@ impl RayLanes {
         let near = _mm_blendv_ps(up, down, inv);
         let far = _mm_blendv_ps(down, up, inv);
         let negative = _mm_movemask_ps(inv) as usize;
-        let mut out = [[0.0f32; 4]; 3];
+        let mut out = [[0.0f32; 4]; 4];
         // SAFETY: each row is four writable f32s; unaligned stores.
         unsafe {
             _mm_storeu_ps(out[0].as_mut_ptr(), inv);
             _mm_storeu_ps(out[1].as_mut_ptr(), near);
             _mm_storeu_ps(out[2].as_mut_ptr(), far);
+            _mm_storeu_ps(out[3].as_mut_ptr(), down);
         }
-        let [inv, near, far] = out.map(|row| [row[0], row[1], row[2]]);
+        let t_min = out[3][3];
+        let [inv, near, far, _] = out.map(|row| [row[0], row[1], row[2]]);
         Self {
             near_plane: [0, 1, 2].map(|axis| (2 * axis + (negative >> axis & 1)) * ROW),
             far_plane: [0, 1, 2].map(|axis| (2 * axis + 1 - (negative >> axis & 1)) * ROW),
             inv,
             origin_near: near,
             origin_far: far,
-            t_min: f32_down(ray.t_min),
+            t_min,
         }
     }
 
-    /// The lanes' `t_max` for `t`, pre-divided by [`WIDEN_F32`] (see [`Self::entries`]).
+    /// The lanes' `t_max` for `t`, pre-divided by [`WIDEN_F32`] (see
+    /// [`Self::entries`]): `t` times `1 / WIDEN_F32` (a constant), in
+    /// `f64`, then rounded up to `f32` — no division per ray or per hit,
+    /// and never below `t / WIDEN_F32` by more than two parts in 2⁵³ (the
+    /// `f32` division it replaces could be a part in 2²⁴ below).
     #[inline(always)]
     fn t_max(&self, t: f64) -> f32 {
-        f32_up(t) / WIDEN_F32
+        f32_up(t * INV_WIDEN)
     }
 
     /// For the eight children of `n`: the mask of those the ray meets
@@ -1197,6 +1207,27 @@ mod layout_tests {
 
 #[cfg(test)]
 mod node_test_tests {
+    /// The lanes' `t_max` is `t / WIDEN_F32` rounded up to `f32`, give or
+    /// take two `f64` roundings, over the whole range of `t`.
+    #[test]
+    fn t_max_lanes_are_the_widened_quotient() {
+        let lanes = RayLanes::new(&Ray::new(Vec3::ZERO, Vec3::X));
+        let mut t = 1e-40f64;
+        while t < 1e38 {
+            for x in [t, t * 1.000_000_1, t * 3.3] {
+                let got = lanes.t_max(x) as f64;
+                let exact = x / WIDEN_F32 as f64;
+                assert!(got >= exact * (1.0 - 4.0 * f64::EPSILON), "{x}: {got} < {exact}");
+                assert!(
+                    got <= exact * (1.0 + 2.0 * f32::EPSILON as f64) + 3e-45,
+                    "{x}: {got} > {exact}"
+                );
+            }
+            t *= 1.7;
+        }
+        assert_eq!(lanes.t_max(f64::INFINITY), f32::INFINITY);
+    }
+
     use super::*;
     use proptest::prelude::*;
 
@@ -1280,6 +1311,7 @@ mod node_test_tests {
             let wide = unsafe { RayLanes::new_avx2(ray) };
             prop_assert_eq!(wide.near_plane, lanes.near_plane);
             prop_assert_eq!(wide.far_plane, lanes.far_plane);
+            prop_assert_eq!(wide.t_min.to_bits(), lanes.t_min.to_bits());
             for axis in 0..3 {
                 prop_assert_eq!(wide.inv[axis].to_bits(), lanes.inv[axis].to_bits());
                 prop_assert_eq!(wide.origin_near[axis].to_bits(), lanes.origin_near[axis].to_bits());
@@ -1316,8 +1348,9 @@ mod node_test_tests {
         fn avx2_ray_setup_equals_the_portable_one(
             o in [origin_component(), origin_component(), origin_component()],
             d in [direction_component(), direction_component(), direction_component()],
+            t_min in prop_oneof![origin_component(), Just(0.0), Just(1e-9)],
         ) {
-            let ray = Ray::new(Vec3::from_array(o), Vec3::from_array(d));
+            let ray = Ray { t_min, ..Ray::new(Vec3::from_array(o), Vec3::from_array(d)) };
             let lanes = RayLanes::new(&ray);
             for (axis, &o) in o.iter().enumerate() {
                 // Directed roundings of the origin, as documented.
