@@ -179,37 +179,39 @@ pub fn closest_roots4(s: &Lanes4, ray: &RayLanes4, t_max: f64, lanes: usize) -> 
         )
     };
     let b = dot(ocx, ocy, ocz, dx, dy, dz);
-    let g = |oc, d| _mm256_sub_pd(_mm256_mul_pd(av, oc), _mm256_mul_pd(b, d));
-    let (gx, gy, gz) = (g(ocx, dx), g(ocy, dy), g(ocz, dz));
-    let g2 = dot(gx, gy, gz, gx, gy, gz);
-    // Quadratic::culled
+    // Quadratic::culled, its line test first: most blocks a ray reaches
+    // it passes by altogether, and such a block needs nothing more.
     let r2 = _mm256_mul_pd(s.r, s.r);
     let slack = splat(TANGENT_SLACK);
-    let wide = _mm256_mul_pd(_mm256_mul_pd(ray.a2, r2), slack);
-    let far_line = _mm256_cmp_pd::<_CMP_GT_OQ>(g2, wide);
-    let wide = _mm256_mul_pd(_mm256_mul_pd(av, r2), slack);
-    let abs_b = _mm256_andnot_pd(splat(-0.0), b);
-    let margin = |a_abs_t| _mm256_mul_pd(splat(4.0 * f64::EPSILON), _mm256_add_pd(abs_b, a_abs_t));
-    let zero = _mm256_setzero_pd();
-    let neg_b = _mm256_xor_pd(b, splat(-0.0));
-    let beyond = _mm256_sub_pd(_mm256_sub_pd(neg_b, splat(a * t_max)), margin(splat(a * t_max.abs())));
-    let before = _mm256_sub_pd(_mm256_add_pd(ray.a_t_min, b), margin(ray.a_abs_t_min));
-    let outside = |e| {
-        _mm256_and_pd(
-            _mm256_cmp_pd::<_CMP_GT_OQ>(e, zero),
-            _mm256_cmp_pd::<_CMP_GE_OQ>(_mm256_mul_pd(e, e), wide),
-        )
-    };
     // Lanes past the leaf's end (its neighbours' spheres) count as culled,
     // so that they never keep the whole block from stopping here.
     let unused = _mm256_castsi256_pd(_mm256_cmpgt_epi64(
         _mm256_set_epi64x(3, 2, 1, 0),
         _mm256_set1_epi64x(lanes as i64 - 1),
     ));
-    let culled = _mm256_or_pd(
-        unused,
-        _mm256_or_pd(far_line, _mm256_or_pd(outside(beyond), outside(before))),
-    );
+    let g = |oc, d| _mm256_sub_pd(_mm256_mul_pd(av, oc), _mm256_mul_pd(b, d));
+    let (gx, gy, gz) = (g(ocx, dx), g(ocy, dy), g(ocz, dz));
+    let g2 = dot(gx, gy, gz, gx, gy, gz);
+    let far_line = _mm256_cmp_pd::<_CMP_GT_OQ>(g2, _mm256_mul_pd(_mm256_mul_pd(ray.a2, r2), slack));
+    let culled = _mm256_or_pd(unused, far_line);
+    if _mm256_movemask_pd(culled) == 0xF {
+        return (0, [0.0; 4]);
+    }
+    // Then the spheres wholly beyond t_max or before t_min.
+    let wide = _mm256_mul_pd(_mm256_mul_pd(av, r2), slack);
+    let abs_b = _mm256_andnot_pd(splat(-0.0), b);
+    let margin = |a_abs_t| _mm256_mul_pd(splat(4.0 * f64::EPSILON), _mm256_add_pd(abs_b, a_abs_t));
+    let zero = _mm256_setzero_pd();
+    let outside = |e| {
+        _mm256_and_pd(
+            _mm256_cmp_pd::<_CMP_GT_OQ>(e, zero),
+            _mm256_cmp_pd::<_CMP_GE_OQ>(_mm256_mul_pd(e, e), wide),
+        )
+    };
+    let neg_b = _mm256_xor_pd(b, splat(-0.0));
+    let beyond = _mm256_sub_pd(_mm256_sub_pd(neg_b, splat(a * t_max)), margin(splat(a * t_max.abs())));
+    let before = _mm256_sub_pd(_mm256_add_pd(ray.a_t_min, b), margin(ray.a_abs_t_min));
+    let culled = _mm256_or_pd(culled, _mm256_or_pd(outside(beyond), outside(before)));
     if _mm256_movemask_pd(culled) == 0xF {
         return (0, [0.0; 4]);
     }
