@@ -304,6 +304,8 @@ impl SphereRun {
     /// [`SphereRun::push`] for a sphere read as plain decimals: straight
     /// into the fixed-point store when it fits (no division), else as
     /// parsed. The radius is made non-negative, as the general path does.
+    /// Inlined: it runs once a line in the loop over sphere lines.
+    #[inline(always)]
     fn push_decimal(&mut self, d: [Decimal; 4], line: usize) {
         if let Some(store) = &mut self.many {
             let signed = |d: Decimal| {
@@ -547,23 +549,34 @@ impl Decimal {
             }
             _ => false,
         };
+        match short_decimal(b, j) {
+            Some((mantissa, decimals, end)) => {
+                *i = end;
+                Some(Self {
+                    negative,
+                    mantissa,
+                    decimals,
+                })
+            }
+            None => Self::scan_long(b, i, j, negative),
+        }
+    }
+
+    /// [`Decimal::scan`] for any number, its digits from `b[j]` on: apart,
+    /// so that the common short form is read inline without it.
+    #[inline(never)]
+    fn scan_long(b: &[u8], i: &mut usize, mut j: usize, negative: bool) -> Option<Self> {
         let start = j;
         let mut mantissa = 0u64;
         // The digits before the point, then (after one point) those after
-        // it: two tight loops, with no test for the point in either.
-        let mut digits = |j: &mut usize| {
-            while let Some(d) = b.get(*j).map(|c| c.wrapping_sub(b'0')).filter(|&d| d < 10) {
-                mantissa = mantissa.wrapping_mul(10).wrapping_add(d as u64);
-                *j += 1;
-            }
-        };
-        digits(&mut j);
+        // it, with no test for the point among them.
+        read_digits(b, &mut j, &mut mantissa);
         let mut decimals = 0;
         let dot = b.get(j) == Some(&b'.');
         if dot {
             j += 1;
             let first = j;
-            digits(&mut j);
+            read_digits(b, &mut j, &mut mantissa);
             decimals = j - first;
         }
         *i = j;
@@ -594,6 +607,125 @@ impl Decimal {
     }
 }
 
+/// [`Decimal::scan`]'s mantissa, decimals and end for the digits from
+/// `b[j]` on when they are short: at most eight, before and after at most
+/// one point, all within the sixteen bytes from `j` (which must be there).
+/// Such a number passes all of `scan`'s checks, so none is made, and it is
+/// read with no loop: where its digits stop comes from masks of the
+/// sixteen bytes, not from a chain of loads that each wait for the last.
+/// `None` for any other form, which `scan` reads the long way.
+#[inline(always)]
+fn short_decimal(b: &[u8], j: usize) -> Option<(u64, u8, usize)> {
+    let w = u128::from_le_bytes(*b.get(j..)?.first_chunk::<16>()?);
+    let (x, y) = (w as u64 ^ ZEROS, (w >> 64) as u64 ^ ZEROS);
+    // The first byte that is no digit is the point, or ends an integer.
+    let stops = not_digits(x);
+    let point = (stops.trailing_zeros() / 8) as usize;
+    if point >= 8 {
+        return None;
+    }
+    if (x >> (8 * point)) as u8 != b'.' ^ b'0' {
+        return (point > 0).then(|| (eight_digits(x << (64 - 8 * point)), 0, j + point));
+    }
+    // The next ends the digits after the point. The point carries nothing
+    // into the flags above it, so they stay exact up to that one; it is
+    // in `x`, or else the first in `y` (16, too many digits, if none).
+    let rest = stops & (stops - 1);
+    let end = if rest != 0 {
+        (rest.trailing_zeros() / 8) as usize
+    } else {
+        8 + (not_digits(y).trailing_zeros() / 8) as usize
+    };
+    let n = end - 1;
+    if n == 0 || n > 8 {
+        return None;
+    }
+    let decimals = end - point - 1;
+    // The digits before the point, then those after it, at the top.
+    let after = (x >> 8 >> (8 * point)) | (y << (56 - 8 * point));
+    let v = ((x & ((1 << (8 * point)) - 1)) | (after << (8 * point))) << (64 - 8 * n);
+    // The last digits are the top bytes: zeros among them after the point
+    // are dropped (all eight only where `v` is 0, which the wrapping shift
+    // by 64 keeps). Counted as the low bytes of the swapped word: a
+    // trailing zero count is fast where `leading_zeros` is a slow `bsr`.
+    let zeros = (v.swap_bytes().trailing_zeros() as usize / 8).min(decimals);
+    let mantissa = eight_digits(v.wrapping_shl(8 * zeros as u32));
+    Some((mantissa, (decimals - zeros) as u8, j + end))
+}
+
+/// Reads the ASCII digits from `b[*j]` on into `mantissa` (times ten plus
+/// the digit for each, wrapping: the caller discards more than 19 digits)
+/// and leaves `*j` after them. Eight bytes at a time while eight remain,
+/// then byte by byte.
+#[inline(always)]
+fn read_digits(b: &[u8], j: &mut usize, mantissa: &mut u64) {
+    while let Some(d) = digit_bytes(b, *j) {
+        let k = leading_digits(d);
+        if k == 0 {
+            return;
+        }
+        // m * 10^k + v is, modulo 2^64, the k steps m * 10 + digit; the
+        // k digits moved to the top are an eight-digit number.
+        *mantissa = mantissa
+            .wrapping_mul(POW10_U64[k])
+            .wrapping_add(eight_digits(d << (64 - 8 * k)));
+        *j += k;
+        if k < 8 {
+            return;
+        }
+    }
+    while let Some(d) = b.get(*j).map(|c| c.wrapping_sub(b'0')).filter(|&d| d < 10) {
+        *mantissa = mantissa.wrapping_mul(10).wrapping_add(d as u64);
+        *j += 1;
+    }
+}
+
+/// 10^k for the digits [`read_digits`] takes at once.
+const POW10_U64: [u64; 9] = [1, 10, 100, 1_000, 10_000, 100_000, 1_000_000, 10_000_000, 100_000_000];
+
+/// `'0'` in each byte: xor with it makes a digit the byte 0 to 9.
+const ZEROS: u64 = 0x3030_3030_3030_3030;
+
+/// The eight bytes from `b[j]` on, little-endian (the first is the
+/// lowest), xor [`ZEROS`]; `None` where fewer than eight remain.
+#[inline(always)]
+fn digit_bytes(b: &[u8], j: usize) -> Option<u64> {
+    Some(u64::from_le_bytes(*b.get(j..)?.first_chunk::<8>()?) ^ ZEROS)
+}
+
+/// The high bit of each byte of `d` (see [`digit_bytes`]) that is no digit,
+/// exact up to the first such byte and including it.
+///
+/// A byte `c` without carry in gets its high bit in `c | c + 0x76` exactly
+/// when `c > 9`. A carry out (`c >= 0x8A`) comes only from such a byte and
+/// goes only to higher, later bytes, so the flags up to the first
+/// non-digit are exact.
+#[inline(always)]
+fn not_digits(d: u64) -> u64 {
+    (d | d.wrapping_add(0x7676_7676_7676_7676)) & 0x8080_8080_8080_8080
+}
+
+/// How many of the bytes of `d` (see [`digit_bytes`]) are digits before the
+/// first that is not one.
+#[inline(always)]
+fn leading_digits(d: u64) -> usize {
+    (not_digits(d).trailing_zeros() / 8) as usize
+}
+
+/// The number that the eight digits `v` write (bytes 0 to 9, the lowest
+/// the most significant), by two multiplications after the pairs.
+#[inline(always)]
+fn eight_digits(v: u64) -> u64 {
+    // Byte i becomes 10 d(i) + d(i+1): the even ones are the pairs.
+    let v = v.wrapping_mul(10).wrapping_add(v >> 8);
+    // The pairs p0..p3 (bytes 0, 2, 4, 6) meet at bit 32 as
+    // p0 10^6 + p1 10^4 + p2 100 + p3, below 2^32.
+    const PAIRS: u64 = 0x0000_00FF_0000_00FF;
+    let even = (v & PAIRS).wrapping_mul(100 + (1_000_000 << 32));
+    let odd = ((v >> 16) & PAIRS).wrapping_mul(1 + (10_000 << 32));
+    even.wrapping_add(odd) >> 32
+}
+
 /// A sphere's four numbers for the fast path (see [`SphereRun::push_decimal`]):
 /// exactly four `words`, each a plain decimal, none −0 (which the
 /// fixed-point store cannot hold), the radius not zero (an error the
@@ -617,36 +749,49 @@ fn sphere_line(b: &[u8]) -> Option<([Decimal; 4], usize)> {
     if b.len() < 2 || b[0] != b's' || !matches!(b[1], b' ' | b'\t') {
         return None;
     }
-    // ASCII whitespace, as `split_ascii_whitespace` splits at; `\n` ends
-    // the line.
-    let space = |c: u8| c != b'\n' && c.is_ascii_whitespace();
-    let ends_word = |c: Option<&u8>| c.is_none_or(u8::is_ascii_whitespace);
     let mut i = 2;
-    let mut d = [Decimal {
-        negative: false,
-        mantissa: 0,
-        decimals: 0,
-    }; 4];
-    for x in &mut d {
-        while i < b.len() && space(b[i]) {
-            i += 1;
-        }
-        *x = usable(Decimal::scan(b, &mut i)?)?;
-        if !ends_word(b.get(i)) {
+    let x = spaced_number(b, &mut i)?;
+    // Each of the others after a byte of whitespace: that byte may not
+    // be `\n` (nor the end), where too few numbers would be left.
+    let next = |i: &mut usize| {
+        if !b.get(*i).is_some_and(line_space) {
             return None;
         }
-    }
-    if d[3].mantissa == 0 {
+        *i += 1;
+        spaced_number(b, i)
+    };
+    let y = next(&mut i)?;
+    let z = next(&mut i)?;
+    let r = next(&mut i)?;
+    if r.mantissa == 0 {
         return None;
     }
-    while i < b.len() && space(b[i]) {
+    while b.get(i).is_some_and(line_space) {
         i += 1;
     }
+    let d = [x, y, z, r];
     match b.get(i) {
         None => Some((d, i)),
         Some(b'\n') => Some((d, i + 1)),
         Some(_) => None,
     }
+}
+
+/// ASCII whitespace, as `split_ascii_whitespace` splits at, but `\n`,
+/// which ends the line.
+#[inline(always)]
+fn line_space(c: &u8) -> bool {
+    *c != b'\n' && c.is_ascii_whitespace()
+}
+
+/// The number of [`sphere_numbers`] after any [`line_space`] from `b[*i]`
+/// on, read by [`Decimal::scan`] (which leaves `*i` after it).
+#[inline(always)]
+fn spaced_number(b: &[u8], i: &mut usize) -> Option<Decimal> {
+    while b.get(*i).is_some_and(line_space) {
+        *i += 1;
+    }
+    usable(Decimal::scan(b, i)?)
 }
 
 /// `d` unless it is −0, which the fixed-point store cannot hold.
@@ -1425,6 +1570,10 @@ pp 3
             "9007199254740992",
             "0.000",
             "0",
+            "0.00617284",
+            "16.948675",
+            "-123456789.25",
+            "12345678",
         ];
         let bad = [
             "-0",
@@ -1773,6 +1922,159 @@ pp 3
             self.0 ^= self.0 << 17;
             self.0
         }
+
+        /// A number below `n`.
+        fn below(&mut self, n: u64) -> u64 {
+            self.next() % n
+        }
+    }
+
+    /// [`Decimal::scan`] as it was, one byte at a time: the definition
+    /// that its eight-byte reading must match.
+    fn scan_bytewise(b: &[u8], i: &mut usize) -> Option<Decimal> {
+        let mut j = *i;
+        let negative = match b.get(j) {
+            Some(b'-') => {
+                j += 1;
+                true
+            }
+            Some(b'+') => {
+                j += 1;
+                false
+            }
+            _ => false,
+        };
+        let start = j;
+        let mut mantissa = 0u64;
+        let mut digits = |j: &mut usize| {
+            while let Some(d) = b.get(*j).map(|c| c.wrapping_sub(b'0')).filter(|&d| d < 10) {
+                mantissa = mantissa.wrapping_mul(10).wrapping_add(d as u64);
+                *j += 1;
+            }
+        };
+        digits(&mut j);
+        let mut decimals = 0;
+        let dot = b.get(j) == Some(&b'.');
+        if dot {
+            j += 1;
+            let first = j;
+            digits(&mut j);
+            decimals = j - first;
+        }
+        *i = j;
+        let count = j - start - usize::from(dot);
+        if count == 0 || count > 19 || mantissa > 1 << 53 || decimals > 22 {
+            return None;
+        }
+        while decimals > 0 && mantissa.is_multiple_of(10) {
+            mantissa /= 10;
+            decimals -= 1;
+        }
+        Some(Decimal {
+            negative,
+            mantissa,
+            decimals: decimals as u8,
+        })
+    }
+
+    /// The digits of a generated number: random, or all zeros, or all
+    /// nines, or random after leading zeros or before trailing ones.
+    fn test_digits(rng: &mut Rng, n: usize) -> Vec<u8> {
+        let kind = rng.below(5);
+        let lead = rng.below(n as u64 + 1) as usize;
+        (0..n)
+            .map(|k| match kind {
+                1 => b'0',
+                2 => b'9',
+                3 if k < lead => b'0',
+                4 if k >= lead => b'0',
+                _ => b'0' + rng.below(10) as u8,
+            })
+            .collect()
+    }
+
+    /// A number made to break [`Decimal::scan`]'s eight-byte reading: a
+    /// sign or two, 0 to 25 digits, a point, 0 to 25 digits, maybe a second
+    /// point; or a mantissa next to 2^53, 10^19 or 2^64 with its point
+    /// anywhere.
+    fn test_number(rng: &mut Rng) -> Vec<u8> {
+        let signs: [&[u8]; 8] = [b"", b"", b"", b"-", b"+", b"-", b"--", b"+-"];
+        let mut s = signs[rng.below(8) as usize].to_vec();
+        if rng.below(6) == 0 {
+            let base: [u128; 4] = [1 << 53, 10_000_000_000_000_000_000, 1 << 64, 1_000_000];
+            let m = base[rng.below(4) as usize] + u128::from(rng.below(7)) - 3;
+            let mut t = m.to_string().into_bytes();
+            if rng.below(3) != 0 {
+                let at = rng.below(t.len() as u64 + 1) as usize;
+                t.insert(at, b'.');
+            }
+            s.extend(t);
+            return s;
+        }
+        // Half of them short, as most numbers in files are.
+        let most = if rng.below(2) == 0 { 10 } else { 26 };
+        let n = rng.below(most) as usize;
+        s.extend(test_digits(rng, n));
+        if rng.below(4) != 0 {
+            s.push(b'.');
+            let n = rng.below(most) as usize;
+            s.extend(test_digits(rng, n));
+            if rng.below(10) == 0 {
+                s.push(b'.');
+                let n = rng.below(4) as usize;
+                s.extend(test_digits(rng, n));
+            }
+        }
+        s
+    }
+
+    /// `Decimal::scan` gives what the byte-by-byte definition gives (the
+    /// number or `None`, and where `*i` is left) on generated numbers
+    /// followed by bytes that may or may not continue them, and on each
+    /// shorter buffer, which ends the input anywhere in or after the
+    /// bytes read eight at a time.
+    #[test]
+    fn decimal_scan_is_the_bytewise_definition() {
+        let ends: [&[u8]; 16] = [
+            b" ", b"\t", b"\n", b"\r\n", b"#", b"e5", b"/", b":", b".", b".5", b"\x80", b"\xff", b"\xba", b"\0", b"-",
+            b"",
+        ];
+        let mut rng = Rng(0x0dec_1a1e);
+        let (mut accepted, mut short, mut tried) = (0, 0, 0);
+        for _ in 0..40_000 {
+            let mut s = [&b""[..], b"s ", b"7 "][rng.below(3) as usize].to_vec();
+            let start = s.len();
+            s.extend(test_number(&mut rng));
+            s.extend(ends[rng.below(16) as usize]);
+            let after = rng.below(25);
+            for _ in 0..after {
+                s.push(match rng.below(3) {
+                    0 => b'0' + rng.below(10) as u8,
+                    1 => b' ',
+                    _ => rng.next() as u8,
+                });
+            }
+            for len in start..=s.len() {
+                let b = &s[..len];
+                let (mut i, mut r) = (start, start);
+                let got = Decimal::scan(b, &mut i);
+                assert_eq!(got, scan_bytewise(b, &mut r), "{:?}", String::from_utf8_lossy(b));
+                assert_eq!(i, r, "{:?}", String::from_utf8_lossy(b));
+                tried += 1;
+                accepted += usize::from(got.is_some());
+                let sign = usize::from(matches!(b.get(start), Some(b'-' | b'+')));
+                short += usize::from(short_decimal(b, start + sign).is_some());
+            }
+        }
+        assert!(
+            accepted > tried / 4 && accepted < tried * 3 / 4,
+            "{accepted} of {tried}"
+        );
+        // Both ways of reading are tried.
+        assert!(
+            short > accepted / 20 && short < accepted / 2,
+            "{short} short of {accepted}"
+        );
     }
 
     #[test]

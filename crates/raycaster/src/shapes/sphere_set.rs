@@ -202,7 +202,7 @@ impl SphereStore {
     /// that does not fit the fixed-point form as it is (a wider form, more
     /// decimals than the store has, a value past `i32`): the caller then
     /// pushes the parsed sphere instead.
-    #[inline]
+    #[inline(always)]
     pub fn push_decimal(&mut self, mantissas: [i64; 4], decimals: [u8; 4]) -> bool {
         const POW10_INT: [i64; 10] = [
             1,
