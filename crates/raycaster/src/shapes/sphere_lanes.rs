@@ -107,6 +107,25 @@ impl SphereStore {
     }
 }
 
+/// Row `n`: all ones (a NaN's bits) in the lanes from `n` on, which a
+/// block of `n` spheres does not use (rows 4 to 7 mark none).
+static UNUSED: [[f64; 4]; 8] = {
+    let ones = f64::from_bits(u64::MAX);
+    let mut rows = [[0.0; 4]; 8];
+    let mut n = 0;
+    while n < 8 {
+        let mut k = 0;
+        while k < 4 {
+            if k >= n {
+                rows[n][k] = ones;
+            }
+            k += 1;
+        }
+        n += 1;
+    }
+    rows
+};
+
 /// What [`closest_roots4`] needs of a ray besides its `t_max`, in lanes:
 /// set up once per ray, not once per leaf (a ray visits several).
 pub struct RayLanes4 {
@@ -185,10 +204,8 @@ pub fn closest_roots4(s: &Lanes4, ray: &RayLanes4, t_max: f64, lanes: usize) -> 
     let slack = splat(TANGENT_SLACK);
     // Lanes past the leaf's end (its neighbours' spheres) count as culled,
     // so that they never keep the whole block from stopping here.
-    let unused = _mm256_castsi256_pd(_mm256_cmpgt_epi64(
-        _mm256_set_epi64x(3, 2, 1, 0),
-        _mm256_set1_epi64x(lanes as i64 - 1),
-    ));
+    // SAFETY: `lanes` is 1 to 4, a row of `UNUSED`; unaligned load.
+    let unused = unsafe { _mm256_loadu_pd(UNUSED[lanes & 7].as_ptr()) };
     let g = |oc, d| _mm256_sub_pd(_mm256_mul_pd(av, oc), _mm256_mul_pd(b, d));
     let (gx, gy, gz) = (g(ocx, dx), g(ocy, dy), g(ocz, dz));
     let g2 = dot(gx, gy, gz, gx, gy, gz);
