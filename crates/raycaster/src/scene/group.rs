@@ -47,11 +47,10 @@ impl Group {
         };
         let (bvh, order) = Bvh::build_costed(bounded.len(), cost, |i| bounded[i].0.bounds());
         let mut slots: Vec<Option<(Surface, SurfaceTag)>> = bounded.into_iter().map(Some).collect();
-        let (surfaces, tags) = order
+        let (surfaces, tags): (Vec<Surface>, Vec<SurfaceTag>) = order
             .iter()
             .map(|&i| slots[i as usize].take().expect("BVH order is a permutation"))
             .unzip();
-        let surfaces: Vec<Surface> = surfaces;
         // The closest hit does not depend on the order (but for exact ties
         // in t); its cost does: a surface tested after a nearer hit is
         // culled by t early. Small things usually stand in front of large
