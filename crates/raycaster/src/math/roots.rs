@@ -49,7 +49,9 @@ pub fn solve_quadratic(a: f64, b: f64, c: f64) -> Option<(f64, f64)> {
     let four_ac = 4.0 * a * c;
     let err = (-4.0 * a).mul_add(c, four_ac); // rounding error of 4ac
     let disc = b.mul_add(b, -four_ac) + err;
-    if disc < 0.0 || !disc.is_finite() {
+    // Negative, infinite or NaN: no roots (two compares; `is_finite` is
+    // a dozen integer instructions).
+    if !(disc >= 0.0 && disc < f64::INFINITY) {
         return None;
     }
     let root = disc.sqrt();
