@@ -51,7 +51,7 @@ pub fn solve_quadratic(a: f64, b: f64, c: f64) -> Option<(f64, f64)> {
     let disc = b.mul_add(b, -four_ac) + err;
     // Negative, infinite or NaN: no roots (two compares; `is_finite` is
     // a dozen integer instructions).
-    if !(disc >= 0.0 && disc < f64::INFINITY) {
+    if !(0.0..f64::INFINITY).contains(&disc) {
         return None;
     }
     let root = disc.sqrt();

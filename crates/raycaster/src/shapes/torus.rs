@@ -49,7 +49,7 @@ use super::box_clip::clipped_interval;
 use super::{Candidate, Shape, MAX_CROSSINGS};
 use crate::geometry::{Aabb, Hit, Ray};
 use crate::math::roots::{first_quartic_root_in, quartic_roots_in};
-use crate::math::{max_abs, Vec2, Vec3, ERROR_SCALE};
+use crate::math::{max_abs, Transform, Vec2, Vec3, ERROR_SCALE};
 use std::f64::consts::TAU;
 
 /// A torus about the Y axis, centred at the origin.
@@ -77,6 +77,26 @@ impl Torus {
     #[inline]
     fn size(&self) -> f64 {
         self.major + self.minor
+    }
+
+    /// The world box of the torus placed by `t`, as tight as it gets: the
+    /// torus is the core circle plus a ball of radius r (a Minkowski sum,
+    /// which a linear map keeps), so along world axis i it reaches
+    /// `R·√(a_x,i² + a_z,i²)` from the circle and `r·|(a_x,i, a_y,i, a_z,i)|`
+    /// from the ball (`a_x`, `a_y`, `a_z` the images of the object axes).
+    /// A rotated torus's box is then not the box around its rotated box
+    /// (up to √2 wider per axis), which keeps it out of many rays' leaves.
+    /// Widened by 1e-12 of its size for the rounding.
+    pub fn world_bounds(&self, t: &Transform) -> Aabb {
+        let m = &t.world_from_object;
+        let (ax, ay, az) = (m.x_axis.truncate(), m.y_axis.truncate(), m.z_axis.truncate());
+        let sqrt = |v: Vec3| Vec3::new(v.x.sqrt(), v.y.sqrt(), v.z.sqrt());
+        let circle = sqrt(ax * ax + az * az) * self.major;
+        let ball = sqrt(ax * ax + ay * ay + az * az) * self.minor;
+        let center = t.point_to_world(Vec3::ZERO);
+        let half = circle + ball;
+        let slack = 1e-12 * (half + center.abs());
+        Aabb::new(center - half - slack, center + half + slack)
     }
 
     /// All roots in the clipped interval, as local parameters `u`, ascending.
@@ -386,6 +406,43 @@ mod tests {
         );
         assert!(close(h.geometric_normal, g.normalize(), 1e-9), "{h:?} vs {g}");
         assert!(h.uv.x >= 0.0 && h.uv.x < 1.0 && h.uv.y >= 0.0 && h.uv.y < 1.0);
+    }
+
+    /// Points of the surface, placed by random rotations, scales and
+    /// shears, lie in `world_bounds`; the bounds are touched (tight), and
+    /// never wider than the box around the placed object box.
+    #[test]
+    fn world_bounds_are_tight_and_hold_the_surface() {
+        let mut rng = crate::render::sampling::PixelRng::from_state(11);
+        let mut uniform = |lo: f64, hi: f64| lo + (hi - lo) * rng.next_f64();
+        for (big, small) in [(2.0, 0.5), (1.0, 1e-3), (0.5, 2.0)] {
+            let torus = Torus::new(big, small);
+            for _ in 0..50 {
+                let mut m = glam::DMat4::IDENTITY;
+                for c in 0..3 {
+                    for r in 0..3 {
+                        m.col_mut(c)[r] = uniform(-2.0, 2.0);
+                    }
+                    m.col_mut(3)[c] = uniform(-100.0, 100.0);
+                }
+                let Some(t) = Transform::from_matrix(m) else { continue };
+                let b = torus.world_bounds(&t);
+                let loose = crate::shapes::transformed::world_bounds(&t, torus.bounds());
+                assert!(b.min.cmpge(loose.min - 1e-9).all() && b.max.cmple(loose.max + 1e-9).all());
+                let (mut lo, mut hi) = (Vec3::splat(f64::INFINITY), Vec3::splat(f64::NEG_INFINITY));
+                for i in 0..4000 {
+                    let (theta, phi) = (TAU * (i as f64 / 4000.0), uniform(0.0, TAU));
+                    let radial = Vec3::new(theta.sin(), 0.0, theta.cos());
+                    let p = (big + small * phi.cos()) * radial + Vec3::new(0.0, small * phi.sin(), 0.0);
+                    let w = t.point_to_world(p);
+                    assert!(w.cmpge(b.min).all() && w.cmple(b.max).all(), "{w} outside {b:?}");
+                    lo = lo.min(w);
+                    hi = hi.max(w);
+                }
+                let size = (b.max - b.min).max_element();
+                assert!((lo - b.min).max_element() < 0.02 * size && (b.max - hi).max_element() < 0.02 * size);
+            }
+        }
     }
 
     /// Rays through points of the surface (on the outer and inner

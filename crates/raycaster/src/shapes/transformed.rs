@@ -24,8 +24,12 @@ pub struct Transformed {
 impl Transformed {
     /// Places `inner` in the world with `transform`.
     pub fn new(inner: Surface, transform: Transform) -> Self {
+        let bounds = match &inner {
+            Surface::Torus(t) => t.world_bounds(&transform),
+            _ => world_bounds(&transform, inner.bounds()),
+        };
         Self {
-            bounds: world_bounds(&transform, inner.bounds()),
+            bounds,
             inner: Box::new(inner),
             gain: transform.error_gain(),
             transform,
