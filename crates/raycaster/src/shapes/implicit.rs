@@ -1,7 +1,9 @@
 //! Implicit surface: the zero set `f(x, y, z) = 0` of an expression (see
 //! [`Expr`]), clipped to a box.
 //!
-//! Method: the ray is clipped to the box, and the first root of
+//! Method: the box is first shrunk to the part where `f` can vanish (its
+//! interval extension on cells of 1/16 of the box, [`tight_bounds`]); the
+//! ray is clipped to that box, and the first root of
 //! `f(o + t·d)` on that segment is found by interval subdivision
 //! ([`interval_search`](crate::math::interval_search)): a piece of the
 //! segment whose enclosure excludes 0 is dropped, one whose derivative
@@ -66,16 +68,129 @@ use crate::math::{max_abs, Expr, ExprError, Interval, Vec2, Vec3, ERROR_SCALE};
 #[derive(Clone, Debug)]
 pub struct Implicit {
     function: Expr,
+    /// The box as given: what (u, v) measure across.
+    given: Aabb,
+    /// The part of it where the surface can be ([`tight_bounds`]): what
+    /// rays are clipped to and the BVH sees.
     bounds: Aabb,
+}
+
+/// An enclosure of `f` over the cell `[min, max]`: the natural interval
+/// extension, cut down, where the function is defined on the whole line,
+/// by the mean-value form `f(m) + Σ ∂ₖf(cell)·(xₖ − mₖ)` about the cell's
+/// middle `m` (the partial derivatives enclosed by forward mode on the
+/// cell; the same argument as [`Expr::eval_centred`]'s). The natural
+/// extension of a torus's quartic keeps cells far from it (the same
+/// variable enters several times); the mean-value form's excess shrinks
+/// with the square of the cell's size.
+fn enclose_cell(f: &Expr, min: Vec3, max: Vec3, fine: bool) -> Interval {
+    let cell = [0, 1, 2].map(|k| Interval::new(min[k], max[k]));
+    let natural = f.eval_interval(cell[0], cell[1], cell[2]);
+    if !fine || natural.lo > 0.0 || natural.hi < 0.0 || !f.has_mean_value_form() {
+        return natural;
+    }
+    let m = 0.5 * (min + max);
+    let mut mean = f.eval_interval(Interval::point(m.x), Interval::point(m.y), Interval::point(m.z));
+    for k in 0..3 {
+        let mut axis = Vec3::ZERO;
+        axis[k] = 1.0;
+        let (_, partial) = f.eval_interval_slope(cell[0], cell[1], cell[2], axis);
+        mean = mean + partial * (cell[k] - Interval::point(m[k]));
+    }
+    let (lo, hi) = (natural.lo.max(mean.lo), natural.hi.min(mean.hi));
+    if lo <= hi {
+        Interval::new(lo, hi)
+    } else {
+        // Disjoint only through a NaN or an overflow: the natural one.
+        natural
+    }
+}
+
+/// Halvings per axis of [`tight_bounds`]: cells of 1/16 of the box.
+const TIGHT_DEPTH: u32 = 4;
+
+/// The box around the part of `b` where `f` can vanish: per axis and
+/// side, the farthest cell, among `b` cut into octants down to
+/// [`TIGHT_DEPTH`] halvings, over which the enclosure of `f`
+/// ([`enclose_cell`]) holds 0 (so no zero of `f` lies in a cell left out:
+/// the enclosures are never too narrow). Each side is a depth-first
+/// branch and bound: the children that reach farther are searched first,
+/// and a cell that cannot beat the farthest leaf found is not looked at.
+/// A torus's box then shrinks to its height and a blend of two spheres to
+/// their reach: far fewer rays reach the root finder, and those that do
+/// have shorter segments to search. `b` itself when no cell is left (an
+/// empty surface) or when an enclosure is not a number.
+fn tight_bounds(f: &Expr, b: Aabb) -> Aabb {
+    let mut out = b;
+    for axis in 0..3 {
+        for upper in [false, true] {
+            match farthest(f, b, axis, upper) {
+                Some(x) if upper => out.max[axis] = x,
+                Some(x) => out.min[axis] = x,
+                None => return b,
+            }
+        }
+    }
+    out
+}
+
+/// The farthest coordinate along `axis` (the largest of the cells' maxima
+/// when `upper`, else the least of their minima) of the finest cells of
+/// `b` where `f`'s enclosure holds 0; `None` when there are none or an
+/// enclosure is NaN.
+fn farthest(f: &Expr, b: Aabb, axis: usize, upper: bool) -> Option<f64> {
+    // How far a cell reaches on this side, larger is farther.
+    let reach = |min: Vec3, max: Vec3| if upper { max[axis] } else { -min[axis] };
+    let mut best = f64::NEG_INFINITY;
+    let mut stack = vec![(b.min, b.max, 0u32)];
+    while let Some((min, max, depth)) = stack.pop() {
+        if reach(min, max) <= best {
+            continue;
+        }
+        let v = enclose_cell(f, min, max, depth >= 2);
+        if v.lo.is_nan() || v.hi.is_nan() {
+            return None;
+        }
+        if v.lo > 0.0 || v.hi < 0.0 {
+            continue;
+        }
+        if depth == TIGHT_DEPTH {
+            best = reach(min, max);
+            continue;
+        }
+        // Halves that share their middle exactly, so the cells tile `b`;
+        // the four reaching farther pushed last (searched first).
+        let mid = 0.5 * (min + max);
+        for near_first in [true, false] {
+            for k in 0..8 {
+                let far_half = (k & (1 << axis) != 0) == upper;
+                if far_half == near_first {
+                    continue;
+                }
+                let pick = |a: usize| {
+                    if k & (1 << a) != 0 {
+                        (mid[a], max[a])
+                    } else {
+                        (min[a], mid[a])
+                    }
+                };
+                let (x, y, z) = (pick(0), pick(1), pick(2));
+                stack.push((Vec3::new(x.0, y.0, z.0), Vec3::new(x.1, y.1, z.1), depth + 1));
+            }
+        }
+    }
+    (best > f64::NEG_INFINITY).then(|| if upper { best } else { -best })
 }
 
 impl Implicit {
     /// surface f = 0 of `function` (x, y, z in object space), clipped to `bounds`
     /// (caller guarantees min < max on every axis, finite).
     pub fn new(function: &str, bounds: Aabb) -> Result<Implicit, ExprError> {
+        let function = Expr::parse(function)?;
         Ok(Implicit {
-            function: Expr::parse(function)?,
-            bounds,
+            bounds: tight_bounds(&function, bounds),
+            given: bounds,
+            function,
         })
     }
 
@@ -126,8 +241,8 @@ impl Implicit {
         let along = max_abs(ray.dir);
         let rounding = ERROR_SCALE * (max_abs(ray.origin) + root.t.abs() * along + max_abs(point));
         let error = root.width * along + rounding + noise;
-        let extent = self.bounds.extent();
-        let across = |k: usize| ((point[k] - self.bounds.min[k]) / extent[k]).clamp(0.0, 1.0);
+        let extent = self.given.extent();
+        let across = |k: usize| ((point[k] - self.given.min[k]) / extent[k]).clamp(0.0, 1.0);
         Hit::new(root.t, point, error, normal, Vec2::new(across(0), across(1)))
     }
 }
@@ -298,6 +413,48 @@ mod tests {
 
     fn implicit(f: &str, bounds: Aabb) -> Implicit {
         Implicit::new(f, bounds).unwrap()
+    }
+
+    /// The tight box holds the surface, reaches within a cell of its
+    /// extremes, and is the given box when nothing vanishes in it.
+    #[test]
+    fn tight_bounds_hold_the_surface_and_little_else() {
+        let cube = Aabb::new(Vec3::splat(-2.2), Vec3::splat(2.2));
+        let cell = 4.4 / 16.0;
+        // A torus (R = 1.6, r = 0.5) about Y: |y| ≤ 0.5, |x|, |z| ≤ 2.1.
+        let torus = implicit("(x^2 + y^2 + z^2 + 1.6^2 - 0.5^2)^2 - 4*1.6^2*(x^2 + z^2)", cube);
+        let b = torus.bounds();
+        assert!(b.max.y >= 0.5 && b.max.y <= 0.5 + 3.0 * cell, "{b:?}");
+        assert!(b.min.y <= -0.5 && b.min.y >= -0.5 - 3.0 * cell, "{b:?}");
+        assert!(b.max.x >= 2.1 && b.max.x <= 2.1 + cell, "{b:?}");
+        for i in 0..1000 {
+            let (theta, phi) = (i as f64 * 0.37, i as f64 * 1.13);
+            let radial = Vec3::new(theta.sin(), 0.0, theta.cos());
+            let p = (1.6 + 0.5 * phi.cos()) * radial + Vec3::new(0.0, 0.5 * phi.sin(), 0.0);
+            assert!(p.cmpge(b.min).all() && p.cmple(b.max).all(), "{p} outside {b:?}");
+        }
+        // (u, v) still measure across the given box.
+        let h = torus.intersect(&Ray::new(Vec3::new(0.0, 5.0, 1.6), -Vec3::Y)).unwrap();
+        assert!(
+            (h.uv.x - 0.5).abs() < 1e-9 && (h.uv.y - (0.5 + 0.5 / 4.4)).abs() < 1e-9,
+            "{:?}",
+            h.uv
+        );
+        // Two spheres: x ∈ [−1, 1.2 + √0.5], |y|, |z| ≤ 1.
+        let blend = implicit("min(x^2 + y^2 + z^2 - 1, (x - 1.2)^2 + y^2 + z^2 - 0.5)", cube);
+        let b = blend.bounds();
+        assert!(b.min.x <= -1.0 && b.min.x >= -1.0 - 2.0 * cell, "{b:?}");
+        assert!(
+            b.max.x >= 1.2 + 0.5f64.sqrt() && b.max.x <= 1.2 + 0.5f64.sqrt() + 2.0 * cell,
+            "{b:?}"
+        );
+        // Nothing vanishes: the box as given (and no hit).
+        let none = implicit("x^2 + y^2 + z^2 + 1", cube);
+        assert_eq!(none.bounds(), cube);
+        assert!(none.intersect(&Ray::new(Vec3::new(0.0, 0.0, -5.0), Vec3::Z)).is_none());
+        // A gyroid fills its box.
+        let gyroid = implicit("sin(2*x)*cos(2*y) + sin(2*y)*cos(2*z) + sin(2*z)*cos(2*x)", cube);
+        assert_eq!(gyroid.bounds(), cube);
     }
 
     /// A small deterministic generator.
@@ -525,7 +682,7 @@ mod tests {
     /// into the box, and from their hits (as the renderer spawns them)
     /// towards the three lights; the second list holds the shadow rays.
     fn scene_rays(f: &Implicit, rng: &mut Rng, n: usize) -> (Vec<Ray>, Vec<Ray>) {
-        let h = f.bounds.max.x;
+        let h = f.given.max.x;
         let eye = Vec3::new(0.0, 9.0, 16.0).normalize() * 60.0;
         let lights = [
             Vec3::new(8.0, 15.0, 10.0),
@@ -577,7 +734,7 @@ mod tests {
         let mut rng = Rng(77);
         for (f, src) in scene_surfaces() {
             let (primary, shadow) = scene_rays(&f, &mut rng, 300);
-            let h = f.bounds.max.x;
+            let h = f.given.max.x;
             let random = (0..600).map(|_| {
                 let o = rng.vec(2.0 * h);
                 Ray::new(o, rng.vec(h) - o)
