@@ -1,6 +1,7 @@
 //! Rays, bounding boxes and hit records: the vocabulary every surface speaks.
 
 pub mod aabb;
+pub mod cell_search;
 pub mod hit;
 pub mod ray;
 

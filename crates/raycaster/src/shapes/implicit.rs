@@ -59,6 +59,7 @@
 use std::cell::OnceCell;
 
 use super::{Candidate, Shape};
+use crate::geometry::cell_search::shrink_to_cells;
 use crate::geometry::{Aabb, Hit, Ray};
 use crate::math::expr::UniPoly;
 use crate::math::interval_search::{any_root, first_root, AlongRay, Enclosure, Root};
@@ -109,77 +110,17 @@ fn enclose_cell(f: &Expr, min: Vec3, max: Vec3, fine: bool) -> Interval {
 /// Halvings per axis of [`tight_bounds`]: cells of 1/16 of the box.
 const TIGHT_DEPTH: u32 = 4;
 
-/// The box around the part of `b` where `f` can vanish: per axis and
-/// side, the farthest cell, among `b` cut into octants down to
-/// [`TIGHT_DEPTH`] halvings, over which the enclosure of `f`
-/// ([`enclose_cell`]) holds 0 (so no zero of `f` lies in a cell left out:
-/// the enclosures are never too narrow). Each side is a depth-first
-/// branch and bound: the children that reach farther are searched first,
-/// and a cell that cannot beat the farthest leaf found is not looked at.
-/// A torus's box then shrinks to its height and a blend of two spheres to
-/// their reach: far fewer rays reach the root finder, and those that do
-/// have shorter segments to search. `b` itself when no cell is left (an
-/// empty surface) or when an enclosure is not a number.
+/// The box around the part of `b` where `f` can vanish
+/// ([`shrink_to_cells`] with [`enclose_cell`], cells of 1/16 of the box):
+/// no zero of `f` lies in a cell left out, as the enclosures are never
+/// too narrow. A torus's box then shrinks to about twice its height and a
+/// blend of two spheres to their reach: far fewer rays reach the root
+/// finder, and those that do have shorter segments to search.
 fn tight_bounds(f: &Expr, b: Aabb) -> Aabb {
-    let mut out = b;
-    for axis in 0..3 {
-        for upper in [false, true] {
-            match farthest(f, b, axis, upper) {
-                Some(x) if upper => out.max[axis] = x,
-                Some(x) => out.min[axis] = x,
-                None => return b,
-            }
-        }
-    }
-    out
-}
-
-/// The farthest coordinate along `axis` (the largest of the cells' maxima
-/// when `upper`, else the least of their minima) of the finest cells of
-/// `b` where `f`'s enclosure holds 0; `None` when there are none or an
-/// enclosure is NaN.
-fn farthest(f: &Expr, b: Aabb, axis: usize, upper: bool) -> Option<f64> {
-    // How far a cell reaches on this side, larger is farther.
-    let reach = |min: Vec3, max: Vec3| if upper { max[axis] } else { -min[axis] };
-    let mut best = f64::NEG_INFINITY;
-    let mut stack = vec![(b.min, b.max, 0u32)];
-    while let Some((min, max, depth)) = stack.pop() {
-        if reach(min, max) <= best {
-            continue;
-        }
-        let v = enclose_cell(f, min, max, depth >= 2);
-        if v.lo.is_nan() || v.hi.is_nan() {
-            return None;
-        }
-        if v.lo > 0.0 || v.hi < 0.0 {
-            continue;
-        }
-        if depth == TIGHT_DEPTH {
-            best = reach(min, max);
-            continue;
-        }
-        // Halves that share their middle exactly, so the cells tile `b`;
-        // the four reaching farther pushed last (searched first).
-        let mid = 0.5 * (min + max);
-        for near_first in [true, false] {
-            for k in 0..8 {
-                let far_half = (k & (1 << axis) != 0) == upper;
-                if far_half == near_first {
-                    continue;
-                }
-                let pick = |a: usize| {
-                    if k & (1 << a) != 0 {
-                        (mid[a], max[a])
-                    } else {
-                        (min[a], mid[a])
-                    }
-                };
-                let (x, y, z) = (pick(0), pick(1), pick(2));
-                stack.push((Vec3::new(x.0, y.0, z.0), Vec3::new(x.1, y.1, z.1), depth + 1));
-            }
-        }
-    }
-    (best > f64::NEG_INFINITY).then(|| if upper { best } else { -best })
+    shrink_to_cells(b, TIGHT_DEPTH, |min, max, level| {
+        let v = enclose_cell(f, min, max, level >= 2);
+        (!(v.lo.is_nan() || v.hi.is_nan())).then_some(!(v.lo > 0.0 || v.hi < 0.0))
+    })
 }
 
 impl Implicit {
