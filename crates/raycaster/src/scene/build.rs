@@ -140,6 +140,7 @@ impl Scene {
             by_name,
             defines: HashMap::new(),
             patches: HashMap::new(),
+            quadrics: HashMap::new(),
             building: Vec::new(),
         };
         let mut lights = lights;
@@ -179,6 +180,10 @@ struct Builder<'a> {
     defines: HashMap<&'a str, Arc<Group>>,
     /// Patch sets built so far, by the address of their control points.
     patches: HashMap<usize, Arc<BezierPatches>>,
+    /// Quadrics built so far, by the bits of their coefficients and box:
+    /// the tight box of each shape is searched for once, however many
+    /// objects repeat it (then scaled and moved with each).
+    quadrics: HashMap<[u64; 16], Quadric>,
     /// Definitions being built, outermost first (to refuse recursion).
     building: Vec<&'a str>,
 }
@@ -328,6 +333,26 @@ impl<'a> Builder<'a> {
                 let set = SphereSet::from_store(spheres, &[]).ok_or_else(|| err(path(), "an empty sphere list"))?;
                 (
                     placed_surface(Surface::Spheres(Arc::new(set)), placed("sphere")?),
+                    material,
+                )
+            }
+            ShapeDesc::Quadric { coefficients, min, max } => {
+                let mut key = [0u64; 16];
+                for (k, x) in coefficients.iter().chain(min).chain(max).enumerate() {
+                    key[k] = x.to_bits();
+                }
+                let q = match self.quadrics.get(&key) {
+                    Some(q) => q.clone(),
+                    None => {
+                        let bounds = crate::geometry::Aabb::new(v3(*min), v3(*max));
+                        let q =
+                            Quadric::new(*coefficients, bounds).map_err(|m| err(path(), format!("quadric: {m}")))?;
+                        self.quadrics.insert(key, q.clone());
+                        q
+                    }
+                };
+                (
+                    placed_surface(Surface::Quadric(Box::new(q)), placed("quadric")?),
                     material,
                 )
             }

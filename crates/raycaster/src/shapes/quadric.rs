@@ -42,6 +42,7 @@
 
 use super::box_clip::clipped_interval;
 use super::Shape;
+use crate::geometry::cell_search::shrink_to_cells;
 use crate::geometry::{Aabb, Hit, Ray};
 use crate::math::{max_abs, roots::solve_quadratic, Vec2, Vec3, ERROR_SCALE};
 
@@ -52,7 +53,10 @@ pub struct Quadric {
     local: [f64; 10],
     /// Centre of the clip box: the origin of `local`.
     center: Vec3,
-    /// The clip box (object space).
+    /// The clip box (object space): what (u, v) measure across.
+    clip_box: Aabb,
+    /// The part of it where the surface can be ([`tight_box`]): what rays
+    /// are clipped to and the BVH sees.
     bounds: Aabb,
 }
 
@@ -66,10 +70,12 @@ impl Quadric {
             ));
         }
         let center = bounds.center();
+        let local = about(&coefficients, center);
         Ok(Quadric {
-            local: about(&coefficients, center),
+            bounds: tight_box(&local, center, bounds),
+            local,
             center,
-            bounds,
+            clip_box: bounds,
         })
     }
 
@@ -97,10 +103,17 @@ impl Quadric {
         for i in 0..10 {
             local[i] = q[i] / divisor[i];
         }
+        let clip_box = Aabb::new(self.clip_box.min * scale + offset, self.clip_box.max * scale + offset);
+        // The zero set moves with the map, so the tight box does too, up to
+        // the map's rounding (4 ulps), and stays inside the clip box.
+        let moved = |p: Vec3| p * scale + offset;
+        let (lo, hi) = (moved(self.bounds.min), moved(self.bounds.max));
+        let slack = 4.0 * f64::EPSILON * (lo.abs().max(hi.abs()));
         Quadric {
             local,
             center: self.center * scale + offset,
-            bounds: Aabb::new(self.bounds.min * scale + offset, self.bounds.max * scale + offset),
+            bounds: Aabb::new((lo - slack).max(clip_box.min), (hi + slack).min(clip_box.max)),
+            clip_box,
         }
     }
 
@@ -150,6 +163,38 @@ impl Quadric {
         let (u0, u1) = solve_quadratic(a, b, c)?;
         accept(u0).or_else(|| accept(u1))
     }
+}
+
+/// Halvings per axis of [`tight_box`]: cells of 1/32 of the clip box.
+const TIGHT_DEPTH: u32 = 5;
+
+/// The part of the clip box `b` where the quadric (`q` about `center`, the
+/// box's centre) can be ([`shrink_to_cells`]): a cell is ruled out when
+/// `f` keeps one sign on it, from `f(c + y) = f(c) + ∇f(c)·y + Q(y)` over
+/// `|yᵢ| ≤ hᵢ` (c the cell's centre, h its half-size): the square terms of
+/// `Q` lie between 0 and `A h_x²` (and so on), the cross terms within
+/// `±|D| h_x h_y`, the linear ones within `±|∇f| · h`; widened by 16ε of
+/// the terms for their rounding. A paraboloid that fills half its box, or
+/// an ellipsoid inside it, then shows the BVH its own extent.
+fn tight_box(q: &[f64; 10], center: Vec3, b: Aabb) -> Aabb {
+    if !b.is_finite() {
+        return b;
+    }
+    shrink_to_cells(b, TIGHT_DEPTH, |min, max, _| {
+        let (c, h) = (0.5 * (min + max) - center, 0.5 * (max - min));
+        let (v, g) = (value(q, c), gradient(q, c));
+        let square = |k: f64, h: f64| k * h * h;
+        let (sx, sy, sz) = (square(q[0], h.x), square(q[1], h.y), square(q[2], h.z));
+        let low_squares = sx.min(0.0) + sy.min(0.0) + sz.min(0.0);
+        let high_squares = sx.max(0.0) + sy.max(0.0) + sz.max(0.0);
+        let spread = q[3].abs() * h.x * h.y + q[4].abs() * h.x * h.z + q[5].abs() * h.y * h.z + g.abs().dot(h);
+        let noise = value_error(q, c) + 16.0 * f64::EPSILON * (spread + high_squares - low_squares);
+        let (lo, hi) = (v + low_squares - spread - noise, v + high_squares + spread + noise);
+        if !(lo.is_finite() && hi.is_finite()) {
+            return None;
+        }
+        Some(lo <= 0.0 && hi >= 0.0)
+    })
 }
 
 /// The coefficients of `f(center + y)` as a polynomial in `y`.
@@ -237,7 +282,7 @@ impl Shape for Quadric {
         };
         let point = self.center + p;
         let error = ERROR_SCALE * (max_abs(self.center) + max_abs(p)) + off_surface;
-        let (lo, hi) = (self.bounds.min, self.bounds.max);
+        let (lo, hi) = (self.clip_box.min, self.clip_box.max);
         let uv = Vec2::new(fraction(point.x, lo.x, hi.x), fraction(point.y, lo.y, hi.y));
         Some(Hit::new(t, point, error, normal, uv))
     }
@@ -318,9 +363,57 @@ mod tests {
         assert!(f.abs() <= 1e-12 * g.length() * scale, "{h:?}: f = {f}");
         assert!(close(h.geometric_normal, g.normalize(), 1e-9), "{h:?} vs {g}");
         let slack = 1e-9 * scale;
-        assert!(h.point.cmpge(q.bounds.min - slack).all() && h.point.cmple(q.bounds.max + slack).all());
+        assert!(h.point.cmpge(q.clip_box.min - slack).all() && h.point.cmple(q.clip_box.max + slack).all());
         assert!((ray.at(h.t) - h.point).length() < 1e-7 * scale * (1.0 + h.t * ray.dir.length()));
         assert_eq!(q.intersect_t(ray), Some(h.t));
+    }
+
+    /// The tight box holds the surface, comes within a cell of its
+    /// extent, stays in the clip box, and moves with `scaled_and_moved`.
+    #[test]
+    fn tight_box_holds_the_surface_and_little_else() {
+        let cell = 2.0 / 32.0;
+        // y = x² + z² in [−1, 1]³: y from 0 (the apex) up; |x|, |z| ≤ 1.
+        let p = Quadric::new([1.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, -1.0, 0.0, 0.0], cube(1.0)).unwrap();
+        let b = p.bounds();
+        assert!(b.min.y <= 0.0 && b.min.y >= -cell, "{b:?}");
+        assert_eq!((b.max.y, b.min.x, b.max.z), (1.0, -1.0, 1.0));
+        // An ellipsoid x² + 2y² + z² = 0.5 well inside [−1, 1]³.
+        let e = Quadric::new([1.0, 2.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -0.5], cube(1.0)).unwrap();
+        let b = e.bounds();
+        let reach = [0.5f64.sqrt(), 0.5, 0.5f64.sqrt()];
+        for (k, &r) in reach.iter().enumerate() {
+            assert!(b.max[k] >= r && b.max[k] <= r + cell, "{b:?}");
+            assert!(b.min[k] <= -r && b.min[k] >= -r - cell, "{b:?}");
+        }
+        // Points of both surfaces lie in their boxes, also once moved.
+        let (scale, offset) = (Vec3::new(0.3, 2.0, 0.7), Vec3::new(10.0, -3.0, 1e3));
+        let (pm, em) = (p.scaled_and_moved(scale, offset), e.scaled_and_moved(scale, offset));
+        for i in 0..2000 {
+            let (a, r) = (i as f64 * 0.61, (i % 97) as f64 / 96.0);
+            let on_p = Vec3::new(r * a.cos(), r * r, r * a.sin());
+            let (phi, theta) = (a, (i % 89) as f64 / 88.0 * std::f64::consts::PI);
+            let on_e = Vec3::new(
+                reach[0] * theta.sin() * phi.cos(),
+                reach[1] * theta.cos(),
+                reach[2] * theta.sin() * phi.sin(),
+            );
+            for (q, moved, x) in [(&p, &pm, on_p), (&e, &em, on_e)] {
+                let (b, bm) = (q.bounds(), moved.bounds());
+                assert!(x.cmpge(b.min).all() && x.cmple(b.max).all(), "{x} outside {b:?}");
+                let y = x * scale + offset;
+                assert!(y.cmpge(bm.min).all() && y.cmple(bm.max).all(), "{y} outside {bm:?}");
+                assert!(bm.min.cmpge(moved.clip_box.min).all() && bm.max.cmple(moved.clip_box.max).all());
+            }
+        }
+        // The unit cylinder in a box twice as wide: its own width, its
+        // box's height.
+        let b = cylinder().bounds();
+        assert!(
+            b.max.x >= 1.0 && b.max.x <= 1.125 && b.min.z <= -1.0 && b.min.z >= -1.125,
+            "{b:?}"
+        );
+        assert_eq!((b.min.y, b.max.y), (-1.0, 1.0));
     }
 
     #[test]
