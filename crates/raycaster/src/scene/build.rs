@@ -615,17 +615,15 @@ fn surface(obj: &ObjectDesc) -> Result<Surface, String> {
         | ShapeDesc::Spheres { .. }
         | ShapeDesc::SphereList { .. }
         | ShapeDesc::Instance { .. }
-        | ShapeDesc::BezierPatch { .. } => {
+        | ShapeDesc::BezierPatch { .. }
+        | ShapeDesc::Quadric { .. } => {
+            // (Quadrics: built once per distinct shape, in `Builder::member`.)
             return Err("cannot be a single surface (it is expanded by the scene builder)".into());
         }
         ShapeDesc::Torus {
             major_radius,
             minor_radius,
         } => Surface::Torus(Torus::new(*major_radius, *minor_radius)),
-        ShapeDesc::Quadric { coefficients, min, max } => {
-            let q = Quadric::new(*coefficients, crate::geometry::Aabb::new(v3(*min), v3(*max)))?;
-            Surface::Quadric(Box::new(q))
-        }
         ShapeDesc::Superquadric { radii, exponents } => {
             Surface::Superquadric(Box::new(Superquadric::new(v3(*radii), *exponents)))
         }

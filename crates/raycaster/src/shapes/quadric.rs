@@ -5,7 +5,9 @@
 //! Method: the constructor rewrites the polynomial about the box centre
 //! (a Taylor expansion: same quadratic part, new linear and constant
 //! terms), so the coordinates it is evaluated at are never larger than the
-//! box. Per ray, the ray is clipped to the box (slab test, `[t_enter,
+//! box. The constructor also shrinks the box to the part where the
+//! surface can be ([`tight_box`]; the BVH sees that one). Per ray, the ray
+//! is clipped to that box (slab test, `[t_enter,
 //! t_exit] ∩ (t_min, t_max)`) and its origin moved to the start of that
 //! interval, so a ray from far away does not cancel digits in `f(origin)`.
 //! Along the ray `f = a u² + b u + c` with `a = Q(dir)` (the quadratic
