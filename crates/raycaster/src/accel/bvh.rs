@@ -16,12 +16,13 @@
 //! tests a node's eight boxes in one slab test with the ray's precomputed
 //! reciprocal direction, visits the nearest child first, and skips any
 //! child whose entry distance is beyond the closest hit found so far.
-//! Shadow rays stop at the first hit. The walk is compiled twice: the
-//! portable one tests a node as two SSE halves of four lanes, the AVX2 one
-//! (chosen at run time by [`has_avx2`]) in one register; both give the
-//! same bits.
+//! Shadow rays stop at the first hit. Each slab distance is one fused
+//! multiply–add, `plane · inv − origin · inv`, with the ray's terms
+//! rounded outwards (see `RayLanes`). The walk is compiled twice: the
+//! AVX2 one (chosen at run time by [`has_avx2_fma`]) tests a node's eight
+//! lanes in one register with FMA; the portable one computes the same
+//! distances in `f64` and rounds them once more, as conservatively.
 
-use super::lanes::F4;
 use crate::geometry::{Aabb, Ray};
 use crate::math::Vec3;
 use rayon::prelude::*;
@@ -322,7 +323,7 @@ impl Bvh {
         test: F,
     ) -> bool {
         #[cfg(target_arch = "x86_64")]
-        if has_avx2() {
+        if has_avx2_fma() {
             // SAFETY: the CPU has the features the copy is compiled for.
             return unsafe { self.walk_avx2_outlined(ray, any_hit, test) };
         }
@@ -333,36 +334,44 @@ impl Bvh {
     /// with fewer target features may be inlined into one with more).
     ///
     /// # Safety
-    /// The CPU must have AVX2, BMI1 and POPCNT.
+    /// The CPU must have AVX2, FMA, BMI1 and POPCNT.
     #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2,bmi1,popcnt")]
+    #[target_feature(enable = "avx2,fma,bmi1,popcnt")]
     unsafe fn walk_avx2_outlined<T: LeafTest>(&self, ray: &mut Ray, any_hit: bool, test: T) -> bool {
-        self.walk_with::<T, true>(ray, any_hit, test)
+        // SAFETY: this function is compiled for (and called only on CPUs
+        // with) what `RayLanes8` needs.
+        unsafe { self.walk_with::<T, RayLanes8>(ray, any_hit, test) }
     }
 
     /// [`Bvh::traverse_leaves`] with any [`LeafTest`]. Always inlined, so
     /// that the leaf test is inlined into the walk.
     #[inline(always)]
     pub fn walk<T: LeafTest>(&self, ray: &mut Ray, any_hit: bool, test: T) -> bool {
-        self.walk_with::<T, false>(ray, any_hit, test)
+        // SAFETY: the portable node test needs nothing of the CPU.
+        unsafe { self.walk_with::<T, RayLanes>(ray, any_hit, test) }
     }
 
     /// [`Bvh::walk`] testing a node's eight boxes in one AVX2 register.
     /// Meant to be inlined into a caller compiled with
-    /// `#[target_feature(enable = "avx2")]` (see `shapes::mesh`), so that
-    /// the walk and the leaf test are compiled for AVX2 too.
+    /// `#[target_feature(enable = "avx2,fma")]` (see `shapes::mesh`), so
+    /// that the walk and the leaf test are compiled for AVX2 too.
     ///
     /// # Safety
-    /// The CPU must have AVX2.
+    /// The CPU must have AVX2 and FMA ([`has_avx2_fma`]).
     #[cfg(target_arch = "x86_64")]
     #[inline(always)]
     pub unsafe fn walk_avx2<T: LeafTest>(&self, ray: &mut Ray, any_hit: bool, test: T) -> bool {
-        self.walk_with::<T, true>(ray, any_hit, test)
+        // SAFETY: the caller guarantees AVX2 and FMA.
+        unsafe { self.walk_with::<T, RayLanes8>(ray, any_hit, test) }
     }
 
-    /// The walk; `AVX2` picks the node test (both give the same bits).
+    /// The walk; `L` is the node test (both conservative; they may differ
+    /// in an entry distance's last bit).
+    ///
+    /// # Safety
+    /// The CPU must have what `L` needs.
     #[inline(always)]
-    fn walk_with<T: LeafTest, const AVX2: bool>(&self, ray: &mut Ray, any_hit: bool, mut test: T) -> bool {
+    unsafe fn walk_with<T: LeafTest, L: NodeTest>(&self, ray: &mut Ray, any_hit: bool, mut test: T) -> bool {
         let Some(root) = &self.root else {
             return false;
         };
@@ -377,18 +386,9 @@ impl Bvh {
             index = root.first;
         }
         let mut hit = false;
-        let lanes = if AVX2 {
-            #[cfg(target_arch = "x86_64")]
-            // SAFETY: `walk_avx2`'s caller guarantees AVX2.
-            unsafe {
-                RayLanes::new_avx2(ray)
-            }
-            #[cfg(not(target_arch = "x86_64"))]
-            unreachable!("AVX2 walks exist only on x86-64")
-        } else {
-            RayLanes::new(ray)
-        };
-        let mut t_max = lanes.t_max(ray.t_max);
+        // SAFETY: the caller guarantees what `L` needs.
+        let lanes = unsafe { L::prepare(ray) };
+        let mut t_max = lanes_t_max(ray.t_max);
         // A popped child is skipped when its entry distance is not below
         // `cut`, the closest hit's distance rounded up to `f32` (comparing
         // in `f32` visits at most a child that the `f64` test would skip).
@@ -402,17 +402,12 @@ impl Bvh {
             if count == 0 {
                 // SAFETY: the build stores only indices of existing nodes.
                 let node = unsafe { self.nodes.get_unchecked(index as usize) };
-                let (mask, near) = if AVX2 {
-                    #[cfg(target_arch = "x86_64")]
-                    // SAFETY: `walk_avx2`'s caller guarantees AVX2.
-                    unsafe {
-                        lanes.entries_avx2(node, t_max)
-                    }
-                    #[cfg(not(target_arch = "x86_64"))]
-                    unreachable!("AVX2 walks exist only on x86-64")
-                } else {
-                    lanes.entries(node, t_max)
-                };
+                // The children's line (the node's fourth) is read only once
+                // the boxes are tested: ask for it with the boxes' lines, so
+                // that a node missing the cache costs one miss, not two.
+                prefetch(node.child.as_ptr().cast());
+                // SAFETY: as for `prepare`.
+                let (mask, near) = unsafe { lanes.entries(node, t_max) };
                 // SAFETY (all child reads): `k` is a set bit of the eight-bit mask.
                 let child = |k: usize| unsafe { (*node.child.get_unchecked(k), *node.count.get_unchecked(k)) };
                 let near_of = |k: usize| unsafe { *near.get_unchecked(k) };
@@ -453,7 +448,7 @@ impl Bvh {
                     return true;
                 }
                 hit = true;
-                t_max = lanes.t_max(ray.t_max);
+                t_max = lanes_t_max(ray.t_max);
                 cut = f32_up(ray.t_max);
             }
             loop {
@@ -467,6 +462,18 @@ impl Bvh {
             }
         }
     }
+}
+
+/// Asks for the cache line at `p` (a hint; no effect on results).
+#[inline(always)]
+fn prefetch(p: *const i8) {
+    #[cfg(target_arch = "x86_64")]
+    // SAFETY: a prefetch never faults, whatever the address.
+    unsafe {
+        std::arch::x86_64::_mm_prefetch::<{ std::arch::x86_64::_MM_HINT_T0 }>(p)
+    };
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = p;
 }
 
 /// What a walk does at a leaf (see [`Bvh::traverse_leaves`]); any
@@ -631,13 +638,31 @@ fn plane_row(n: &Node8, off: usize) -> *const f32 {
     unsafe { n.planes.as_ptr().cast::<u8>().add(off).cast::<f32>() }
 }
 
-/// A ray prepared for 8-wide `f32` slab tests. Per axis: which of a
-/// node's planes is the near one (by the ray's sign, Williams et al.), the
-/// reciprocal direction, and the origin rounded to `f32` twice: in the
-/// direction that makes the near distance smaller and the far one larger,
-/// so that converting the `f64` ray never culls a box it meets. Kept as
-/// scalars: each node test broadcasts them (the compiler hoists that out
-/// of the walk's loop).
+/// A ray prepared for 8-wide `f32` slab tests in the fused form
+/// `plane · inv − origin · inv` (one FMA per slab distance, Embree's
+/// form). Per axis: which of a node's planes is the near one (by the
+/// ray's sign, Williams et al.), the reciprocal direction rounded to
+/// `f32`, and the product `origin · inv` rounded to `f32` twice: up for
+/// the near distances and down for the far ones, so that converting the
+/// `f64` ray never culls a box it meets.
+///
+/// Why that is conservative: with `inv` the `f32` reciprocal,
+/// `plane · inv − o · inv` is exactly `(plane − o) · inv`, the slab
+/// distance with a relative error of one rounding; subtracting a product
+/// rounded up gives at most that, and the FMA rounds once more. Both are
+/// relative errors, which [`WIDEN_F32`] covers as for the unfused form.
+/// The product's own rounding is an absolute error of an `f32` ulp of
+/// `o · inv`, taken up by the directed rounding (it only makes the
+/// near distance smaller and the far one larger).
+///
+/// An axis the ray runs parallel to (a zero direction component) gets a
+/// huge stand-in reciprocal and guarded offsets ([`PARALLEL_INV`]), which
+/// keep the exact test's culling there; one whose reciprocal is zero or
+/// subnormal (a component beyond 10³⁷) gets `inv = 0` and offsets ±∞:
+/// near −∞, far +∞, so that axis culls nothing.
+///
+/// Kept as scalars: each node test broadcasts them (the compiler hoists
+/// that out of the walk's loop).
 struct RayLanes {
     /// Byte offsets, within a node, of each axis's near and far plane row
     /// (an offset rather than an index: the node test adds it to the
@@ -645,9 +670,78 @@ struct RayLanes {
     near_plane: [usize; 3],
     far_plane: [usize; 3],
     inv: [f32; 3],
-    origin_near: [f32; 3],
-    origin_far: [f32; 3],
+    /// `origin · inv`, rounded up (for near distances) and down (far).
+    near_offset: [f32; 3],
+    far_offset: [f32; 3],
     t_min: f32,
+}
+
+/// The node tests' `t_max` for `t`, pre-divided by [`WIDEN_F32`] (see
+/// [`RayLanes::entries`]): `t` times `1 / WIDEN_F32` (a constant), in
+/// `f64`, then rounded up to `f32` — no division per ray or per hit, and
+/// never below `t / WIDEN_F32` by more than two parts in 2⁵³ (the `f32`
+/// division it replaces could be a part in 2²⁴ below).
+#[inline(always)]
+fn lanes_t_max(t: f64) -> f32 {
+    f32_up(t * INV_WIDEN)
+}
+
+/// A ray prepared for a walk's node tests: [`RayLanes`] (portable) or, on
+/// x86-64, `RayLanes8` (AVX2 and FMA).
+trait NodeTest: Sized {
+    /// # Safety
+    /// The CPU must have what the implementation is compiled for.
+    unsafe fn prepare(ray: &Ray) -> Self;
+
+    /// The mask of the children of `n` met before `t_max` (from
+    /// [`lanes_t_max`]) and their entry distances.
+    ///
+    /// # Safety
+    /// As for [`Self::prepare`].
+    unsafe fn entries(&self, n: &Node8, t_max: f32) -> (u32, [f32; WIDTH]);
+}
+
+impl NodeTest for RayLanes {
+    #[inline(always)]
+    unsafe fn prepare(ray: &Ray) -> Self {
+        Self::new(ray)
+    }
+
+    #[inline(always)]
+    unsafe fn entries(&self, n: &Node8, t_max: f32) -> (u32, [f32; WIDTH]) {
+        RayLanes::entries(self, n, t_max)
+    }
+}
+
+/// The reciprocal that stands in for `1 / 0` on an axis the ray runs
+/// parallel to (or nearly: `1 / d` beyond the `f32` range): 2¹⁰⁰, with
+/// the zero's sign, and [`PARALLEL_GUARD`] added to and taken from the
+/// offsets. The "distances" of that axis are then
+/// `(plane − origin) · 2¹⁰⁰ ∓ 2⁶⁰`: below −2⁶⁰ at the near plane and above
+/// 2⁶⁰ at the far one when the origin lies in the slab (its face planes
+/// included), so the axis keeps every box the ray runs through, and, for
+/// an origin more than 2⁻⁴⁰ outside the slab, beyond 2⁶⁰ on the wrong
+/// side, so it culls the boxes the ray runs past, as the exact test does
+/// (for any `t` below 2⁶⁰ ≈ 10¹⁸).
+const PARALLEL_INV: f32 = f32::from_bits((127 + 100) << 23); // 2^100
+
+/// See [`PARALLEL_INV`].
+const PARALLEL_GUARD: f32 = f32::from_bits((127 + 60) << 23); // 2^60
+
+/// The product `o · inv` of an `f64` origin and an `f32` reciprocal,
+/// computed in `f64`, then moved by 2⁻⁵² of itself (at least one `f64`
+/// ulp, beyond its rounding error) and by `guard`, in the direction `up`
+/// (true) or down; the caller then rounds it to `f32` in the same
+/// direction.
+#[inline(always)]
+fn offset_past(o: f64, inv: f32, guard: f32, up: bool) -> f64 {
+    let c = o * inv as f64;
+    let slack = c.abs() * f64::EPSILON;
+    if up {
+        (c + slack) + guard as f64
+    } else {
+        (c - slack) - guard as f64
+    }
 }
 
 impl RayLanes {
@@ -657,135 +751,237 @@ impl RayLanes {
             near_plane: [0, 2 * ROW, 4 * ROW],
             far_plane: [ROW, 3 * ROW, 5 * ROW],
             inv: [0.0; 3],
-            origin_near: [0.0; 3],
-            origin_far: [0.0; 3],
+            near_offset: [f32::INFINITY; 3],
+            far_offset: [f32::NEG_INFINITY; 3],
             t_min: f32_down(ray.t_min),
         };
         for axis in 0..3 {
-            // One rounding: the reciprocal in f64, then to f32 (±∞ for a
-            // zero component, with the zero's sign).
+            // One rounding: the reciprocal in f64, then to f32.
             let inv = (1.0 / ray.dir[axis]) as f32;
+            let (inv, guard) = if inv.is_normal() {
+                (inv, 0.0)
+            } else if inv.is_infinite() {
+                (PARALLEL_INV.copysign(inv), PARALLEL_GUARD)
+            } else {
+                // A direction component beyond 10³⁷: this axis culls nothing.
+                continue;
+            };
             let o = ray.origin[axis];
-            let (up, down) = (f32_up(o), f32_down(o));
             let negative = inv.is_sign_negative();
             s.near_plane[axis] = (2 * axis + usize::from(negative)) * ROW;
             s.far_plane[axis] = (2 * axis + 1 - usize::from(negative)) * ROW;
             s.inv[axis] = inv;
-            // Towards +: the near distance (plane − o)·inv shrinks as o grows.
-            let (near, far) = if negative { (down, up) } else { (up, down) };
-            s.origin_near[axis] = near;
-            s.origin_far[axis] = far;
+            s.near_offset[axis] = f32_up(offset_past(o, inv, guard, true));
+            s.far_offset[axis] = f32_down(offset_past(o, inv, guard, false));
         }
         s
     }
 
-    /// [`Self::new`] with the three axes in one pass of SSE/AVX2 lanes
-    /// (the compiler makes a poor job of vectorizing it): the same
-    /// roundings, so the same bits. Rounding steps are taken on the bits,
-    /// as in [`f32_up`] and [`f32_down`]; a 64-bit comparison mask
-    /// converts to a 32-bit one with `cvtpd_ps` (all ones is a NaN that
-    /// keeps its sign and top bits).
+    /// [`Self::new`] through [`avx2_setup`]: the same bits.
     ///
     /// # Safety
     /// The CPU must have AVX2.
-    #[cfg(target_arch = "x86_64")]
+    #[cfg(all(test, target_arch = "x86_64"))]
     #[target_feature(enable = "avx2")]
-    #[inline]
     unsafe fn new_avx2(ray: &Ray) -> Self {
         use std::arch::x86_64::*;
-        let (o, d) = (ray.origin, ray.dir);
-        // Lane 3 carries t_min, whose rounding down is the same steps.
-        let o = _mm256_set_pd(ray.t_min, o.z, o.y, o.x);
-        let inv = _mm256_cvtpd_ps(_mm256_div_pd(_mm256_set1_pd(1.0), _mm256_set_pd(1.0, d.z, d.y, d.x)));
-        let y = _mm256_cvtpd_ps(o);
-        let back = _mm256_cvtps_pd(y);
-        let rounded_down = _mm_castps_si128(_mm256_cvtpd_ps(_mm256_cmp_pd::<_CMP_LT_OQ>(back, o)));
-        let rounded_up = _mm_castps_si128(_mm256_cvtpd_ps(_mm256_cmp_pd::<_CMP_GT_OQ>(back, o)));
-        let bits = _mm_castps_si128(y);
-        // One step away from zero on the bits: +1 for a non-negative
-        // value, −1 for a negative one (`neg | 1`).
-        let step = _mm_or_si128(_mm_srai_epi32::<31>(bits), _mm_set1_epi32(1));
-        let up = _mm_castsi128_ps(_mm_add_epi32(bits, _mm_and_si128(rounded_down, step)));
-        let down = _mm_castsi128_ps(_mm_sub_epi32(bits, _mm_and_si128(rounded_up, step)));
-        // Where the direction is negative (the reciprocal's sign bit) the
-        // near distance takes the origin rounded down.
-        let near = _mm_blendv_ps(up, down, inv);
-        let far = _mm_blendv_ps(down, up, inv);
-        let negative = _mm_movemask_ps(inv) as usize;
-        let mut out = [[0.0f32; 4]; 4];
+        let (inv, near, far, negative) = avx2_setup(ray);
+        let mut out = [[0.0f32; 4]; 3];
         // SAFETY: each row is four writable f32s; unaligned stores.
         unsafe {
             _mm_storeu_ps(out[0].as_mut_ptr(), inv);
             _mm_storeu_ps(out[1].as_mut_ptr(), near);
             _mm_storeu_ps(out[2].as_mut_ptr(), far);
-            _mm_storeu_ps(out[3].as_mut_ptr(), down);
         }
-        let t_min = out[3][3];
-        let [inv, near, far, _] = out.map(|row| [row[0], row[1], row[2]]);
+        let t_min = out[2][3];
+        let [inv, near, far] = out.map(|row| [row[0], row[1], row[2]]);
         Self {
-            near_plane: [0, 1, 2].map(|axis| (2 * axis + (negative >> axis & 1)) * ROW),
-            far_plane: [0, 1, 2].map(|axis| (2 * axis + 1 - (negative >> axis & 1)) * ROW),
+            near_plane: [0, 1, 2].map(|axis| plane_offset(negative, axis, true)),
+            far_plane: [0, 1, 2].map(|axis| plane_offset(negative, axis, false)),
             inv,
-            origin_near: near,
-            origin_far: far,
+            near_offset: near,
+            far_offset: far,
             t_min,
         }
     }
 
-    /// The lanes' `t_max` for `t`, pre-divided by [`WIDEN_F32`] (see
-    /// [`Self::entries`]): `t` times `1 / WIDEN_F32` (a constant), in
-    /// `f64`, then rounded up to `f32` — no division per ray or per hit,
-    /// and never below `t / WIDEN_F32` by more than two parts in 2⁵³ (the
-    /// `f32` division it replaces could be a part in 2²⁴ below).
-    #[inline(always)]
+    /// [`lanes_t_max`].
+    #[cfg(test)]
     fn t_max(&self, t: f64) -> f32 {
-        f32_up(t * INV_WIDEN)
+        lanes_t_max(t)
     }
 
     /// For the eight children of `n`: the mask of those the ray meets
-    /// before `t_max` (from [`Self::t_max`]), and their entry distances
-    /// (rounded to nearest, so within a few ulps of the exact ones; they
-    /// only order the children and skip a popped one that lies beyond the
-    /// closest hit, which can drop nothing but hits tied with it to a few
-    /// ulps). A NaN slab distance (a ray lying in a
-    /// slab's plane) leaves the interval unchanged on that axis:
-    /// conservative. Tests the lanes as two halves of four.
+    /// before `t_max` (from [`lanes_t_max`]), and their entry distances
+    /// (lower bounds within a few `f32` ulps of the distance and of
+    /// `origin · inv`; they only order the children and skip a popped one
+    /// that lies beyond the closest hit, which can drop nothing but hits
+    /// tied with it to a few ulps). A NaN slab distance (`∞ · 0` on an
+    /// empty lane of an axis that culls nothing) leaves the interval
+    /// unchanged on that axis: conservative.
+    ///
+    /// The portable test: each distance `plane · inv − offset` in `f64`
+    /// (the product is exact there), then rounded to `f32` — one more
+    /// rounding than the FMA's, which [`WIDEN_F32`] also covers, so its
+    /// bits may differ from the AVX2 test's (`RayLanes8`) in the last place.
     #[inline(always)]
     fn entries(&self, n: &Node8, t_max: f32) -> (u32, [f32; WIDTH]) {
-        let mut near_all = [0.0; WIDTH];
-        let mut mask = 0;
-        for half in 0..2 {
-            // SAFETY (all loads): the plane offsets are those of the six
-            // rows by construction, and each half is four of a row's eight lanes.
-            let plane = |off: usize| F4::load(unsafe { &*plane_row(n, off).add(4 * half).cast() });
-            let near_t = |axis: usize| {
-                plane(self.near_plane[axis])
-                    .sub(F4::splat(self.origin_near[axis]))
-                    .mul(F4::splat(self.inv[axis]))
-            };
-            let far_t = |axis: usize| {
-                plane(self.far_plane[axis])
-                    .sub(F4::splat(self.origin_far[axis]))
-                    .mul(F4::splat(self.inv[axis]))
-            };
-            // The accumulator is the second operand: a NaN distance loses.
-            let near = near_t(0).max(near_t(1).max(near_t(2).max(F4::splat(self.t_min))));
-            let far = far_t(0)
-                .min(far_t(1).min(far_t(2).min(F4::splat(t_max))))
-                .mul(F4::splat(WIDEN_F32));
-            mask |= near.le_mask(far) << (4 * half);
-            near_all[4 * half..4 * half + 4].copy_from_slice(&near.to_array());
+        let mut near = [self.t_min; WIDTH];
+        let mut far = [t_max; WIDTH];
+        // The accumulator is the second operand of `max`/`min`: a NaN loses.
+        let raise = |acc: f32, t: f32| if t > acc { t } else { acc };
+        let lower = |acc: f32, t: f32| if t < acc { t } else { acc };
+        for axis in (0..3).rev() {
+            // SAFETY: the plane offsets are those of the six rows by
+            // construction, each row eight lanes.
+            let row = |off: usize| unsafe { &*plane_row(n, off).cast::<[f32; WIDTH]>() };
+            let (near_row, far_row) = (row(self.near_plane[axis]), row(self.far_plane[axis]));
+            let inv = self.inv[axis] as f64;
+            let (near_c, far_c) = (self.near_offset[axis] as f64, self.far_offset[axis] as f64);
+            for k in 0..WIDTH {
+                near[k] = raise(near[k], (near_row[k] as f64 * inv - near_c) as f32);
+                far[k] = lower(far[k], (far_row[k] as f64 * inv - far_c) as f32);
+            }
         }
-        (mask, near_all)
+        let mut mask = 0;
+        for k in 0..WIDTH {
+            mask |= u32::from(near[k] <= far[k] * WIDEN_F32) << k;
+        }
+        (mask, near)
+    }
+}
+
+/// The byte offset of axis `axis`'s near (or far) plane row, for the sign
+/// bits `negative` of the reciprocal direction.
+#[inline(always)]
+fn plane_offset(negative: usize, axis: usize, near: bool) -> usize {
+    let flip = negative >> axis & 1;
+    (2 * axis + if near { flip } else { 1 - flip }) * ROW
+}
+
+/// [`RayLanes::new`]'s arithmetic with the three axes in one pass of
+/// SSE/AVX2 lanes (the compiler makes a poor job of vectorizing it): the
+/// same roundings, so the same bits. Returns the reciprocals, the near
+/// and far offsets (lane 3 of the far ones is `t_min` rounded down, the
+/// same steps) and the reciprocals' sign bits. Rounding steps are taken
+/// on the bits, as in [`f32_up`] and [`f32_down`]; a 64-bit comparison
+/// mask converts to a 32-bit one with `cvtpd_ps` (all ones is a NaN that
+/// keeps its sign and top bits).
+///
+/// # Safety
+/// The CPU must have AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[inline]
+unsafe fn avx2_setup(
+    ray: &Ray,
+) -> (
+    std::arch::x86_64::__m128,
+    std::arch::x86_64::__m128,
+    std::arch::x86_64::__m128,
+    usize,
+) {
+    use std::arch::x86_64::*;
+    let (o, d) = (ray.origin, ray.dir);
+    let inv = _mm256_cvtpd_ps(_mm256_div_pd(_mm256_set1_pd(1.0), _mm256_set_pd(1.0, d.z, d.y, d.x)));
+    // The three kinds of lane, as in `RayLanes::new`: a normal reciprocal;
+    // an infinite one (a parallel axis), replaced by ±PARALLEL_INV with
+    // its guard; anything else, an axis that culls nothing.
+    let sign = _mm_set1_ps(-0.0);
+    let magnitude = _mm_andnot_ps(sign, inv);
+    let normal = _mm_and_ps(
+        _mm_cmpge_ps(magnitude, _mm_set1_ps(f32::MIN_POSITIVE)),
+        _mm_cmplt_ps(magnitude, _mm_set1_ps(f32::INFINITY)),
+    );
+    let parallel = _mm_cmpeq_ps(magnitude, _mm_set1_ps(f32::INFINITY));
+    let inv = _mm_or_ps(
+        _mm_and_ps(inv, normal),
+        _mm_and_ps(parallel, _mm_or_ps(_mm_and_ps(inv, sign), _mm_set1_ps(PARALLEL_INV))),
+    );
+    let guard = _mm256_cvtps_pd(_mm_and_ps(parallel, _mm_set1_ps(PARALLEL_GUARD)));
+    let normal = _mm_or_ps(normal, parallel);
+    // `offset_past` in four lanes; lane 3 of the downward one carries t_min.
+    let c = _mm256_mul_pd(_mm256_set_pd(0.0, o.z, o.y, o.x), _mm256_cvtps_pd(inv));
+    let slack = _mm256_mul_pd(_mm256_andnot_pd(_mm256_set1_pd(-0.0), c), _mm256_set1_pd(f64::EPSILON));
+    let c_up = _mm256_add_pd(_mm256_add_pd(c, slack), guard);
+    let c_down = _mm256_blend_pd::<0b1000>(_mm256_sub_pd(_mm256_sub_pd(c, slack), guard), _mm256_set1_pd(ray.t_min));
+    // The f32 at or above `x` (`up`) or at or below it.
+    let directed = |x: __m256d, up: bool| {
+        let y = _mm256_cvtpd_ps(x);
+        let back = _mm256_cvtps_pd(y);
+        let bits = _mm_castps_si128(y);
+        // One step away from zero on the bits: +1 for a non-negative
+        // value, −1 for a negative one (`neg | 1`).
+        let step = _mm_or_si128(_mm_srai_epi32::<31>(bits), _mm_set1_epi32(1));
+        if up {
+            let rounded_down = _mm_castps_si128(_mm256_cvtpd_ps(_mm256_cmp_pd::<_CMP_LT_OQ>(back, x)));
+            _mm_castsi128_ps(_mm_add_epi32(bits, _mm_and_si128(rounded_down, step)))
+        } else {
+            let rounded_up = _mm_castps_si128(_mm256_cvtpd_ps(_mm256_cmp_pd::<_CMP_GT_OQ>(back, x)));
+            _mm_castsi128_ps(_mm_sub_epi32(bits, _mm_and_si128(rounded_up, step)))
+        }
+    };
+    let near = _mm_blendv_ps(_mm_set1_ps(f32::INFINITY), directed(c_up, true), normal);
+    // Lane 3 (t_min) has a normal reciprocal (1), so it keeps its rounding.
+    let far = _mm_blendv_ps(_mm_set1_ps(f32::NEG_INFINITY), directed(c_down, false), normal);
+    (inv, near, far, _mm_movemask_ps(inv) as usize & 0b111)
+}
+
+/// [`RayLanes`] for the AVX2 node test: each per-ray term broadcast to
+/// eight lanes once per ray, straight from the setup's registers.
+#[cfg(target_arch = "x86_64")]
+#[derive(Clone, Copy)]
+struct RayLanes8 {
+    near_plane: [usize; 3],
+    far_plane: [usize; 3],
+    inv: [std::arch::x86_64::__m256; 3],
+    near_offset: [std::arch::x86_64::__m256; 3],
+    far_offset: [std::arch::x86_64::__m256; 3],
+    t_min: std::arch::x86_64::__m256,
+}
+
+#[cfg(target_arch = "x86_64")]
+impl NodeTest for RayLanes8 {
+    #[inline(always)]
+    unsafe fn prepare(ray: &Ray) -> Self {
+        // SAFETY: the caller guarantees AVX2 and FMA.
+        unsafe { Self::new(ray) }
     }
 
-    /// [`Self::entries`] in one AVX2 pass over the eight lanes: the same
-    /// operations in the same order, so the same bits.
-    ///
+    #[inline(always)]
+    unsafe fn entries(&self, n: &Node8, t_max: f32) -> (u32, [f32; WIDTH]) {
+        // SAFETY: as for `prepare`.
+        unsafe { self.entries_avx2(n, t_max) }
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+impl RayLanes8 {
     /// # Safety
     /// The CPU must have AVX2.
-    #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
+    #[inline]
+    unsafe fn new(ray: &Ray) -> Self {
+        use std::arch::x86_64::*;
+        // SAFETY: the caller guarantees AVX2.
+        let (inv, near, far, negative) = unsafe { avx2_setup(ray) };
+        let lane = |x: __m128, k: i32| _mm256_permutevar8x32_ps(_mm256_castps128_ps256(x), _mm256_set1_epi32(k));
+        Self {
+            near_plane: [0, 1, 2].map(|axis| plane_offset(negative, axis, true)),
+            far_plane: [0, 1, 2].map(|axis| plane_offset(negative, axis, false)),
+            inv: [lane(inv, 0), lane(inv, 1), lane(inv, 2)],
+            near_offset: [lane(near, 0), lane(near, 1), lane(near, 2)],
+            far_offset: [lane(far, 0), lane(far, 1), lane(far, 2)],
+            t_min: lane(far, 3),
+        }
+    }
+
+    /// [`RayLanes::entries`] in one AVX2 pass over the eight lanes, each
+    /// distance one FMA.
+    ///
+    /// # Safety
+    /// The CPU must have AVX2 and FMA.
+    #[target_feature(enable = "avx2,fma")]
     #[inline]
     unsafe fn entries_avx2(&self, n: &Node8, t_max: f32) -> (u32, [f32; WIDTH]) {
         use std::arch::x86_64::*;
@@ -793,23 +989,14 @@ impl RayLanes {
         // construction; the node is 64-byte aligned, so each row (32
         // bytes) is too.
         let plane = |off: usize| unsafe { _mm256_load_ps(plane_row(n, off)) };
-        let near_t = |axis: usize| {
-            _mm256_mul_ps(
-                _mm256_sub_ps(plane(self.near_plane[axis]), _mm256_set1_ps(self.origin_near[axis])),
-                _mm256_set1_ps(self.inv[axis]),
-            )
-        };
-        let far_t = |axis: usize| {
-            _mm256_mul_ps(
-                _mm256_sub_ps(plane(self.far_plane[axis]), _mm256_set1_ps(self.origin_far[axis])),
-                _mm256_set1_ps(self.inv[axis]),
-            )
-        };
+        let near_t =
+            |axis: usize| _mm256_fmsub_ps(plane(self.near_plane[axis]), self.inv[axis], self.near_offset[axis]);
+        let far_t = |axis: usize| _mm256_fmsub_ps(plane(self.far_plane[axis]), self.inv[axis], self.far_offset[axis]);
         // `_mm256_max_ps(a, b)` returns `b` when either is NaN, like SSE:
         // the accumulator is the second operand.
         let near = _mm256_max_ps(
             near_t(0),
-            _mm256_max_ps(near_t(1), _mm256_max_ps(near_t(2), _mm256_set1_ps(self.t_min))),
+            _mm256_max_ps(near_t(1), _mm256_max_ps(near_t(2), self.t_min)),
         );
         let far = _mm256_mul_ps(
             _mm256_min_ps(
@@ -1207,6 +1394,55 @@ mod layout_tests {
 
 #[cfg(test)]
 mod node_test_tests {
+    /// A ray parallel to two axes still culls on them: along x through a
+    /// 64 × 64 grid of boxes it meets the 64 of its row (and, lying in
+    /// the face plane two rows share, the 128 of both), not all 4096.
+    #[test]
+    fn rays_parallel_to_axes_cull_on_those_axes() {
+        let mut boxes = Vec::new();
+        for i in 0..64 {
+            for j in 0..64 {
+                let min = Vec3::new(i as f64, j as f64, 0.0);
+                boxes.push(Aabb {
+                    min,
+                    max: min + Vec3::new(1.0, 1.0, 1.0),
+                });
+            }
+        }
+        let (bvh, order) = Bvh::build(&boxes);
+        for (y, rows) in [(10.5, vec![10]), (10.0, vec![9, 10])] {
+            for walk in ["portable", "AVX2"] {
+                let mut met = Vec::new();
+                let mut ray = Ray::new(Vec3::new(-1.0, y, 0.5), Vec3::X);
+                let count = |first: usize, count: usize, _: &mut Ray| {
+                    met.extend((first..first + count).map(|i| order[i] as usize));
+                    false
+                };
+                if walk == "portable" {
+                    bvh.walk(&mut ray, false, count);
+                } else {
+                    #[cfg(target_arch = "x86_64")]
+                    if has_avx2_fma() {
+                        // SAFETY: just checked.
+                        unsafe { bvh.walk_avx2(&mut ray, false, count) };
+                    }
+                }
+                if met.is_empty() && walk == "AVX2" {
+                    continue; // no AVX2 here
+                }
+                // Every box of the rows the ray runs along is met ...
+                for j in &rows {
+                    for i in 0..64 {
+                        assert!(met.contains(&(i * 64 + j)), "{walk} y {y}: box {i},{j} culled");
+                    }
+                }
+                // ... and few others (leaves hold neighbours of the row; a
+                // walk that did not cull on y and z would meet all 4096).
+                assert!(met.len() <= 512 * rows.len(), "{walk} y {y}: {} boxes met", met.len());
+            }
+        }
+    }
+
     /// The lanes' `t_max` is `t / WIDEN_F32` rounded up to `f32`, give or
     /// take two `f64` roundings, over the whole range of `t`.
     #[test]
@@ -1312,10 +1548,12 @@ mod node_test_tests {
             prop_assert_eq!(wide.near_plane, lanes.near_plane);
             prop_assert_eq!(wide.far_plane, lanes.far_plane);
             prop_assert_eq!(wide.t_min.to_bits(), lanes.t_min.to_bits());
+            // Equal bits, or both NaN (an offset beyond the f64 range).
+            let same = |a: f32, b: f32| a.to_bits() == b.to_bits() || a.is_nan() && b.is_nan();
             for axis in 0..3 {
                 prop_assert_eq!(wide.inv[axis].to_bits(), lanes.inv[axis].to_bits());
-                prop_assert_eq!(wide.origin_near[axis].to_bits(), lanes.origin_near[axis].to_bits());
-                prop_assert_eq!(wide.origin_far[axis].to_bits(), lanes.origin_far[axis].to_bits());
+                prop_assert!(same(wide.near_offset[axis], lanes.near_offset[axis]), "axis {}", axis);
+                prop_assert!(same(wide.far_offset[axis], lanes.far_offset[axis]), "axis {}", axis);
             }
         }
         let _ = (ray, lanes);
@@ -1353,18 +1591,30 @@ mod node_test_tests {
             let ray = Ray { t_min, ..Ray::new(Vec3::from_array(o), Vec3::from_array(d)) };
             let lanes = RayLanes::new(&ray);
             for (axis, &o) in o.iter().enumerate() {
-                // Directed roundings of the origin, as documented.
-                prop_assert!((lanes.origin_near[axis].min(lanes.origin_far[axis]) as f64) <= o);
-                prop_assert!((lanes.origin_near[axis].max(lanes.origin_far[axis]) as f64) >= o);
+                // Directed roundings of origin · inv, as documented: exact
+                // here by the product of the f64 origin and the f32
+                // reciprocal as two f64s, with its error term.
+                let inv = lanes.inv[axis] as f64;
+                let c = o * inv;
+                let error = o.mul_add(inv, -c);
+                let (near, far) = (lanes.near_offset[axis] as f64, lanes.far_offset[axis] as f64);
+                if inv == 0.0 {
+                    prop_assert!(near == f64::INFINITY && far == f64::NEG_INFINITY);
+                } else if c.is_finite() {
+                    prop_assert!(near - c >= error, "near offset {} below {} + {}", near, c, error);
+                    prop_assert!(far - c <= error, "far offset {} above {} + {}", far, c, error);
+                }
             }
             setups_agree(&ray, &lanes)?;
         }
 
-        /// The AVX2 node test gives the same mask and entry distances,
-        /// bit for bit, as the portable one, also for rays parallel to an
-        /// axis (NaN slab distances) and rays in a box's face plane.
+        /// Both node tests, portable and AVX2, meet every box the exact
+        /// `f64` slab test meets and no empty lane, with entry distances
+        /// within a few `f32` ulps of the distance and of `origin · inv`;
+        /// also for rays parallel to an axis (an axis that culls nothing)
+        /// and rays in a box's face plane.
         #[test]
-        fn avx2_node_test_equals_the_portable_one(
+        fn node_tests_keep_every_box_the_exact_test_meets(
             boxes in proptest::collection::vec(
                 ([coordinate(), coordinate(), coordinate()], [extent(), extent(), extent()]), 1..=WIDTH),
             origin in [coordinate(), coordinate(), coordinate()],
@@ -1380,39 +1630,41 @@ mod node_test_tests {
             let lanes = RayLanes::new(&ray);
             setups_agree(&ray, &lanes)?;
             let t = lanes.t_max(t_max);
-            let (mask, near) = lanes.entries(&n, t);
-            // Unused lanes are never met.
-            prop_assert_eq!(mask >> boxes.len(), 0);
-            // Every lane met by the exact f64 test is met by the f32 one.
+            // The offsets of the axes with a true reciprocal.
+            let offsets = (0..3)
+                .filter(|&k| lanes.inv[k].abs() < PARALLEL_INV)
+                .map(|k| lanes.near_offset[k].abs())
+                .filter(|c| c.is_finite())
+                .fold(0.0f32, f32::max);
             let exact = RayBoxTest::new(&ray);
-            for (k, (lo, ext)) in boxes.iter().enumerate() {
-                let b = Aabb {
-                    min: Vec3::new(lo[0] as f64, lo[1] as f64, lo[2] as f64),
-                    max: Vec3::new(
-                        (lo[0] + ext[0]) as f64,
-                        (lo[1] + ext[1]) as f64,
-                        (lo[2] + ext[2]) as f64,
-                    ),
-                };
-                if let Some(entry) = exact.entry(&b, t_max) {
-                    prop_assert!(mask & (1 << k) != 0, "lane {} culled", k);
-                    // Rounded to nearest in f32: a few ulps either way.
-                    prop_assert!(
-                        (near[k] as f64 - entry).abs() <= 1e-6 * entry.abs().max(1e-3),
-                        "entry {} against {}", near[k], entry
-                    );
-                }
-            }
-            #[cfg(target_arch = "x86_64")]
-            if std::arch::is_x86_feature_detected!("avx2") {
-                // SAFETY: the CPU has AVX2.
-                let (mask2, near2) = unsafe { lanes.entries_avx2(&n, t) };
-                prop_assert_eq!(mask, mask2);
-                for k in 0..WIDTH {
-                    if mask & (1 << k) != 0 {
-                        prop_assert_eq!(near[k].to_bits(), near2[k].to_bits());
+            let check = |(mask, near): (u32, [f32; WIDTH]), test: &str| -> Result<(), TestCaseError> {
+                // Unused lanes are never met.
+                prop_assert_eq!(mask >> boxes.len(), 0, "{}", test);
+                for (k, (lo, ext)) in boxes.iter().enumerate() {
+                    let b = Aabb {
+                        min: Vec3::new(lo[0] as f64, lo[1] as f64, lo[2] as f64),
+                        max: Vec3::new(
+                            (lo[0] + ext[0]) as f64,
+                            (lo[1] + ext[1]) as f64,
+                            (lo[2] + ext[2]) as f64,
+                        ),
+                    };
+                    if let Some(entry) = exact.entry(&b, t_max) {
+                        prop_assert!(mask & (1 << k) != 0, "{}: lane {} culled", test, k);
+                        let tolerance = 1e-6 * entry.abs() + 4e-7 * offsets as f64 + 1e-9;
+                        prop_assert!(
+                            (near[k] as f64 - entry).abs() <= tolerance,
+                            "{}: entry {} against {}", test, near[k], entry
+                        );
                     }
                 }
+                Ok(())
+            };
+            check(lanes.entries(&n, t), "portable")?;
+            #[cfg(target_arch = "x86_64")]
+            if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
+                // SAFETY: the CPU has AVX2 and FMA.
+                check(unsafe { RayLanes8::new(&ray).entries_avx2(&n, t) }, "AVX2")?;
             }
         }
     }

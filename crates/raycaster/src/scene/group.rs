@@ -92,7 +92,15 @@ impl Group {
     #[inline(always)]
     pub fn closest(&self, ray: &Ray) -> Option<(Member, Candidate)> {
         if let Some(only) = self.only_surface() {
-            return only.intersect_candidate(ray).map(|c| (0, c));
+            // The aggregates go straight to their walks: the generic
+            // dispatch is one large function, whose frame (kilobytes of
+            // stack for its inlined surfaces) every call would pay.
+            let candidate = match only {
+                Surface::Mesh(m) => m.intersect_candidate(ray),
+                Surface::Spheres(s) => s.intersect_candidate(ray),
+                s => s.intersect_candidate(ray),
+            };
+            return candidate.map(|c| (0, c));
         }
         self.closest_of_many(ray)
     }

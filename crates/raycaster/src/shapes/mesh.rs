@@ -29,6 +29,8 @@
 //! determinant) is never hit. Both walks give bit-identical results. The
 //! hit point's error bound is pbrt-v4's γ₇·Σ|bᵢ pᵢ|.
 
+#[cfg(target_arch = "x86_64")]
+use super::triangle_block::Sheared4;
 use super::triangle_block::{Sheared, TriangleBlock, LANES};
 use super::{Candidate, Shape};
 use crate::accel::Bvh;
@@ -39,7 +41,8 @@ use std::borrow::Cow;
 /// A triangle mesh ready to intersect (see the module docs).
 #[derive(Clone, Debug)]
 pub struct Mesh {
-    /// The triangles' vertices, in BVH leaf order, each leaf in whole blocks.
+    /// The triangles' vertices and the file's number of each (`u32::MAX`:
+    /// padding), in BVH leaf order, each leaf in whole blocks.
     blocks: Vec<TriangleBlock>,
     normals: Vec<[f32; 3]>,
     uvs: Vec<[f32; 2]>,
@@ -47,8 +50,6 @@ pub struct Mesh {
     /// Vertex indices of each slot of `blocks`, for the attributes; empty
     /// when there are none.
     triangles: Vec<[u32; 3]>,
-    /// The file's number of the triangle in each slot (`u32::MAX`: padding).
-    ids: Vec<u32>,
     /// Scene material of each slot; empty when the triangles share one.
     materials: Vec<u32>,
     /// Whether the mesh bounds a solid (see [`MeshParts::check_closed`]).
@@ -199,6 +200,7 @@ impl Mesh {
             let i = if i == u32::MAX { file[j - j % LANES] } else { i };
             let tri = triangles[i as usize].map(|k| positions[k as usize]);
             blocks[j / LANES].set(j % LANES, tri);
+            blocks[j / LANES].set_id(j % LANES, file[j]);
         }
         drop(positions);
         let has_attributes = !(normals.is_empty() && uvs.is_empty() && colors.is_empty());
@@ -224,7 +226,6 @@ impl Mesh {
             uvs,
             colors,
             triangles: stored,
-            ids: file,
             materials,
             closed,
             bvh,
@@ -233,7 +234,8 @@ impl Mesh {
 
     /// Number of triangles.
     pub fn triangle_count(&self) -> usize {
-        self.ids.iter().filter(|&&i| i != u32::MAX).count()
+        let ids = self.blocks.iter().flat_map(|b| (0..LANES).map(|lane| b.id(lane)));
+        ids.filter(|&i| i != u32::MAX).count()
     }
 
     /// Bytes held by the mesh and its BVH.
@@ -244,7 +246,6 @@ impl Mesh {
             + size_of_val(&self.uvs[..])
             + size_of_val(&self.colors[..])
             + size_of_val(&self.triangles[..])
-            + size_of_val(&self.ids[..])
             + size_of_val(&self.materials[..])
             + self.bvh.memory_bytes()
     }
@@ -278,7 +279,7 @@ impl Mesh {
                 while m != 0 {
                     let slot = b * LANES + m.trailing_zeros() as usize;
                     m &= m - 1;
-                    if self.ids[slot] == u32::MAX {
+                    if self.blocks[b].id(slot % LANES) == u32::MAX {
                         continue; // a padding repeat
                     }
                     through *= transmit(self.materials.get(slot).copied().unwrap_or(0));
@@ -312,7 +313,7 @@ impl Mesh {
 /// `$closest` and `$any` (methods of [`Sheared`]) and compiled once per kind
 /// of CPU.
 macro_rules! mesh_walks {
-    ($closest_walk:ident, $occluded_walk:ident, $walk:ident, $closest:ident, $any:ident $(, #[$attr:meta])*) => {
+    ($closest_walk:ident, $occluded_walk:ident, $walk:ident, $sheared:ty, $make:expr, $closest:ident, $any:ident $(, #[$attr:meta])*) => {
         $(#[$attr])*
         #[allow(unused_unsafe)]
         fn $closest_walk(mesh: &Mesh, ray: &Ray) -> Option<Candidate> {
@@ -321,7 +322,8 @@ macro_rules! mesh_walks {
             let mut best = None;
             // SAFETY: the AVX2 walk runs only where the CPU has AVX2.
             unsafe { mesh.bvh.$walk(&mut ray.clone(), false, |first, count: usize, r: &mut Ray| {
-                let sheared: &Sheared = sheared.get_or_insert_with(|| Sheared::new(ray));
+                // SAFETY: the AVX2 copy runs only where the CPU has AVX2.
+                let sheared: &$sheared = sheared.get_or_insert_with(|| unsafe { $make(ray) });
                 let blocks = Mesh::leaf_blocks(first, count);
                 let base = blocks.start * LANES;
                 // SAFETY: leaves name whole blocks (`Bvh::pad_leaves`); the
@@ -330,9 +332,11 @@ macro_rules! mesh_walks {
                     return false;
                 };
                 let slot = base + h.slot;
+                // SAFETY: the hit's block is one of the leaf's.
+                let block = unsafe { mesh.blocks.get_unchecked(slot / LANES) };
                 best = Some(Candidate {
                     t: h.t,
-                    primitive: mesh.ids[slot],
+                    primitive: block.id(slot % LANES),
                     slot: slot as u32,
                     barycentrics: [h.b1, h.b2],
                     member: 0,
@@ -348,7 +352,8 @@ macro_rules! mesh_walks {
             let mut sheared = None;
             // SAFETY: as in the closest-hit walk.
             unsafe { mesh.bvh.$walk(&mut ray.clone(), true, |first, count: usize, r: &mut Ray| {
-                let sheared: &Sheared = sheared.get_or_insert_with(|| Sheared::new(ray));
+                // SAFETY: the AVX2 copy runs only where the CPU has AVX2.
+                let sheared: &$sheared = sheared.get_or_insert_with(|| unsafe { $make(ray) });
                 sheared.$any(mesh.blocks.get_unchecked(Mesh::leaf_blocks(first, count)), r)
             }) }
         }
@@ -365,11 +370,22 @@ mod dispatch {
         closest_portable,
         occluded_portable,
         walk,
+        Sheared,
+        Sheared::new,
         closest_portable,
         any_portable
     );
     #[cfg(target_arch = "x86_64")]
-    mesh_walks!(closest_avx2, occluded_avx2, walk_avx2, closest_avx2, any_avx2, #[target_feature(enable = "avx2,fma,bmi1,popcnt")]);
+    mesh_walks!(
+        closest_avx2,
+        occluded_avx2,
+        walk_avx2,
+        Sheared4,
+        |ray| Sheared4::new(&Sheared::new(ray)),
+        closest_avx2,
+        any_avx2,
+        #[target_feature(enable = "avx2,fma,bmi1,popcnt")]
+    );
 
     #[cfg(target_arch = "x86_64")]
     use crate::accel::bvh::has_avx2_fma;

@@ -24,11 +24,17 @@ use crate::math::Vec3;
 /// Triangles per block.
 pub const LANES: usize = 4;
 
-/// Four triangles: `v[vertex][axis][lane]`.
+/// Four triangles: `v[vertex][axis][lane]`, and each lane's primitive id
+/// (`u32::MAX` for a padding lane). The ids sit with the vertices so that
+/// a hit reads its id from the lines the test has just loaded, not from
+/// an array of its own (a cache miss per hit on large meshes). 160 bytes
+/// aligned to 32: every block spans exactly three cache lines (aligned to
+/// 16, one in two would span four).
 #[derive(Clone, Copy, Debug, Default)]
-#[repr(C, align(16))]
+#[repr(C, align(32))]
 pub struct TriangleBlock {
     v: [[[f32; LANES]; 3]; 3],
+    ids: [u32; LANES],
 }
 
 impl TriangleBlock {
@@ -39,6 +45,17 @@ impl TriangleBlock {
                 row[lane] = x;
             }
         }
+    }
+
+    /// Sets lane `lane`'s primitive id.
+    pub fn set_id(&mut self, lane: usize, id: u32) {
+        self.ids[lane] = id;
+    }
+
+    /// Lane `lane`'s primitive id (`u32::MAX` for padding).
+    #[inline]
+    pub fn id(&self, lane: usize) -> u32 {
+        self.ids[lane]
     }
 
     /// The vertices of lane `lane`.
@@ -123,16 +140,21 @@ macro_rules! closest_in {
 macro_rules! hit4_avx2 {
     ($s:expr, $block:expr, $ray:expr) => {{
         use std::arch::x86_64::*;
-        let [kx, ky, kz] = $s.k;
-        let [ox, oy, oz] = $s.origin_k.map(|o| _mm256_set1_pd(o));
-        let (sx, sy) = (_mm256_set1_pd($s.shear.x), _mm256_set1_pd($s.shear.y));
-        // SAFETY: each row is four readable f32s; unaligned loads.
-        let load = |row: &[f32; LANES]| _mm256_cvtps_pd(unsafe { _mm_loadu_ps(row.as_ptr()) });
+        let s: &Sheared4 = $s;
+        let [rx, ry, rz] = s.rows;
+        let [ox, oy, oz] = s.origin;
+        let [sx, sy, _] = s.shear;
+        // Row `off` (a byte offset below 48) of vertex `v`, widened to f64.
+        // SAFETY: `rows` are the byte offsets of the three rows of four
+        // f32s; unaligned loads.
+        let load = |v: &[[f32; LANES]; 3], off: usize| {
+            _mm256_cvtps_pd(unsafe { _mm_loadu_ps(v.as_ptr().cast::<u8>().add(off).cast::<f32>()) })
+        };
         // Vertex i translated, permuted and sheared, as in `transform`.
         let vertex = |v: &[[f32; LANES]; 3]| {
-            let z = _mm256_sub_pd(load(&v[kz]), oz);
-            let x = _mm256_add_pd(_mm256_sub_pd(load(&v[kx]), ox), _mm256_mul_pd(sx, z));
-            let y = _mm256_add_pd(_mm256_sub_pd(load(&v[ky]), oy), _mm256_mul_pd(sy, z));
+            let z = _mm256_sub_pd(load(v, rz), oz);
+            let x = _mm256_add_pd(_mm256_sub_pd(load(v, rx), ox), _mm256_mul_pd(sx, z));
+            let y = _mm256_add_pd(_mm256_sub_pd(load(v, ry), oy), _mm256_mul_pd(sy, z));
             (x, y, z)
         };
         let (x0, y0, z0) = vertex(&$block.v[0]);
@@ -157,7 +179,7 @@ macro_rules! hit4_avx2 {
                     _mm256_add_pd(_mm256_mul_pd(e0, z0), _mm256_mul_pd(e1, z1)),
                     _mm256_mul_pd(e2, z2),
                 ),
-                _mm256_set1_pd($s.shear.z),
+                s.shear[2],
             );
             let (t_min, t_max) = (_mm256_set1_pd($ray.t_min), _mm256_set1_pd($ray.t_max));
             let (lo, hi) = (_mm256_mul_pd(t_min, det), _mm256_mul_pd(t_max, det));
@@ -198,19 +220,23 @@ pub struct Sheared {
     origin_k: [f64; 3],
 }
 
+/// The axis orders `[kx, ky, kz]` for each `kz`: the cyclic successors,
+/// so that the permutation keeps the winding.
+const AXES: [[usize; 3]; 3] = [[1, 2, 0], [2, 0, 1], [0, 1, 2]];
+
 impl Sheared {
     #[inline]
     pub fn new(ray: &Ray) -> Self {
-        let d = ray.dir;
-        let kz = d.abs().max_position();
-        let kx = (kz + 1) % 3;
-        let ky = (kx + 1) % 3;
-        let dz = d[kz];
-        let o = ray.origin;
+        let (d, o) = (ray.dir.to_array(), ray.origin.to_array());
+        // The first largest |d| (as `max_position`), without branches.
+        let a = ray.dir.abs();
+        let kz = if a.z > a.x.max(a.y) { 2 } else { usize::from(a.y > a.x) };
+        let k = AXES[kz];
+        let dz = d[k[2]];
         Self {
-            k: [kx, ky, kz],
-            shear: Vec3::new(-d[kx] / dz, -d[ky] / dz, 1.0 / dz),
-            origin_k: [o[kx], o[ky], o[kz]],
+            k,
+            shear: Vec3::new(-d[k[0]] / dz, -d[k[1]] / dz, 1.0 / dz),
+            origin_k: k.map(|i| o[i]),
         }
     }
 
@@ -266,33 +292,10 @@ impl Sheared {
         closest_in!(blocks, ray, |block| self.hit4_portable(block, ray))
     }
 
-    /// [`Self::closest_portable`] with the AVX2 block test; callable only
-    /// where the CPU has AVX2 and FMA.
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2,fma")]
-    #[inline]
-    pub fn closest_avx2(&self, blocks: &[TriangleBlock], ray: &mut Ray) -> Option<LaneHit> {
-        closest_in!(blocks, ray, |block| hit4_avx2!(self, block, ray))
-    }
-
     /// Whether the ray meets any triangle of `blocks` (portable path).
     #[inline(always)]
     pub fn any_portable(&self, blocks: &[TriangleBlock], ray: &Ray) -> bool {
         blocks.iter().any(|b| self.hit4_portable(b, ray).mask != 0)
-    }
-
-    /// [`Self::any_portable`] with the AVX2 block test; callable only
-    /// where the CPU has AVX2 and FMA.
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2,fma")]
-    #[inline]
-    pub fn any_avx2(&self, blocks: &[TriangleBlock], ray: &Ray) -> bool {
-        for b in blocks {
-            if hit4_avx2!(self, b, ray).mask != 0 {
-                return true;
-            }
-        }
-        false
     }
 
     /// [`Self::hit`] for the four triangles of `block`, one after another
@@ -308,13 +311,61 @@ impl Sheared {
         }
         hits
     }
+}
 
-    /// [`Self::hit`] for the four triangles of `block` at once, in one AVX
-    /// register per quantity: the same operations in the same order, so
-    /// each lane's result is bit for bit the one-triangle test's.
+/// [`Sheared`] for the AVX2 block test: the rows' byte offsets within a
+/// vertex (`k` times 16) and each term broadcast to four `f64` lanes,
+/// once per ray.
+#[cfg(target_arch = "x86_64")]
+#[derive(Clone, Copy)]
+pub struct Sheared4 {
+    rows: [usize; 3],
+    origin: [std::arch::x86_64::__m256d; 3],
+    shear: [std::arch::x86_64::__m256d; 3],
+}
+
+#[cfg(target_arch = "x86_64")]
+impl Sheared4 {
+    /// Callable only where the CPU has AVX2.
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    pub fn new(s: &Sheared) -> Self {
+        use std::arch::x86_64::*;
+        let row = std::mem::size_of::<[f32; LANES]>();
+        Self {
+            rows: s.k.map(|k| k * row),
+            origin: s.origin_k.map(|o| _mm256_set1_pd(o)),
+            shear: [s.shear.x, s.shear.y, s.shear.z].map(|x| _mm256_set1_pd(x)),
+        }
+    }
+
+    /// [`Sheared::closest_portable`] with the AVX2 block test; callable
+    /// only where the CPU has AVX2 and FMA.
+    #[target_feature(enable = "avx2,fma")]
+    #[inline]
+    pub fn closest_avx2(&self, blocks: &[TriangleBlock], ray: &mut Ray) -> Option<LaneHit> {
+        closest_in!(blocks, ray, |block| hit4_avx2!(self, block, ray))
+    }
+
+    /// [`Sheared::any_portable`] with the AVX2 block test; callable only
+    /// where the CPU has AVX2 and FMA.
+    #[target_feature(enable = "avx2,fma")]
+    #[inline]
+    pub fn any_avx2(&self, blocks: &[TriangleBlock], ray: &Ray) -> bool {
+        for b in blocks {
+            if hit4_avx2!(self, b, ray).mask != 0 {
+                return true;
+            }
+        }
+        false
+    }
+
+    /// [`Sheared::hit`] for the four triangles of `block` at once, in one
+    /// AVX register per quantity: the same operations in the same order,
+    /// so each lane's result is bit for bit the one-triangle test's.
     ///
     /// Callable only where the CPU has AVX2 and FMA.
-    #[cfg(all(test, target_arch = "x86_64"))]
+    #[cfg(test)]
     #[target_feature(enable = "avx2,fma")]
     pub fn hit4_avx2(&self, block: &TriangleBlock, ray: &Ray) -> BlockHits {
         hit4_avx2!(self, block, ray)
@@ -331,7 +382,7 @@ mod tests {
         #[cfg(target_arch = "x86_64")]
         if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
             // SAFETY: just checked.
-            return unsafe { s.hit4_avx2(block, ray) };
+            return unsafe { Sheared4::new(s).hit4_avx2(block, ray) };
         }
         s.hit4_portable(block, ray)
     }
