@@ -21,8 +21,10 @@ pub struct Camera {
     pub up: Vec3,
     half_width: f64,
     half_height: f64,
-    width: f64,
-    height: f64,
+    /// `2 / width` and `2 / height`: a pixel's ray multiplies by them
+    /// rather than divide (divisions are a primary ray's scarcest unit).
+    x_scale: f64,
+    y_scale: f64,
 }
 
 /// Why a camera cannot be built.
@@ -67,8 +69,8 @@ impl Camera {
             up: true_up,
             half_width: aspect * h,
             half_height: h,
-            width: width as f64,
-            height: height as f64,
+            x_scale: 2.0 / width as f64,
+            y_scale: 2.0 / height as f64,
         })
     }
 
@@ -76,8 +78,8 @@ impl Camera {
     /// (x + 0.5, y + 0.5) is the centre of pixel (x, y).
     #[inline]
     pub fn ray(&self, px: f64, py: f64) -> Ray {
-        let u = (2.0 * px / self.width - 1.0) * self.half_width;
-        let v = (1.0 - 2.0 * py / self.height) * self.half_height;
+        let u = (px * self.x_scale - 1.0) * self.half_width;
+        let v = (1.0 - py * self.y_scale) * self.half_height;
         let dir = (self.forward + u * self.right + v * self.up).normalize();
         Ray::new(self.eye, dir)
     }

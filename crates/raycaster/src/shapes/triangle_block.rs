@@ -232,10 +232,12 @@ impl Sheared {
         let a = ray.dir.abs();
         let kz = if a.z > a.x.max(a.y) { 2 } else { usize::from(a.y > a.x) };
         let k = AXES[kz];
-        let dz = d[k[2]];
+        // One division: the shear multiplies by 1 / dz (the same shear for
+        // every triangle of the ray, which is all watertightness needs).
+        let inv = 1.0 / d[k[2]];
         Self {
             k,
-            shear: Vec3::new(-d[k[0]] / dz, -d[k[1]] / dz, 1.0 / dz),
+            shear: Vec3::new(-d[k[0]] * inv, -d[k[1]] * inv, inv),
             origin_k: k.map(|i| o[i]),
         }
     }
