@@ -661,8 +661,8 @@ fn plane_row(n: &Node8, off: usize) -> *const f32 {
 /// subnormal (a component beyond 10³⁷) gets `inv = 0` and offsets ±∞:
 /// near −∞, far +∞, so that axis culls nothing.
 ///
-/// Kept as scalars: each node test broadcasts them (the compiler hoists
-/// that out of the walk's loop).
+/// Kept as scalars: the portable test's form. The AVX2 walk uses
+/// `RayLanes8`, the same terms broadcast once per ray.
 struct RayLanes {
     /// Byte offsets, within a node, of each axis's near and far plane row
     /// (an offset rather than an index: the node test adds it to the
@@ -767,9 +767,9 @@ impl RayLanes {
                 continue;
             };
             let o = ray.origin[axis];
-            let negative = inv.is_sign_negative();
-            s.near_plane[axis] = (2 * axis + usize::from(negative)) * ROW;
-            s.far_plane[axis] = (2 * axis + 1 - usize::from(negative)) * ROW;
+            let negative = usize::from(inv.is_sign_negative()) << axis;
+            s.near_plane[axis] = plane_offset(negative, axis, true);
+            s.far_plane[axis] = plane_offset(negative, axis, false);
             s.inv[axis] = inv;
             s.near_offset[axis] = f32_up(offset_past(o, inv, guard, true));
             s.far_offset[axis] = f32_down(offset_past(o, inv, guard, false));
