@@ -341,7 +341,7 @@ fn shadows_through_a_mesh_use_each_triangles_material() {
          [[objects]]\ntype = \"mesh\"\nfile = \"{}\"\n",
         cube_obj()
     ));
-    let mut cache = u32::MAX;
+    let mut cache = raycaster::scene::Blocker::NONE;
     let through_caps = Ray::segment(Vec3::new(0.4, 0.6, 3.0), -Vec3::Z, 6.0);
     assert!((scene.transmittance(&through_caps, &mut cache) - 0.5625).abs() < 1e-12);
     let through_sides = Ray::segment(Vec3::new(-2.0, 0.6, 0.4), Vec3::X, 6.0);

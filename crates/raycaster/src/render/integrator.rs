@@ -36,7 +36,7 @@
 
 use crate::geometry::{Hit, Ray};
 use crate::math::{Color, Vec3};
-use crate::scene::Scene;
+use crate::scene::{Blocker, Scene};
 use crate::shading::phong;
 
 /// Branches whose weight falls below this are not traced: 1/512 of one
@@ -84,7 +84,7 @@ impl RayCounts {
 pub struct TraceContext {
     /// Rays cast so far.
     pub counts: RayCounts,
-    shadow_cache: Vec<u32>,
+    shadow_cache: Vec<Blocker>,
     rays_left: u32,
 }
 
@@ -93,7 +93,7 @@ impl TraceContext {
     pub fn new(scene: &Scene) -> Self {
         Self {
             counts: RayCounts::default(),
-            shadow_cache: vec![u32::MAX; scene.lights.len()],
+            shadow_cache: vec![Blocker::NONE; scene.lights.len()],
             rays_left: MAX_SECONDARY_RAYS,
         }
     }
@@ -379,7 +379,7 @@ fn shade(scene: &Scene, ray: &Ray, hit: &Hit, material: u32, path: PathState, ct
 /// Fraction of the light arriving along `l` from distance `dist`: 0 behind
 /// an opaque surface, the product of `transmit` over the transparent
 /// interfaces crossed.
-fn light_visibility(scene: &Scene, hit: &Hit, l: Vec3, dist: f64, last_blocker: &mut u32) -> f64 {
+fn light_visibility(scene: &Scene, hit: &Hit, l: Vec3, dist: f64, last_blocker: &mut Blocker) -> f64 {
     let origin = hit.spawn_origin(l);
     // Shorten the segment by the offset so it never reaches past the light.
     let t_max = dist - (origin - hit.point).length();

@@ -7,11 +7,17 @@ use crate::accel::bvh::LeafCost;
 use crate::accel::Bvh;
 use crate::geometry::{Aabb, Hit, Ray};
 use crate::shading::Material;
-use crate::shapes::{Candidate, Shape, Surface};
+use crate::shapes::{Candidate, QuadricSet, Shape, Surface};
+use std::collections::BTreeMap;
+use std::sync::Arc;
 
 /// Groups of at most this many bounded surfaces test each in turn rather
 /// than walk their BVH (see [`Group::is_few`]).
 const FEW_SURFACES: usize = 3;
+
+/// Groups with at least this many plain quadrics of one material hold
+/// them as one [`QuadricSet`] (tested four at a time).
+const QUADRIC_SET_MIN: usize = 8;
 
 /// Surfaces with their BVH (bounded ones) or tested by every ray (planes).
 #[derive(Debug, Default)]
@@ -29,6 +35,33 @@ pub struct Group {
     primitive_count: u32,
 }
 
+/// What blocked the last shadow ray towards a light: a bounded surface
+/// and, in a [`QuadricSet`], its member's slot (`u32::MAX`: none), tried
+/// first for the next (see [`Group::occluded_cached`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Blocker {
+    surface: u32,
+    member: u32,
+}
+
+impl Blocker {
+    /// Nothing blocked yet.
+    pub const NONE: Blocker = Blocker {
+        surface: u32::MAX,
+        member: u32::MAX,
+    };
+}
+
+/// Whether `s` lies along `ray`; a quadric set tries `member` first and
+/// notes there the member that blocked.
+#[inline]
+fn occluded_noting(s: &Surface, ray: &Ray, member: &mut u32) -> bool {
+    match s {
+        Surface::Quadrics(set) => set.occluded_hinted(ray, member),
+        s => s.occluded(ray),
+    }
+}
+
 /// Which surface of a group a candidate belongs to: an index into the
 /// bounded surfaces, or `u32::MAX - i` for unbounded surface `i`.
 pub type Member = u32;
@@ -37,6 +70,7 @@ impl Group {
     /// Builds the BVH over the bounded surfaces (in the current rayon pool)
     /// and keeps them in its order.
     pub fn new(bounded: Vec<(Surface, SurfaceTag)>, unbounded: Vec<(Surface, SurfaceTag)>) -> Group {
+        let bounded = gather_quadrics(bounded);
         // The SAH charges each leaf the group's mean test cost: one number
         // for the whole tree, so scenes of one kind of surface get the tree
         // their kind calls for (spheres and polygons: the plain SAH).
@@ -98,6 +132,7 @@ impl Group {
             let candidate = match only {
                 Surface::Mesh(m) => m.intersect_candidate(ray),
                 Surface::Spheres(s) => s.intersect_candidate(ray),
+                Surface::Quadrics(s) => s.intersect_candidate(ray),
                 s => s.intersect_candidate(ray),
             };
             return candidate.map(|c| (0, c));
@@ -208,6 +243,13 @@ impl Group {
                 h.closed = mesh.closed();
                 (h, mesh.material(candidate).unwrap_or(tag.material))
             }
+            Surface::Quadrics(set) => {
+                // Each member keeps its own numbers.
+                let mut h = set.hit_from(ray, candidate)?;
+                h.closed = false;
+                (h.object, h.primitive) = set.ids_of(candidate);
+                return Some((h, tag.material));
+            }
             _ => {
                 let mut h = surface.hit_from(ray, candidate)?;
                 h.closed = surface.is_closed();
@@ -247,14 +289,14 @@ impl Group {
     /// neighbouring pixels are usually shadowed by the same object
     /// (Haines and Greenberg's light buffer idea in its simplest form).
     #[inline]
-    pub fn occluded_cached(&self, ray: &Ray, last: &mut u32) -> bool {
+    pub fn occluded_cached(&self, ray: &Ray, last: &mut Blocker) -> bool {
         let surfaces = &self.surfaces;
         // The cached surface, once it has missed, is not tested again in
         // the walk: a miss costs no more than the walk would anyway (a
         // dear surface, e.g. an implicit one, is not tested twice).
-        let tried = *last as usize;
+        let tried = last.surface as usize;
         if let Some(s) = surfaces.get(tried) {
-            if s.occluded(ray) {
+            if occluded_noting(s, ray, &mut last.member) {
                 return true;
             }
         }
@@ -266,9 +308,13 @@ impl Group {
             if i == tried {
                 return false;
             }
-            let hit = surfaces[i].occluded(r);
+            let mut member = u32::MAX;
+            let hit = occluded_noting(&surfaces[i], r, &mut member);
             if hit && worth_caching(&surfaces[i]) {
-                *last = i as u32;
+                *last = Blocker {
+                    surface: i as u32,
+                    member,
+                };
             }
             hit
         })
@@ -283,7 +329,7 @@ impl Group {
     /// `last` is the opaque surface that blocked the previous such ray
     /// (tried first, and updated here), as in [`Group::occluded_cached`].
     #[inline]
-    pub fn transmittance(&self, ray: &Ray, materials: &[Material], fallback: u32, last: &mut u32) -> f64 {
+    pub fn transmittance(&self, ray: &Ray, materials: &[Material], fallback: u32, last: &mut Blocker) -> f64 {
         let (surfaces, tags) = (&self.surfaces, &self.tags);
         let transmit = |m: u32| {
             let m = if m == 0 { fallback } else { m };
@@ -291,9 +337,9 @@ impl Group {
         };
         // As in `occluded_cached`, a cached blocker that missed is not
         // tested again (it is opaque, so it changes nothing it misses).
-        let tried = *last as usize;
+        let tried = last.surface as usize;
         if let Some(s) = surfaces.get(tried) {
-            if s.occluded(ray) {
+            if occluded_noting(s, ray, &mut last.member) {
                 return 0.0;
             }
         }
@@ -330,11 +376,15 @@ impl Group {
             }
             let t = transmit(tags[i].material);
             if t == 0.0 {
-                let blocks = surfaces[i].occluded(r);
+                let mut member = u32::MAX;
+                let blocks = occluded_noting(&surfaces[i], r, &mut member);
                 if blocks && worth_caching(&surfaces[i]) {
                     // Only opaque surfaces are remembered: a cached
                     // transparent one would wrongly block the next ray.
-                    *last = i as u32;
+                    *last = Blocker {
+                        surface: i as u32,
+                        member,
+                    };
                 }
                 return blocks;
             }
@@ -385,10 +435,48 @@ impl Group {
 
 /// Whether a surface that blocked a shadow ray is worth trying first for
 /// the next: not a sphere set, whose test is a walk of its own BVH that a
-/// ray it misses would then repeat (its blocker was one of its spheres).
+/// ray it misses would then repeat (its blocker was one of its spheres). A
+/// quadric set is, since it tries its blocking member first.
 #[inline]
 fn worth_caching(s: &Surface) -> bool {
     !matches!(s, Surface::Spheres(_))
+}
+
+/// `bounded` with the plain quadrics of each material that has at least
+/// [`QUADRIC_SET_MIN`] of them gathered into one [`QuadricSet`], which
+/// keeps each member's object and primitive numbers. The closest hit is
+/// the same either way (up to exact ties in t).
+fn gather_quadrics(bounded: Vec<(Surface, SurfaceTag)>) -> Vec<(Surface, SurfaceTag)> {
+    let mut per_material: BTreeMap<u32, usize> = BTreeMap::new();
+    for (s, tag) in &bounded {
+        if matches!(s, Surface::Quadric(_)) {
+            *per_material.entry(tag.material).or_default() += 1;
+        }
+    }
+    if per_material.values().all(|&n| n < QUADRIC_SET_MIN) {
+        return bounded;
+    }
+    let mut out = Vec::with_capacity(bounded.len());
+    let mut sets: BTreeMap<u32, Vec<_>> = BTreeMap::new();
+    for (s, tag) in bounded {
+        match s {
+            Surface::Quadric(q) if per_material[&tag.material] >= QUADRIC_SET_MIN => {
+                sets.entry(tag.material).or_default().push((*q, tag.ids(0)));
+            }
+            s => out.push((s, tag)),
+        }
+    }
+    for (material, members) in sets {
+        let set = QuadricSet::new(members).expect("a set has members");
+        let tag = SurfaceTag {
+            object: 0,
+            primitive: 0,
+            material,
+            objects_per_primitive: false,
+        };
+        out.push((Surface::Quadrics(Arc::new(set)), tag));
+    }
+    out
 }
 
 /// A member's material, or the enclosing instance's when it has none.

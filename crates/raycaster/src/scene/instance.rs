@@ -68,7 +68,7 @@ impl Instance {
         let r = ray_to_object(&self.transform, ray);
         // No blocker cache inside a definition: one shared cache would be
         // raced over by all instances and threads.
-        let mut no_cache = u32::MAX;
+        let mut no_cache = super::Blocker::NONE;
         self.group.transmittance(&r, materials, fallback, &mut no_cache)
     }
 }

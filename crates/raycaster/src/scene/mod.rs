@@ -10,7 +10,7 @@ pub mod mesh_build;
 
 pub use build::BuildError;
 pub use description::SceneDescription;
-pub use group::Group;
+pub use group::{Blocker, Group};
 pub use instance::Instance;
 
 use crate::camera::Camera;
@@ -125,14 +125,14 @@ impl Scene {
     /// Like [`Scene::occluded`], trying first the surface that blocked the
     /// previous shadow ray towards the same light (`last`, updated here).
     #[inline]
-    pub fn occluded_cached(&self, ray: &Ray, last: &mut u32) -> bool {
+    pub fn occluded_cached(&self, ray: &Ray, last: &mut Blocker) -> bool {
         self.geometry.occluded_cached(ray, last)
     }
 
     /// Fraction of light that passes along the segment `ray` (see
     /// [`Group::transmittance`]); `last` caches the previous opaque blocker.
     #[inline]
-    pub fn transmittance(&self, ray: &Ray, last: &mut u32) -> f64 {
+    pub fn transmittance(&self, ray: &Ray, last: &mut Blocker) -> f64 {
         self.geometry.transmittance(ray, &self.materials, 0, last)
     }
 

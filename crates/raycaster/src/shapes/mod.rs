@@ -15,6 +15,9 @@ pub mod mesh;
 pub mod plane;
 pub mod polygon;
 pub mod quadric;
+#[cfg(target_arch = "x86_64")]
+mod quadric_lanes;
+pub mod quadric_set;
 pub mod sphere;
 #[cfg(target_arch = "x86_64")]
 mod sphere_lanes;
@@ -34,6 +37,7 @@ pub use mesh::{Mesh, MeshError, MeshParts};
 pub use plane::Plane;
 pub use polygon::Polygon;
 pub use quadric::Quadric;
+pub use quadric_set::QuadricSet;
 pub use sphere::Sphere;
 pub use sphere_set::{SphereSet, SphereStore};
 pub use superquadric::Superquadric;
@@ -198,6 +202,8 @@ pub enum Surface {
     Patches(Arc<BezierPatches>),
     /// See [`Quadric`].
     Quadric(Box<Quadric>),
+    /// See [`QuadricSet`] (shared, as a mesh).
+    Quadrics(Arc<QuadricSet>),
     /// See [`Torus`].
     Torus(Torus),
 }
@@ -218,7 +224,11 @@ impl Surface {
             Surface::Superquadric(_) => 20.0,
             Surface::Implicit(_) => 50.0,
             // A BVH walk of their own.
-            Surface::Mesh(_) | Surface::Spheres(_) | Surface::Patches(_) | Surface::Instance(_) => 3.0,
+            Surface::Mesh(_)
+            | Surface::Spheres(_)
+            | Surface::Quadrics(_)
+            | Surface::Patches(_)
+            | Surface::Instance(_) => 3.0,
             Surface::Transformed(t) => t.inner.test_cost() + 0.5,
         }
     }
@@ -243,6 +253,7 @@ impl Shape for Surface {
             Surface::Superquadric(s) => s.intersect(ray),
             Surface::Patches(s) => s.intersect(ray),
             Surface::Quadric(s) => s.intersect(ray),
+            Surface::Quadrics(s) => s.intersect(ray),
             Surface::Torus(s) => s.intersect(ray),
         }
     }
@@ -265,6 +276,7 @@ impl Shape for Surface {
             Surface::Superquadric(s) => s.intersect_t(ray),
             Surface::Patches(s) => s.intersect_t(ray),
             Surface::Quadric(s) => s.intersect_t(ray),
+            Surface::Quadrics(s) => s.intersect_t(ray),
             Surface::Torus(s) => s.intersect_t(ray),
         }
     }
@@ -287,6 +299,7 @@ impl Shape for Surface {
             Surface::Superquadric(s) => s.occluded(ray),
             Surface::Patches(s) => s.occluded(ray),
             Surface::Quadric(s) => s.occluded(ray),
+            Surface::Quadrics(s) => s.occluded(ray),
             Surface::Torus(s) => s.occluded(ray),
         }
     }
@@ -303,6 +316,7 @@ impl Shape for Surface {
             Surface::Superquadric(s) => return s.intersect_candidate(ray),
             Surface::Patches(s) => return s.intersect_candidate(ray),
             Surface::Quadric(s) => return s.intersect_candidate(ray),
+            Surface::Quadrics(s) => return s.intersect_candidate(ray),
             Surface::Torus(s) => return s.intersect_candidate(ray),
             Surface::Sphere(s) => s.intersect_t(ray),
             Surface::Plane(s) => s.intersect_t(ray),
@@ -326,6 +340,7 @@ impl Shape for Surface {
             Surface::Superquadric(s) => s.hit_from(ray, candidate),
             Surface::Patches(s) => s.hit_from(ray, candidate),
             Surface::Quadric(s) => s.hit_from(ray, candidate),
+            Surface::Quadrics(s) => s.hit_from(ray, candidate),
             Surface::Torus(s) => s.hit_from(ray, candidate),
             Surface::Polygon(s) => s.hit_from(ray, candidate),
             _ => self.intersect(ray),
@@ -350,6 +365,7 @@ impl Shape for Surface {
             Surface::Superquadric(s) => s.crossings(ray),
             Surface::Patches(s) => s.crossings(ray),
             Surface::Quadric(s) => s.crossings(ray),
+            Surface::Quadrics(s) => s.crossings(ray),
             Surface::Torus(s) => s.crossings(ray),
         }
     }
@@ -366,6 +382,7 @@ impl Shape for Surface {
             Surface::Superquadric(s) => s.is_closed(),
             Surface::Patches(s) => s.is_closed(),
             Surface::Quadric(s) => s.is_closed(),
+            Surface::Quadrics(s) => s.is_closed(),
             Surface::Torus(s) => s.is_closed(),
             Surface::Plane(_) | Surface::Triangle(_) | Surface::Polygon(_) => false,
         }
@@ -388,6 +405,7 @@ impl Shape for Surface {
             Surface::Superquadric(s) => s.bounds(),
             Surface::Patches(s) => s.bounds(),
             Surface::Quadric(s) => s.bounds(),
+            Surface::Quadrics(s) => s.bounds(),
             Surface::Torus(s) => s.bounds(),
         }
     }

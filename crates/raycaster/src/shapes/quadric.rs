@@ -119,6 +119,13 @@ impl Quadric {
         }
     }
 
+    /// What a [`super::QuadricSet`]'s lanes read: the coefficients about
+    /// the centre, the centre, and the box rays are clipped to.
+    #[inline]
+    pub(super) fn parts(&self) -> (&[f64; 10], Vec3, &Aabb) {
+        (&self.local, self.center, &self.bounds)
+    }
+
     /// The nearest root in the ray's interval inside the box: `(t, u,
     /// local origin, a)`, with the hit at `origin + u·dir` relative to the
     /// centre. Where the CPU has FMA the same code is compiled for it, so
