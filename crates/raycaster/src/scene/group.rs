@@ -287,7 +287,9 @@ impl Group {
     /// Like [`Group::occluded`], trying first the surface that blocked the
     /// previous shadow ray towards the same light (`last`, updated here):
     /// neighbouring pixels are usually shadowed by the same object
-    /// (Haines and Greenberg's light buffer idea in its simplest form).
+    /// (Haines and Greenberg's light buffer idea in its simplest form). A
+    /// ray that nothing blocks clears it: the next is then most likely lit
+    /// too, and would pay a test of the old blocker for nothing.
     #[inline]
     pub fn occluded_cached(&self, ray: &Ray, last: &mut Blocker) -> bool {
         let surfaces = &self.surfaces;
@@ -304,7 +306,7 @@ impl Group {
             return true;
         }
         let mut r = *ray;
-        self.bvh.traverse(&mut r, true, |i, r| {
+        let blocked = self.bvh.traverse(&mut r, true, |i, r| {
             if i == tried {
                 return false;
             }
@@ -317,7 +319,11 @@ impl Group {
                 };
             }
             hit
-        })
+        });
+        if !blocked {
+            *last = Blocker::NONE;
+        }
+        blocked
     }
 
     /// Fraction of light that passes along the segment `ray`: 0 when an
@@ -394,6 +400,8 @@ impl Group {
         if blocked {
             0.0
         } else {
+            // As in `occluded_cached`: a ray no opaque surface blocks clears it.
+            *last = Blocker::NONE;
             through
         }
     }
