@@ -310,12 +310,14 @@ impl Group {
             if i == tried {
                 return false;
             }
-            let mut member = u32::MAX;
-            let hit = occluded_noting(&surfaces[i], r, &mut member);
+            let hit = surfaces[i].occluded(r);
             if hit && worth_caching(&surfaces[i]) {
+                // A set's blocking member is noted by the next ray's
+                // first test (`occluded_noting`), not here: the walk's
+                // tests stay the plain ones.
                 *last = Blocker {
                     surface: i as u32,
-                    member,
+                    member: u32::MAX,
                 };
             }
             hit
@@ -382,14 +384,13 @@ impl Group {
             }
             let t = transmit(tags[i].material);
             if t == 0.0 {
-                let mut member = u32::MAX;
-                let blocks = occluded_noting(&surfaces[i], r, &mut member);
+                let blocks = surfaces[i].occluded(r);
                 if blocks && worth_caching(&surfaces[i]) {
                     // Only opaque surfaces are remembered: a cached
                     // transparent one would wrongly block the next ray.
                     *last = Blocker {
                         surface: i as u32,
-                        member,
+                        member: u32::MAX,
                     };
                 }
                 return blocks;
