@@ -164,6 +164,22 @@ pub fn quartic_roots_in(c: [f64; 5], lo: f64, hi: f64) -> ([f64; 4], usize) {
 /// knots, their signs and every solve are those of [`quartic_roots_in`],
 /// so the root is the same, bit for bit.
 pub fn first_quartic_root_in(c: [f64; 5], lo: f64, hi: f64, accept: impl Fn(f64) -> bool) -> Option<f64> {
+    quartic_root_search(c, lo, hi, accept, false)
+}
+
+/// Whether [`first_quartic_root_in`] would find a root, for an `accept`
+/// that holds on an interval (a ray's `(t_min, t_max)`): the same answer,
+/// but a monotone piece with a sign change whose two ends are both
+/// accepted answers at once, without polishing its root (which lies
+/// between them, so would be accepted too). What a shadow ray needs.
+pub fn any_quartic_root_in(c: [f64; 5], lo: f64, hi: f64, accept: impl Fn(f64) -> bool) -> bool {
+    quartic_root_search(c, lo, hi, accept, true).is_some()
+}
+
+/// [`first_quartic_root_in`]; with `any`, see [`any_quartic_root_in`]
+/// (the value returned is then only some point of the piece).
+#[inline(always)]
+fn quartic_root_search(c: [f64; 5], lo: f64, hi: f64, accept: impl Fn(f64) -> bool, any: bool) -> Option<f64> {
     if lo.is_nan() || hi.is_nan() || lo > hi || (lo == 0.0 && clear_of_zero_from_0(&c, hi)) {
         return None;
     }
@@ -179,6 +195,7 @@ pub fn first_quartic_root_in(c: [f64; 5], lo: f64, hi: f64, accept: impl Fn(f64)
         last: (lo, sign, value),
         found: None,
         accept,
+        any,
     };
     // The derivative's roots strictly inside and distinct (a double root
     // comes twice) are the quartic's knots, as in `quartic_critical_points`.
@@ -206,6 +223,8 @@ struct FirstRoot<'a, A: Fn(f64) -> bool> {
     last: (f64, i8, f64),
     found: Option<f64>,
     accept: A,
+    /// Existence only: a sign change between two accepted knots settles it.
+    any: bool,
 }
 
 impl<A: Fn(f64) -> bool> FirstRoot<'_, A> {
@@ -220,7 +239,11 @@ impl<A: Fn(f64) -> bool> FirstRoot<'_, A> {
         if at_sign == 0 {
             self.offer(at);
         } else if sign == -at_sign {
-            self.offer(bracketed_newton(self.c, (at, at_value), (x, value)));
+            if self.any && (self.accept)(at) && (self.accept)(x) {
+                self.found = self.found.or(Some(at));
+            } else {
+                self.offer(bracketed_newton(self.c, (at, at_value), (x, value)));
+            }
         }
         self.last = (x, sign, value);
     }
@@ -790,5 +813,38 @@ mod tests {
         assert!(near(first_quartic_root_in(c, -5.0, 5.0, |x| x > 1.0 + 1e-9), 3.0));
         assert_eq!(first_quartic_root_in(c, -5.0, 2.5, |x| x > 1.0), None);
         assert_eq!(first_quartic_root_in(c, 5.0, 2.5, |_| true), None);
+    }
+
+    /// The existence query answers as the closest-root query, for random
+    /// quartics (many with roots in the interval) and acceptance intervals.
+    #[test]
+    fn any_root_answers_as_the_first_root() {
+        let mut seed = 777u64;
+        let mut rnd = || {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        let (mut found, mut shortcut_possible) = (0, 0);
+        for _ in 0..20_000 {
+            // Four real roots around [−2, 2], or a perturbed quartic.
+            let r = [rnd() * 4.0, rnd() * 4.0, rnd() * 4.0, rnd() * 4.0];
+            let mut c = quartic(r);
+            c[4] += rnd() * 2.0;
+            let (lo, hi) = (rnd() * 6.0, rnd() * 6.0 + 1.0);
+            let (t_min, t_max) = (rnd() * 4.0, rnd() * 8.0);
+            let accept = |x: f64| x > t_min && x < t_max;
+            let first = first_quartic_root_in(c, lo, hi, accept);
+            assert_eq!(
+                any_quartic_root_in(c, lo, hi, accept),
+                first.is_some(),
+                "{c:?} on [{lo}, {hi}]"
+            );
+            found += usize::from(first.is_some());
+            shortcut_possible += usize::from(first.is_some_and(|x| x > t_min + 1.0 && x < t_max - 1.0));
+        }
+        assert!(
+            found > 1500 && shortcut_possible > 300,
+            "{found} found, {shortcut_possible} well inside"
+        );
     }
 }

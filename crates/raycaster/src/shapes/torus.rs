@@ -48,7 +48,7 @@
 use super::box_clip::clipped_interval;
 use super::{Candidate, Shape, MAX_CROSSINGS};
 use crate::geometry::{Aabb, Hit, Ray};
-use crate::math::roots::{first_quartic_root_in, quartic_roots_in};
+use crate::math::roots::{any_quartic_root_in, first_quartic_root_in, quartic_roots_in};
 use crate::math::{max_abs, Transform, Vec2, Vec3, ERROR_SCALE};
 use std::f64::consts::TAU;
 
@@ -115,6 +115,17 @@ impl Torus {
         let accepted = |u: f64| ray.accepts(local.t_at(u));
         let u = first_quartic_root_in(local.quartic(self), 0.0, local.u_end, accepted)?;
         Some((local.t_at(u), u))
+    }
+
+    /// Whether [`Torus::closest`] would find a root: the same answer,
+    /// without polishing a root that lies between two accepted knots.
+    #[inline]
+    fn any_root(&self, ray: &Ray) -> bool {
+        let Some(local) = LocalRay::new(self, ray) else {
+            return false;
+        };
+        let accepted = |u: f64| ray.accepts(local.t_at(u));
+        any_quartic_root_in(local.quartic(self), 0.0, local.u_end, accepted)
     }
 
     /// The hit at the root `u` of [`Torus::closest`] for this ray (whose
@@ -348,7 +359,7 @@ impl Shape for Torus {
 
     #[inline]
     fn occluded(&self, ray: &Ray) -> bool {
-        self.closest(ray).is_some()
+        self.any_root(ray)
     }
 
     /// One solve: the roots in the interval (a tangent ray's double root
