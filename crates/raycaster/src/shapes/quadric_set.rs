@@ -20,6 +20,7 @@ use crate::accel::bvh::has_avx2_fma;
 use crate::accel::bvh::LeafCost;
 use crate::accel::Bvh;
 use crate::geometry::{Aabb, Hit, Ray};
+#[cfg(target_arch = "x86_64")]
 use crate::math::Vec3;
 
 /// Quadrics tested together (AVX2 lanes of `f64`).
@@ -333,6 +334,7 @@ impl Shape for QuadricSet {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::math::Vec3;
     use crate::render::sampling::PixelRng;
 
     /// A grid of the five quadric kinds of examples/surfaces/quadrics and
