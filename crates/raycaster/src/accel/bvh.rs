@@ -233,6 +233,14 @@ impl Bvh {
         (bvh, order)
     }
 
+    /// The blocks of `width` slots that a leaf `first .. first + count`
+    /// occupies once [`Bvh::pad_leaves`] has laid it out (its first block
+    /// starts with it; the last may end in padding).
+    #[inline(always)]
+    pub fn leaf_blocks(first: usize, count: usize, width: usize) -> std::ops::Range<usize> {
+        first / width..(first + count).div_ceil(width)
+    }
+
     /// Moves every leaf to start at a multiple of `width` in the primitive
     /// array, so that a caller can store a leaf's primitives in whole
     /// blocks of `width` (SIMD lanes). Returns the new array's layout:

@@ -713,16 +713,20 @@ mod tests {
         assert_eq!((n, r[0]), (0, 0.0));
     }
 
+    /// A reproducible generator of uniforms in [−0.5, 0.5) (an LCG's top 53 bits).
+    fn uniform(mut seed: u64) -> impl FnMut() -> f64 {
+        move || {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        }
+    }
+
     /// Every reported root has a residual within Horner's bound; every
     /// sign change between dense samples (clear of the rounding bound) has
     /// a reported root between them.
     #[test]
     fn random_quartics_miss_no_sign_change() {
-        let mut seed = 12345u64;
-        let mut rnd = || {
-            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-            (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
-        };
+        let mut rnd = uniform(12345);
         for _ in 0..2000 {
             let scale = 10f64.powf(rnd() * 8.0);
             let c = [1.0, rnd() * 10.0, rnd() * 30.0, rnd() * 50.0, rnd() * 20.0].map(|x| x * scale);
@@ -819,11 +823,7 @@ mod tests {
     /// quartics (many with roots in the interval) and acceptance intervals.
     #[test]
     fn any_root_answers_as_the_first_root() {
-        let mut seed = 777u64;
-        let mut rnd = || {
-            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-            (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
-        };
+        let mut rnd = uniform(777);
         let (mut found, mut shortcut_possible) = (0, 0);
         for _ in 0..20_000 {
             // Four real roots around [−2, 2], or a perturbed quartic.

@@ -300,7 +300,7 @@ impl Mesh {
     /// The blocks of leaf `first .. first + count`.
     #[inline(always)]
     fn leaf_blocks(first: usize, count: usize) -> std::ops::Range<usize> {
-        first / LANES..(first + count).div_ceil(LANES)
+        Bvh::leaf_blocks(first, count, LANES)
     }
 
     #[inline]

@@ -105,12 +105,6 @@ impl QuadricSet {
         self.ids[c.slot as usize].expect("candidates name members")
     }
 
-    /// The slots of leaf `first .. first + count`.
-    #[inline(always)]
-    fn leaf_slots(first: usize, count: usize) -> std::ops::Range<usize> {
-        first..first + count
-    }
-
     #[inline(always)]
     fn candidate(slot: usize, t: f64) -> Candidate {
         let mut c = Candidate::at(t);
@@ -122,26 +116,23 @@ impl QuadricSet {
     /// must equal).
     fn closest_portable(&self, ray: &Ray) -> Option<Candidate> {
         let mut best = None;
-        self.bvh.traverse(&mut ray.clone(), false, |k, r| {
-            if self.ids[k].is_none() {
-                return false;
-            }
-            match self.members[k].intersect_t(r) {
+        // (A leaf's slots `first .. first + count` are all members: its
+        // padding lies after them.)
+        self.bvh
+            .traverse(&mut ray.clone(), false, |k, r| match self.members[k].intersect_t(r) {
                 Some(t) => {
                     r.t_max = t;
                     best = Some(Self::candidate(k, t));
                     true
                 }
                 None => false,
-            }
-        });
+            });
         best
     }
 
     fn occluded_portable(&self, ray: &Ray) -> bool {
-        self.bvh.traverse(&mut ray.clone(), true, |k, r| {
-            self.ids[k].is_some() && self.members[k].occluded(r)
-        })
+        self.bvh
+            .traverse(&mut ray.clone(), true, |k, r| self.members[k].occluded(r))
     }
 
     /// Whether any member lies along `ray`, trying member `hint` (a slot,
@@ -162,7 +153,7 @@ impl QuadricSet {
         }
         let mut r = *ray;
         self.bvh.traverse(&mut r, true, |k, r| {
-            let hit = self.ids[k].is_some() && self.members[k].occluded(r);
+            let hit = self.members[k].occluded(r);
             if hit {
                 *hint = k as u32;
             }
@@ -186,9 +177,8 @@ impl QuadricSet {
         ray: &mut Ray,
         any_hit: bool,
     ) -> Option<(usize, f64)> {
-        let slots = Self::leaf_slots(first, count);
         let mut best = None;
-        for block in slots.start / LANES..slots.end.div_ceil(LANES) {
+        for block in Bvh::leaf_blocks(first, count, LANES) {
             // SAFETY: leaves name whole blocks (`Bvh::pad_leaves`); the CPU
             // has AVX2 and FMA (caller).
             let (mut mask, t) = unsafe { closest4(self.blocks.get_unchecked(block), lanes, ray.t_max) };
@@ -310,9 +300,7 @@ impl Shape for QuadricSet {
     fn crossings(&self, ray: &Ray) -> u32 {
         let mut n = 0;
         self.bvh.traverse(&mut ray.clone(), false, |k, r| {
-            if self.ids[k].is_some() {
-                n += self.members[k].crossings(r);
-            }
+            n += self.members[k].crossings(r);
             false
         });
         n
