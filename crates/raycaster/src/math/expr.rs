@@ -45,8 +45,8 @@
 //! `eval_centred`, the interval value and derivative over a box with an
 //! enclosure of the value at its centre (the parts of the mean-value form;
 //! for expressions defined on the whole line, `has_mean_value_form`),
-//! and `along_ray`, the function along a line as a polynomial with
-//! interval coefficients (for polynomials of degree ≤ [`MAX_DEGREE`]).
+//! and `polynomial_along`, the function along a line as a polynomial in
+//! the line's parameter (for polynomials of degree ≤ [`MAX_DEGREE`]).
 //!
 //! Guarantees: `eval_interval` encloses the value `eval` computes at every
 //! point of the box (see [`Interval`]); `eval_gradient` returns the same
@@ -86,7 +86,7 @@ pub struct Expr {
     degree: Option<usize>,
 }
 
-/// The highest degree `Expr::along_ray` handles: quartics (tori, the
+/// The highest degree `Expr::polynomial_along` handles: quartics (tori, the
 /// tangle cube, Kummer surfaces); higher degrees take the general path.
 pub const MAX_DEGREE: usize = 4;
 
@@ -180,16 +180,15 @@ impl Expr {
         (r.v, r.d)
     }
 
-    /// The function along the line `p + s·dir` as a polynomial in `s` with
-    /// interval coefficients, when the expression is a polynomial of degree
-    /// at most [`MAX_DEGREE`]; `p` is a small box holding the line's base
-    /// point. For every real `s` and every point `q` of `p`, `f(q + s·dir)`
-    /// (exact arithmetic on the expression's double constants) is the value
-    /// of a polynomial whose coefficients lie in the intervals.
-    pub(crate) fn along_ray(&self, p: [Interval; 3], dir: Vec3) -> Option<UniPoly> {
+    /// The function along the line `p + s·dir` as a polynomial in `s`
+    /// (coefficients constant first), when the expression is a polynomial
+    /// of degree at most [`MAX_DEGREE`]. The constant term is `eval(p)`, bit
+    /// for bit; each other coefficient is the expansion's, with a few
+    /// roundings per term (see [`Series`]).
+    pub(crate) fn polynomial_along(&self, p: Vec3, dir: Vec3) -> Option<[f64; MAX_DEGREE + 1]> {
         self.degree?;
-        let vars = [0, 1, 2].map(|k| UniPoly::linear(p[k], dir[k]));
-        Some(self.run(vars))
+        let vars = [0, 1, 2].map(|k| Series::linear(p[k], dir[k]));
+        Some(self.run(vars).c)
     }
 
     /// Whether [`Expr::eval_centred`] may be used (see its doc).
@@ -870,111 +869,59 @@ impl Number for Centred {
     }
 }
 
-/// A polynomial in one variable with interval coefficients, of degree at
-/// most [`MAX_DEGREE`]: what the expression is along a ray when it is a
-/// polynomial (see [`Expr::along_ray`]).
+/// A polynomial in one variable of degree at most [`MAX_DEGREE`], with
+/// `f64` coefficients: what the expression is along a line when it is a
+/// polynomial (see [`Expr::polynomial_along`]). Each operation is the
+/// truncated product or sum of the coefficients; nothing is truncated in
+/// fact, as no intermediate value of a polynomial program has a higher
+/// degree than the whole. The constant coefficients go through exactly the
+/// operations `eval` performs on the base point (products and sums in the
+/// same order, no fused multiply–add), so the constant term is `eval`'s
+/// value there, bit for bit.
 #[derive(Clone, Copy, Debug)]
-pub(crate) struct UniPoly {
+pub(crate) struct Series {
     /// Coefficients, constant first; those above `degree` are 0.
-    c: [Interval; MAX_DEGREE + 1],
+    c: [f64; MAX_DEGREE + 1],
     degree: usize,
 }
 
-impl UniPoly {
-    /// Any polynomial at all (every coefficient unknown): the sound answer
-    /// to an operation that leaves the polynomials, which the compiler's
-    /// degree check keeps from happening.
-    const UNKNOWN: Self = Self {
-        c: [Interval::ENTIRE; MAX_DEGREE + 1],
+impl Series {
+    /// The answer to an operation that leaves the polynomials, which the
+    /// compiler's degree check keeps from happening: NaN everywhere.
+    const UNDEFINED: Self = Self {
+        c: [f64::NAN; MAX_DEGREE + 1],
         degree: MAX_DEGREE,
     };
 
     /// `a + b·s`.
-    fn linear(a: Interval, b: f64) -> Self {
-        let mut p = Self::constant(0.0);
-        p.c[0] = a;
+    fn linear(a: f64, b: f64) -> Self {
+        let mut p = Self::constant(a);
         if b != 0.0 {
-            p.c[1] = Interval::point(b);
+            p.c[1] = b;
             p.degree = 1;
         }
         p
     }
 
-    fn map(self, f: impl Fn(Interval) -> Interval) -> Self {
+    fn map(self, f: impl Fn(f64) -> f64) -> Self {
         let mut p = self;
         for k in 0..=self.degree {
             p.c[k] = f(self.c[k]);
         }
         p
     }
-
-    /// `p²`: each cross term once, doubled (exact), and the squares of the
-    /// coefficients as interval squares (never negative): half the
-    /// products of `p · p`, and tighter.
-    fn square(self) -> Self {
-        let degree = 2 * self.degree;
-        if degree > MAX_DEGREE {
-            return Self::UNKNOWN;
-        }
-        let mut p = Self::constant(0.0);
-        p.degree = degree;
-        for i in 0..=self.degree {
-            p.c[2 * i] = if i == 0 {
-                self.c[0].square()
-            } else {
-                p.c[2 * i] + self.c[i].square()
-            };
-            for j in i + 1..=self.degree {
-                p.c[i + j] = p.c[i + j] + (self.c[i] * self.c[j]).twice();
-            }
-        }
-        p
-    }
-
-    /// The same function around `m`: `q(u) = p(m + u)` (Horner's Taylor
-    /// shift, each step an enclosure).
-    fn shifted(self, m: f64) -> Self {
-        let mut q = self;
-        let n = self.degree;
-        for i in 0..n {
-            for j in (i..n).rev() {
-                q.c[j] = q.c[j] + q.c[j + 1].scale(m);
-            }
-        }
-        q
-    }
-
-    /// Enclosures of the values and of the derivative over `s ∈ [lo, hi]`:
-    /// the polynomial is re-expanded about the midpoint `m`, and summed as
-    /// `Σ qₖ·[lo − m, hi − m]ᵏ` (even powers of the interval never
-    /// negative), so the overestimation shrinks with the square of the
-    /// width.
-    pub(crate) fn enclose(&self, lo: f64, hi: f64) -> (Interval, Interval) {
-        let m = lo + 0.5 * (hi - lo);
-        let q = self.shifted(m);
-        let u = Interval::new(lo, hi) - Interval::point(m);
-        let (mut value, mut slope) = (q.c[0], Interval::point(0.0));
-        let mut power = Interval::point(1.0); // u^(k-1)
-        for k in 1..=q.degree {
-            slope = slope + (q.c[k] * power).scale(k as f64);
-            power = if k == 1 { u } else { u.powi(k as i32) };
-            value = value + q.c[k] * power;
-        }
-        (value, slope)
-    }
 }
 
-impl Number for UniPoly {
+impl Number for Series {
     fn constant(c: f64) -> Self {
-        let mut c0 = [Interval::point(0.0); MAX_DEGREE + 1];
-        c0[0] = Interval::point(c);
+        let mut c0 = [0.0; MAX_DEGREE + 1];
+        c0[0] = c;
         Self { c: c0, degree: 0 }
     }
     fn add(self, o: Self) -> Self {
-        let (big, small) = if self.degree >= o.degree { (self, o) } else { (o, self) };
-        let mut p = big;
-        for k in 0..=small.degree {
-            p.c[k] = big.c[k] + small.c[k];
+        let mut p = if self.degree >= o.degree { self } else { o };
+        for k in 0..=self.degree.min(o.degree) {
+            p.c[k] = self.c[k] + o.c[k];
         }
         p
     }
@@ -984,7 +931,7 @@ impl Number for UniPoly {
     fn mul(self, o: Self) -> Self {
         let degree = self.degree + o.degree;
         if degree > MAX_DEGREE {
-            return Self::UNKNOWN;
+            return Self::UNDEFINED;
         }
         let mut p = Self::constant(0.0);
         p.degree = degree;
@@ -997,16 +944,17 @@ impl Number for UniPoly {
         p
     }
     fn div(self, _: Self) -> Self {
-        Self::UNKNOWN
+        Self::UNDEFINED
     }
     fn neg(self) -> Self {
         self.map(|c| -c)
     }
     fn powi(self, n: i32) -> Self {
         if n < 0 {
-            return Self::UNKNOWN;
+            return Self::UNDEFINED;
         }
-        // Repeated squaring, as `int_pow` does.
+        // Repeated squaring in `int_pow`'s order (whose first product,
+        // 1·base, is exact), so the constant term is `int_pow`'s value.
         let (mut base, mut k) = (self, n.unsigned_abs());
         let mut acc: Option<Self> = None;
         while k > 0 {
@@ -1015,44 +963,44 @@ impl Number for UniPoly {
             }
             k >>= 1;
             if k > 0 {
-                base = base.square();
+                base = base.mul(base);
             }
         }
         acc.unwrap_or(Self::constant(1.0))
     }
     fn powf(self, _: f64) -> Self {
-        Self::UNKNOWN
+        Self::UNDEFINED
     }
     fn pow(self, _: Self) -> Self {
-        Self::UNKNOWN
+        Self::UNDEFINED
     }
     fn sqrt(self) -> Self {
-        Self::UNKNOWN
+        Self::UNDEFINED
     }
     fn abs(self) -> Self {
-        Self::UNKNOWN
+        Self::UNDEFINED
     }
     fn sin(self) -> Self {
-        Self::UNKNOWN
+        Self::UNDEFINED
     }
     fn cos(self) -> Self {
-        Self::UNKNOWN
+        Self::UNDEFINED
     }
     fn exp(self) -> Self {
-        Self::UNKNOWN
+        Self::UNDEFINED
     }
     fn min(self, _: Self) -> Self {
-        Self::UNKNOWN
+        Self::UNDEFINED
     }
     fn max(self, _: Self) -> Self {
-        Self::UNKNOWN
+        Self::UNDEFINED
     }
     fn scale(self, c: f64) -> Self {
-        self.map(|k| k.scale(c))
+        self.map(|k| k * c)
     }
     fn add_const(self, c: f64) -> Self {
         let mut p = self;
-        p.c[0] = self.c[0].add_const(c);
+        p.c[0] = self.c[0] + c;
         p
     }
 }
@@ -1762,17 +1710,19 @@ mod tests {
         }
     }
 
-    /// Along a line, a polynomial expression's `UniPoly` encloses the
-    /// values and the directional derivative that `eval` and
-    /// `eval_gradient` compute at its points (up to the rounding of the
-    /// points themselves); other expressions have none.
+    /// Along a line, a polynomial expression's coefficients give the
+    /// values `eval` computes on the line (to the rounding of both sums)
+    /// and the directional derivative at the base point; the constant term
+    /// is `eval`'s value there, bit for bit. Other expressions have none.
     #[test]
-    fn polynomial_along_ray_encloses() {
+    fn polynomial_along_a_line_is_the_function() {
         let sources = [
             "(x^2+y^2+z^2+1.6^2-0.5^2)^2 - 4*1.6^2*(x^2+z^2)",
             "x^4 - 5*x^2 + y^4 - 5*y^2 + z^4 - 5*z^2 + 11.8",
             "x*y*z - 0.1 + 3 - (2*x - y)^3",
             "-(x - 1)^2 * (y + 2) + 4",
+            "x^2 + y^2 + z^2 - 1",
+            "3 * y - 2",
         ];
         let mut seed = 9u64;
         let mut rnd = || {
@@ -1781,32 +1731,33 @@ mod tests {
         };
         for src in sources {
             let e = Expr::parse(src).unwrap();
+            // The same expression with every value replaced by its absolute
+            // value bounds the sums' magnitudes (for the tolerance).
+            let abs = Expr::parse(&src.replace('-', "+")).unwrap();
             for _ in 0..300 {
                 let p = Vec3::new(rnd(), rnd(), rnd()) * 6.0 - 3.0;
                 let dir = Vec3::new(rnd(), rnd(), rnd()) * 4.0 - 2.0;
-                let poly = e.along_ray(p.to_array().map(Interval::point), dir).expect(src);
-                let lo = rnd() * 4.0 - 2.0;
-                let hi = lo + rnd() * [1e-6, 0.01, 1.0][(rnd() * 3.0) as usize];
-                let (value, slope) = poly.enclose(lo, hi);
+                let c = e.polynomial_along(p, dir).expect(src);
+                assert_eq!(c[0].to_bits(), e.eval(p).to_bits(), "{src} at {p}");
+                let (_, g) = e.eval_gradient(p);
+                let d = g.dot(dir);
+                let scale = abs.eval(p.abs() + dir.abs());
+                assert!((c[1] - d).abs() <= 1e-13 * scale, "{src}: {} against {d}", c[1]);
                 for _ in 0..5 {
-                    let s = lo + rnd() * (hi - lo);
-                    let (v, g) = e.eval_gradient(p + s * dir);
-                    let d = g.dot(dir);
-                    let slack = |x: f64| 1e-12 * (1.0 + x.abs());
+                    let s = rnd() * 2.0 - 1.0;
+                    let horner = c.iter().rev().fold(0.0, |acc, &k| acc * s + k);
+                    let v = e.eval(p + s * dir);
+                    let bound = 1e-13 * abs.eval(p.abs() + dir.abs() * s.abs());
                     assert!(
-                        value.lo - slack(v) <= v && v <= value.hi + slack(v),
-                        "{src}: {v} not in {value:?}"
-                    );
-                    assert!(
-                        slope.lo - slack(d) <= d && d <= slope.hi + slack(d),
-                        "{src}: {d} not in {slope:?}"
+                        (horner - v).abs() <= bound,
+                        "{src}: {horner} against {v} (bound {bound})"
                     );
                 }
             }
         }
         for src in ["sin(x) + y", "x^5 + y", "1 / x", "min(x^2, y)", "x^-2", "abs(x)"] {
             let e = Expr::parse(src).unwrap();
-            assert!(e.along_ray([Interval::point(0.5); 3], Vec3::X).is_none(), "{src}");
+            assert!(e.polynomial_along(Vec3::splat(0.5), Vec3::X).is_none(), "{src}");
         }
         assert!(!Expr::parse("sqrt(x) + y").unwrap().has_mean_value_form());
         assert!(Expr::parse("sin(x) * abs(y) / z").unwrap().has_mean_value_form());

@@ -3,44 +3,59 @@
 //!
 //! Method: the box is first shrunk to the part where `f` can vanish (its
 //! interval extension on cells of 1/16 of the box, [`tight_bounds`]); the
-//! ray is clipped to that box, and the first root of
-//! `f(o + t·d)` on that segment is found by interval subdivision
-//! ([`interval_search`](crate::math::interval_search)): a piece of the
-//! segment whose enclosure excludes 0 is dropped, one whose derivative
-//! enclosure excludes 0 is settled by its end values, the rest are halved,
-//! near half first. The enclosures, by kind of expression:
+//! ray is clipped to that box, and the first root of `f(o + t·d)` on that
+//! segment is found in one of two ways.
 //!
-//! - a polynomial of degree ≤ 4 (tori, the tangle cube, spheres): once per
-//!   ray, at the first enclosure, the expression is run on polynomials in
-//!   `s = t − t0` with interval coefficients (`Expr::along_ray`, `t0` the
-//!   middle of the segment); each piece then re-expands that polynomial
-//!   about its midpoint and sums `Σ qₖ·uᵏ` over the half-width `u`, value
-//!   and derivative (a few dozen interval operations, whatever the
-//!   expression's length, and an overestimation that shrinks with the
-//!   square of the width);
-//! - another expression defined on the whole line (no `sqrt` or real
-//!   powers: the gyroids, `min` blends): the natural interval extension
-//!   over the box enclosing the piece, with `df/dt` alongside (forward mode
-//!   on intervals), intersected with the mean-value form `f(m) + f'·(t − m)`
-//!   (the value at the midpoint enclosed in the same pass);
-//! - the rest: the natural extension and its derivative alone.
+//! - A polynomial of degree ≤ 4 (tori, the tangle cube, spheres) is a
+//!   polynomial of degree ≤ 4 along the ray too: the expression is run
+//!   once per ray on truncated power series in `s = t − ta` about the
+//!   segment's start (`Expr::polynomial_along`, plain `f64`, a few hundred
+//!   operations), and the quartic is solved on `[0, tb − ta]` by the
+//!   torus's solver ([`first_quartic_root_in`], bracketed Newton on the
+//!   monotone pieces between the derivative's roots; see `math::roots`).
+//!   It was the interval search below on interval polynomials; on the
+//!   tangle cube a closest-hit call now takes 4 700 instructions (was
+//!   29 300) and a shadow call 3 950 (was 19 900), for the same 8-bit
+//!   images of the surface scenes.
+//! - Any other expression goes to interval subdivision
+//!   ([`interval_search`](crate::math::interval_search)): a piece of the
+//!   segment whose enclosure excludes 0 is dropped, one whose derivative
+//!   enclosure excludes 0 is settled by its end values, the rest are
+//!   halved, near half first. Where the expression is defined on the whole
+//!   line (no `sqrt` or real powers: the gyroids, `min` blends) the
+//!   enclosure is the natural interval extension over the box enclosing
+//!   the piece, with `df/dt` alongside (forward mode on intervals),
+//!   intersected with the mean-value form `f(m) + f'·(t − m)` (the value
+//!   at the midpoint enclosed in the same pass); elsewhere the natural
+//!   extension and its derivative alone.
 //!
-//! Shadow rays ([`Shape::occluded`]) run [`any_root`]: the same search,
-//! ended at the first sign change among the samples it takes (both ends,
-//! each split point) or the first piece that `first_root` would resolve
-//! as a root, without refining it.
+//! Shadow rays ([`Shape::occluded`]) run [`any_quartic_root_in`] or
+//! [`any_root`]: the same searches, ended at the first sign change among
+//! the points they take (both ends, the knots or split points) or the
+//! first piece that would be resolved as a root, without refining it.
 //!
-//! Guarantees: as long as `f` is continuous in the box, no root is skipped,
-//! however thin the feature (a sheet `abs(x) - 1e-4` in a box of size 10 is
-//! hit at every angle); a crossing is refined to a few ulps of `t`.
-//! Tangential roots (touching without a sign change) are reported when the
-//! enclosure stays around 0 down to the bottom width, 2⁻²⁴ of the ray's path
-//! through the box, and so are near misses within the enclosure's
-//! overestimation at that width; two roots closer than that width may merge
-//! or vanish. At most [`MAX_ENCLOSURES`](crate::math::interval_search::MAX_ENCLOSURES) pieces are examined per ray: when
-//! a pathological function exhausts that, the nearest piece still in doubt
-//! is reported as the hit, with its width in the error bound (a visible
-//! artefact, never a hang). See [`interval_search`](crate::math::interval_search) for the details.
+//! Guarantees of the interval search: as long as `f` is continuous in the
+//! box, no root is skipped, however thin the feature (a sheet
+//! `abs(x) - 1e-4` in a box of size 10 is hit at every angle); a crossing
+//! is refined to a few ulps of `t`. Tangential roots (touching without a
+//! sign change) are reported when the enclosure stays around 0 down to the
+//! bottom width, 2⁻²⁴ of the ray's path through the box, and so are near
+//! misses within the enclosure's overestimation at that width; two roots
+//! closer than that width may merge or vanish. At most
+//! [`MAX_ENCLOSURES`](crate::math::interval_search::MAX_ENCLOSURES) pieces
+//! are examined per ray: when a pathological function exhausts that, the
+//! nearest piece still in doubt is reported as the hit, with its width in
+//! the error bound (a visible artefact, never a hang). See
+//! [`interval_search`](crate::math::interval_search) for the details.
+//!
+//! Guarantees of the polynomial solve: those of the quartic solver on the
+//! computed coefficients (every sign change whose values clear Horner's
+//! rounding bound is found, polished to a few ulps; a tangent ray is found
+//! at the critical point), and the coefficients are the expression's own
+//! up to a few roundings per term: the constant term is `eval`'s value at
+//! the segment's start, bit for bit, so a ray leaving the surface from a
+//! point off it by more than the rounding of `f` there sees no root at its
+//! start.
 //!
 //! Normal: the normalised gradient (`eval_gradient`), pointing to
 //! increasing `f`, so a function positive outside (`x^2+y^2+z^2-1`) gives
@@ -56,13 +71,11 @@
 //! is in general open (a sphere cut by the box has a hole), and nothing
 //! here checks whether the zero set closes inside the box.
 
-use std::cell::OnceCell;
-
 use super::{Candidate, Shape};
 use crate::geometry::cell_search::shrink_to_cells;
 use crate::geometry::{Aabb, Hit, Ray};
-use crate::math::expr::UniPoly;
-use crate::math::interval_search::{any_root, first_root, AlongRay, Enclosure, Root};
+use crate::math::interval_search::{any_root, first_root, AlongRay, Enclosure, Root, RootKind};
+use crate::math::roots::{any_quartic_root_in, first_quartic_root_in};
 use crate::math::{max_abs, Expr, ExprError, Interval, Vec2, Vec3, ERROR_SCALE};
 
 /// The surface `f = 0` inside a box.
@@ -161,8 +174,26 @@ impl Implicit {
 
     fn closest_root(&self, ray: &Ray) -> Option<Root> {
         let (ta, tb) = self.clip(ray)?;
-        let along = Along::new(&self.function, ray, ta, tb);
+        if let Some((c, len)) = self.polynomial_along(ray, ta, tb) {
+            let s = first_quartic_root_in(c, 0.0, len, |s| ray.accepts(ta + s))?;
+            // Polished to a few ulps of s by the solver.
+            return Some(Root {
+                t: ta + s,
+                width: 4.0 * f64::EPSILON * s,
+                kind: RootKind::Crossing,
+            });
+        }
+        let along = Along::new(&self.function, ray);
         first_root(&along, ta, tb, ray.t_min).filter(|r| ray.accepts(r.t))
+    }
+
+    /// For a polynomial of degree ≤ 4: `f(ray.at(ta) + s·dir)` as a
+    /// quartic in `s` (coefficients highest first, as the solvers take
+    /// them), and the segment's length in `s`.
+    #[inline]
+    fn polynomial_along(&self, ray: &Ray, ta: f64, tb: f64) -> Option<([f64; 5], f64)> {
+        let [c0, c1, c2, c3, c4] = self.function.polynomial_along(ray.at(ta), ray.dir)?;
+        Some(([c4, c3, c2, c1, c0], tb - ta))
     }
 
     /// The hit for a root of this ray.
@@ -188,55 +219,28 @@ impl Implicit {
     }
 }
 
-/// The function along one ray.
+/// The function along one ray (for the interval search: the expressions
+/// that are not polynomials of degree ≤ 4).
 struct Along<'a> {
     function: &'a Expr,
     ray: &'a Ray,
     /// Use the mean-value form (where the expression allows it).
     centred: bool,
-    /// The middle of the searched part of the ray.
-    t0: f64,
-    /// For a polynomial expression: the function as a polynomial in
-    /// `t − t0` (interval coefficients), made at the first enclosure (a
-    /// shadow ray settled by its end values needs none).
-    poly: OnceCell<Option<UniPoly>>,
 }
 
 impl<'a> Along<'a> {
-    /// The function along the part `[ta, tb]` of the ray.
-    fn new(function: &'a Expr, ray: &'a Ray, ta: f64, tb: f64) -> Self {
+    fn new(function: &'a Expr, ray: &'a Ray) -> Self {
         Self {
             function,
             ray,
             centred: function.has_mean_value_form(),
-            t0: ta + 0.5 * (tb - ta),
-            poly: OnceCell::new(),
         }
-    }
-
-    fn poly(&self) -> Option<&UniPoly> {
-        self.poly
-            .get_or_init(|| {
-                let (o, d, t0) = (self.ray.origin, self.ray.dir, self.t0);
-                let base = [0, 1, 2].map(|k| Interval::point(o[k]) + Interval::point(t0) * Interval::point(d[k]));
-                self.function.along_ray(base, d)
-            })
-            .as_ref()
     }
 }
 
 impl AlongRay for Along<'_> {
     #[inline]
     fn enclose(&self, ta: f64, tb: f64) -> Enclosure {
-        if let Some(p) = self.poly() {
-            let t0 = Interval::point(self.t0);
-            let (lo, hi) = ((Interval::point(ta) - t0).lo, (Interval::point(tb) - t0).hi);
-            let (value, slope) = p.enclose(lo, hi);
-            return Enclosure {
-                value,
-                monotone: slope.lo >= 0.0 || slope.hi <= 0.0,
-            };
-        }
         let t = Interval::new(ta, tb);
         let (o, d) = (self.ray.origin, self.ray.dir);
         let at = |t: Interval, k: usize| Interval::point(o[k]) + t * Interval::point(d[k]);
@@ -333,7 +337,10 @@ impl Shape for Implicit {
         let Some((ta, tb)) = self.clip(ray) else {
             return false;
         };
-        let along = Along::new(&self.function, ray, ta, tb);
+        if let Some((c, len)) = self.polynomial_along(ray, ta, tb) {
+            return any_quartic_root_in(c, 0.0, len, |s| ray.accepts(ta + s));
+        }
+        let along = Along::new(&self.function, ray);
         any_root(&along, ta, tb, ray.t_min)
     }
 
@@ -669,7 +676,8 @@ mod tests {
     /// The mean-value form changes how much is searched, not what is found:
     /// the first root of the natural enclosures alone, and
     /// [`any_root`] agrees with [`first_root`], on the scene's rays and on
-    /// random ones.
+    /// random ones. The polynomials' quartic solve (what `intersect` and
+    /// `occluded` run for them) finds the same roots as both searches.
     #[test]
     fn forms_and_shadow_search_agree() {
         let mut rng = Rng(77);
@@ -680,24 +688,23 @@ mod tests {
                 let o = rng.vec(2.0 * h);
                 Ray::new(o, rng.vec(h) - o)
             });
+            let polynomial = f.function.polynomial_along(Vec3::ZERO, Vec3::X).is_some();
+            assert_eq!(polynomial, !src.contains("sin") && !src.contains("min"), "{src}");
             let (mut hits, mut shadowed) = (0, 0);
             for ray in primary.into_iter().chain(random).chain(shadow) {
                 let Some((ta, tb)) = f.clip(&ray) else { continue };
-                let centred = Along::new(&f.function, &ray, ta, tb);
+                let centred = Along::new(&f.function, &ray);
                 assert!(centred.centred, "{src}");
                 let natural = Along {
                     centred: false,
-                    poly: OnceCell::from(None),
-                    ..Along::new(&f.function, &ray, ta, tb)
+                    ..Along::new(&f.function, &ray)
                 };
                 let a = first_root(&natural, ta, tb, ray.t_min);
                 let b = first_root(&centred, ta, tb, ray.t_min);
+                let close = |a: Root, b: Root| (a.t - b.t).abs() <= 1e-9 * a.t.abs().max(1.0);
                 match (a, b) {
                     (Some(a), Some(b)) => {
-                        assert!(
-                            (a.t - b.t).abs() <= 1e-9 * a.t.abs().max(1.0),
-                            "{src}: {a:?} vs {b:?} {ray:?}"
-                        );
+                        assert!(close(a, b), "{src}: {a:?} vs {b:?} {ray:?}");
                         hits += 1;
                     }
                     (None, None) => {}
@@ -705,6 +712,13 @@ mod tests {
                 }
                 let any = any_root(&centred, ta, tb, ray.t_min);
                 assert_eq!(any, b.is_some(), "{src}: {b:?} {ray:?}");
+                let solved = f.closest_root(&ray);
+                match (solved, b) {
+                    (Some(s), Some(b)) => assert!(close(s, b), "{src}: solved {s:?} vs {b:?} {ray:?}"),
+                    (None, None) => {}
+                    _ => panic!("{src}: solved {solved:?}, searched {b:?}, {ray:?}"),
+                }
+                assert_eq!(f.occluded(&ray), any, "{src}: {ray:?}");
                 shadowed += usize::from(any);
             }
             assert!(hits > 100 && shadowed > 100, "{src}: {hits} hits, {shadowed} shadowed");
@@ -723,11 +737,9 @@ mod tests {
                 let (mut n, mut searches) = (0, 0);
                 for ray in rays {
                     let Some((ta, tb)) = f.clip(ray) else { continue };
-                    let fast = Along::new(&f.function, ray, ta, tb);
                     let along = Along {
                         centred,
-                        poly: if centred { fast.poly } else { OnceCell::from(None) },
-                        ..fast
+                        ..Along::new(&f.function, ray)
                     };
                     let c = Counting(along, std::cell::Cell::new(0));
                     if any {
