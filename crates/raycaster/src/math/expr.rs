@@ -84,6 +84,8 @@ pub struct Expr {
     /// one of degree at most [`MAX_DEGREE`] (only `+ - *`, constants and
     /// non-negative integer powers).
     degree: Option<usize>,
+    /// Whether the program uses registers (`SinCos`, `Load`).
+    registers: bool,
 }
 
 /// The highest degree `Expr::polynomial_along` handles: quartics (tori, the
@@ -119,7 +121,21 @@ enum Op {
     Scale(f64),
     /// The top value plus a constant (`x + 1`, `x - 1` as `x + (-1)`).
     AddConst(f64),
+    /// The sine and cosine of the top value, computed together and kept in
+    /// registers `2·pair` (sine) and `2·pair + 1` (cosine); the top value
+    /// becomes the sine, or the cosine with `cos`. The program's other
+    /// `sin` and `cos` of the same argument are `Load`s of them.
+    SinCos {
+        pair: u8,
+        cos: bool,
+    },
+    /// Pushes a register's value.
+    Load(u8),
 }
+
+/// Most sine–cosine pairs a program keeps in registers (further trig
+/// functions of shared arguments are computed one by one).
+const MAX_PAIRS: usize = 4;
 
 /// Functions by name, with their instruction and number of arguments.
 const FUNCTIONS: [(&str, Op, usize); 7] = [
@@ -137,18 +153,20 @@ impl Expr {
     pub fn parse(source: &str) -> Result<Expr, ExprError> {
         let tokens = tokenize(source)?;
         let tree = Parser { tokens, pos: 0 }.parse_all()?;
-        let mut compiler = Compiler::folding();
+        let mut compiler = Compiler::sharing_trig(&tree)?;
         compiler.emit(&tree)?;
         let total = !compiler
             .ops
             .iter()
             .any(|op| matches!(op, Op::Sqrt | Op::Powf(_) | Op::Pow));
         let degree = polynomial_degree(&compiler.ops).filter(|&n| n <= MAX_DEGREE);
+        let registers = compiler.ops.iter().any(|op| matches!(op, Op::SinCos { .. }));
         Ok(Expr {
             ops: compiler.ops,
             depth: compiler.max_depth,
             total,
             degree,
+            registers,
         })
     }
 
@@ -156,10 +174,12 @@ impl Expr {
     /// set up per call; the compiler checked the depth).
     #[inline]
     fn run<N: Number>(&self, vars: [N; 3]) -> N {
-        if self.depth <= 8 {
-            run::<N, 8>(&self.ops, vars)
-        } else {
-            run::<N, MAX_STACK>(&self.ops, vars)
+        const R: usize = 2 * MAX_PAIRS;
+        match (self.depth <= 8, self.registers) {
+            (true, false) => run::<N, 8, 0>(&self.ops, vars),
+            (true, true) => run::<N, 8, R>(&self.ops, vars),
+            (false, false) => run::<N, MAX_STACK, 0>(&self.ops, vars),
+            (false, true) => run::<N, MAX_STACK, R>(&self.ops, vars),
         }
     }
 
@@ -271,6 +291,10 @@ pub(crate) trait Number: Copy {
     fn abs(self) -> Self;
     fn sin(self) -> Self;
     fn cos(self) -> Self;
+    /// `(self.sin(), self.cos())`, bit for bit, perhaps sharing work.
+    fn sin_cos(self) -> (Self, Self) {
+        (self.sin(), self.cos())
+    }
     fn exp(self) -> Self;
     fn min(self, o: Self) -> Self;
     fn max(self, o: Self) -> Self;
@@ -286,12 +310,15 @@ pub(crate) trait Number: Copy {
     }
 }
 
-/// Runs the postfix program on a stack of `S` values. The compiler checked
-/// that the stack never underflows nor exceeds the program's depth, which
-/// the caller makes at most `S`, so the indexing cannot fail.
+/// Runs the postfix program on a stack of `S` values and `R` registers.
+/// The compiler checked that the stack never underflows nor exceeds the
+/// program's depth, which the caller makes at most `S`, that every `Load`
+/// follows the `SinCos` that sets its register, and the caller gives
+/// registers to a program that uses them, so the indexing cannot fail.
 #[inline]
-fn run<N: Number, const S: usize>(ops: &[Op], vars: [N; 3]) -> N {
+fn run<N: Number, const S: usize, const R: usize>(ops: &[Op], vars: [N; 3]) -> N {
     let mut stack = [N::constant(0.0); S];
+    let mut registers = [N::constant(0.0); R];
     let mut top = 0;
     for &op in ops {
         let binary = |stack: &mut [N; S], top: &mut usize, f: fn(N, N) -> N| {
@@ -303,6 +330,15 @@ fn run<N: Number, const S: usize>(ops: &[Op], vars: [N; 3]) -> N {
             Op::X => vars[0],
             Op::Y => vars[1],
             Op::Z => vars[2],
+            Op::Load(r) => registers[r as usize],
+            Op::SinCos { pair, cos } => {
+                let a = &mut stack[top - 1];
+                let (sin_a, cos_a) = a.sin_cos();
+                registers[2 * pair as usize] = sin_a;
+                registers[2 * pair as usize + 1] = cos_a;
+                *a = if cos { cos_a } else { sin_a };
+                continue;
+            }
             Op::Add => {
                 binary(&mut stack, &mut top, N::add);
                 continue;
@@ -461,6 +497,9 @@ impl Number for Interval {
     fn cos(self) -> Self {
         Interval::cos(self)
     }
+    fn sin_cos(self) -> (Self, Self) {
+        self.narrow_sin_cos().unwrap_or_else(|| (self.sin(), self.cos()))
+    }
     fn exp(self) -> Self {
         Interval::exp(self)
     }
@@ -555,6 +594,10 @@ impl Number for Dual {
     }
     fn cos(self) -> Self {
         self.chain(self.v.cos(), -self.v.sin())
+    }
+    fn sin_cos(self) -> (Self, Self) {
+        let (sin, cos) = self.v.sin_cos();
+        (self.chain(sin, cos), self.chain(cos, -sin))
     }
     fn exp(self) -> Self {
         let e = self.v.exp();
@@ -712,6 +755,10 @@ impl Number for Slope {
         let (sin, cos) = self.v.sin_cos();
         self.chain(cos, -sin)
     }
+    fn sin_cos(self) -> (Self, Self) {
+        let (sin, cos) = self.v.sin_cos();
+        (self.chain(sin, cos), self.chain(cos, -sin))
+    }
     fn exp(self) -> Self {
         let e = self.v.exp();
         self.chain(e, e)
@@ -836,6 +883,11 @@ impl Number for Centred {
             s: self.s.cos(),
             c: self.c.cos(),
         }
+    }
+    fn sin_cos(self) -> (Self, Self) {
+        let (s_sin, s_cos) = self.s.sin_cos();
+        let (c_sin, c_cos) = Number::sin_cos(self.c);
+        (Centred { s: s_sin, c: c_sin }, Centred { s: s_cos, c: c_cos })
     }
     fn exp(self) -> Self {
         Centred {
@@ -1346,6 +1398,10 @@ impl Parser {
 #[derive(Default)]
 struct Compiler {
     ops: Vec<Op>,
+    /// The arguments of `sin` and `cos` that the program takes more than
+    /// once (compiled, as the key), each with its register pair and
+    /// whether its `SinCos` has been emitted.
+    shared_trig: Vec<(Vec<Op>, u8, bool)>,
     /// Stack height after the ops so far.
     depth: usize,
     /// The greatest height so far.
@@ -1363,6 +1419,46 @@ impl Compiler {
         }
     }
 
+    /// The folding compiler, sharing one `SinCos` among the `sin` and
+    /// `cos` of an argument that `tree` takes more than once (the gyroid's
+    /// `sin(2*x)` and `cos(2*x)`): the same values, bit for bit, as each
+    /// `sin_cos` is, for half the work.
+    fn sharing_trig(tree: &Node) -> Result<Self, ExprError> {
+        let mut uses: Vec<(Vec<Op>, usize)> = Vec::new();
+        trig_arguments(tree, &mut |key| match uses.iter_mut().find(|(k, _)| *k == key) {
+            Some((_, n)) => *n += 1,
+            None => uses.push((key, 1)),
+        })?;
+        let shared = uses.into_iter().filter(|(_, n)| *n > 1).take(MAX_PAIRS);
+        Ok(Self {
+            shared_trig: shared.zip(0u8..).map(|((key, _), pair)| (key, pair, false)).collect(),
+            ..Self::folding()
+        })
+    }
+
+    /// For `sin(a)` or `cos(a)` (`op`) with a shared argument: its `Load`,
+    /// or `a` and the `SinCos` that fills the registers. False when `a` is
+    /// not shared.
+    fn emit_shared_trig(&mut self, op: Op, a: &Node, node: &Node) -> Result<bool, ExprError> {
+        if self.shared_trig.is_empty() {
+            return Ok(false);
+        }
+        let key = compiled(a)?;
+        let Some(i) = self.shared_trig.iter().position(|(k, _, _)| *k == key) else {
+            return Ok(false);
+        };
+        let (_, pair, emitted) = self.shared_trig[i];
+        let cos = op == Op::Cos;
+        if emitted {
+            self.push(Op::Load(2 * pair + u8::from(cos)), node)?;
+        } else {
+            self.emit(a)?;
+            self.ops.push(Op::SinCos { pair, cos });
+            self.shared_trig[i].2 = true;
+        }
+        Ok(true)
+    }
+
     fn emit(&mut self, node: &Node) -> Result<(), ExprError> {
         if self.fold && !matches!(node.kind, NodeKind::Number(_)) {
             if let Some(c) = constant(node)? {
@@ -1372,6 +1468,7 @@ impl Compiler {
         match &node.kind {
             NodeKind::Number(c) => self.push(Op::Const(*c), node),
             NodeKind::Variable(v) => self.push(*v, node),
+            NodeKind::Unary(op @ (Op::Sin | Op::Cos), a) if self.emit_shared_trig(*op, a, node)? => Ok(()),
             NodeKind::Unary(op, a) => {
                 self.emit(a)?;
                 self.ops.push(*op);
@@ -1437,6 +1534,33 @@ impl Compiler {
     }
 }
 
+/// The subtree as the folding compiler emits it on its own (no shared
+/// registers): equal programs compute equal values.
+fn compiled(node: &Node) -> Result<Vec<Op>, ExprError> {
+    let mut c = Compiler::folding();
+    c.emit(node)?;
+    Ok(c.ops)
+}
+
+/// Hands `found` the compiled argument of every `sin` and `cos` in the
+/// tree whose value depends on the variables (constant ones are folded).
+fn trig_arguments(node: &Node, found: &mut impl FnMut(Vec<Op>)) -> Result<(), ExprError> {
+    match &node.kind {
+        NodeKind::Number(_) | NodeKind::Variable(_) => {}
+        NodeKind::Unary(op, a) => {
+            if matches!(op, Op::Sin | Op::Cos) && a.has_variables() {
+                found(compiled(a)?);
+            }
+            trig_arguments(a, found)?;
+        }
+        NodeKind::Binary(_, a, b) | NodeKind::Power(a, b) => {
+            trig_arguments(a, found)?;
+            trig_arguments(b, found)?;
+        }
+    }
+    Ok(())
+}
+
 /// The value of a subtree without variables, computed as the program
 /// would compute it; `None` when it has variables.
 fn constant(node: &Node) -> Result<Option<f64>, ExprError> {
@@ -1445,7 +1569,7 @@ fn constant(node: &Node) -> Result<Option<f64>, ExprError> {
     }
     let mut c = Compiler::default();
     c.emit(node)?;
-    Ok(Some(run::<f64, MAX_STACK>(&c.ops, [0.0; 3])))
+    Ok(Some(run::<f64, MAX_STACK, 0>(&c.ops, [0.0; 3])))
 }
 
 /// The instruction raising to the constant power `c`.
@@ -1761,6 +1885,84 @@ mod tests {
         }
         assert!(!Expr::parse("sqrt(x) + y").unwrap().has_mean_value_form());
         assert!(Expr::parse("sin(x) * abs(y) / z").unwrap().has_mean_value_form());
+    }
+
+    /// `source` compiled without shared `sin`/`cos` registers.
+    fn unshared(source: &str) -> Expr {
+        let tree = Parser {
+            tokens: tokenize(source).unwrap(),
+            pos: 0,
+        }
+        .parse_all()
+        .unwrap();
+        let mut c = Compiler::folding();
+        c.emit(&tree).unwrap();
+        Expr {
+            total: !c.ops.iter().any(|op| matches!(op, Op::Sqrt | Op::Powf(_) | Op::Pow)),
+            degree: None,
+            registers: false,
+            depth: c.max_depth,
+            ops: c.ops,
+        }
+    }
+
+    /// A shared `SinCos` gives every evaluation the bits of the plain
+    /// program: points, gradients, wide and narrow intervals, slopes and
+    /// centred forms; arguments taken once, or only constant, are not
+    /// shared, and at most `MAX_PAIRS` pairs are.
+    #[test]
+    fn shared_sin_cos_changes_no_bit() {
+        let sources = [
+            "sin(2*x)*cos(2*y) + sin(2*y)*cos(2*z) + sin(2*z)*cos(2*x)",
+            "sin(sin(x)) + cos(sin(x)) * sin(x + y) - cos(x + y)",
+            "cos(x) + cos(x) + sin(y)",
+            "sin(x)*cos(x) + sin(y)*cos(y) + sin(z)*cos(z) + sin(x+y)*cos(x+y) + sin(y+z) + cos(y+z)",
+        ];
+        let mut seed = 3u64;
+        let mut rnd = || {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let same = |a: Interval, b: Interval| a.lo.to_bits() == b.lo.to_bits() && a.hi.to_bits() == b.hi.to_bits();
+        for src in sources {
+            let (shared, plain) = (Expr::parse(src).unwrap(), unshared(src));
+            assert!(shared.registers && shared.ops.len() < plain.ops.len(), "{src}");
+            for _ in 0..2000 {
+                let p = Vec3::new(rnd(), rnd(), rnd()) * 20.0 - 10.0;
+                let dir = Vec3::new(rnd(), rnd(), rnd()) * 2.0 - 1.0;
+                assert_eq!(shared.eval(p).to_bits(), plain.eval(p).to_bits(), "{src}");
+                let (gs, gp) = (shared.eval_gradient(p), plain.eval_gradient(p));
+                assert_eq!(gs.0.to_bits(), gp.0.to_bits(), "{src}");
+                assert_eq!(
+                    gs.1.to_array().map(f64::to_bits),
+                    gp.1.to_array().map(f64::to_bits),
+                    "{src}"
+                );
+                let w = [1e-12, 1e-6, 0.1, 3.0][(rnd() * 4.0) as usize];
+                let b = [0, 1, 2].map(|k| Interval::new(p[k], p[k] + w * rnd()));
+                let c = [0, 1, 2].map(|k| Interval::new(p[k], p[k] + 1e-13));
+                assert!(
+                    same(
+                        shared.eval_interval(b[0], b[1], b[2]),
+                        plain.eval_interval(b[0], b[1], b[2])
+                    ),
+                    "{src}"
+                );
+                let (s1, s2) = (
+                    shared.eval_interval_slope(b[0], b[1], b[2], dir),
+                    plain.eval_interval_slope(b[0], b[1], b[2], dir),
+                );
+                assert!(same(s1.0, s2.0) && same(s1.1, s2.1), "{src}");
+                let (c1, c2) = (
+                    shared.eval_centred(b[0], b[1], b[2], c, dir),
+                    plain.eval_centred(b[0], b[1], b[2], c, dir),
+                );
+                assert!(same(c1.0, c2.0) && same(c1.1, c2.1) && same(c1.2, c2.2), "{src}");
+            }
+        }
+        let count = |e: &Expr| e.ops.iter().filter(|op| matches!(op, Op::SinCos { .. })).count();
+        assert_eq!(count(&Expr::parse("sin(x) + cos(y) + sin(2) * cos(2)").unwrap()), 0);
+        assert_eq!(count(&Expr::parse(sources[3]).unwrap()), MAX_PAIRS);
     }
 
     /// Constant subtrees are folded and constant operands fused, giving

@@ -383,25 +383,45 @@ impl Interval {
             return Self { lo: -1.0, hi: 1.0 };
         }
         if width <= NARROW {
-            // One evaluation at the midpoint `m`: |f(x) − f(m)| ≤ |x − m|
-            // ≤ r (both functions are 1-Lipschitz); libm's value and the
-            // value f64 computes at x are each within an ulp (ε|·|) of the
-            // exact ones; the margins below exceed those errors and the
-            // rounding of `e` itself, and each end is then moved one ulp.
-            let m = self.lo + 0.5 * width;
-            let r = (self.hi - m).max(m - self.lo);
-            let v = f(m);
-            let e = r * (1.0 + 4.0 * f64::EPSILON) + 4.0 * f64::EPSILON * v.abs() + 4.0 * TINY;
-            return Self {
-                lo: (v - e).next_down().max(-1.0),
-                hi: (v + e).next_up().min(1.0),
-            };
+            return self.narrow_periodic(f);
         }
         let (a, b) = (f(self.lo), f(self.hi));
         let ends = Self::outward_by(a.min(b), a.max(b), LIBM_ULPS);
         let hi = if self.may_hold(top) { 1.0 } else { ends.hi.min(1.0) };
         let lo = if self.may_hold(bottom) { -1.0 } else { ends.lo.max(-1.0) };
         Self { lo, hi }
+    }
+
+    /// [`Interval::periodic`] of a narrow interval (width at most
+    /// `NARROW`, not empty), from `f`'s value at the midpoint.
+    #[inline]
+    fn narrow_periodic(self, f: impl Fn(f64) -> f64) -> Self {
+        // One evaluation at the midpoint `m`: |f(x) − f(m)| ≤ |x − m|
+        // ≤ r (both functions are 1-Lipschitz); libm's value and the
+        // value f64 computes at x are each within an ulp (ε|·|) of the
+        // exact ones; the margins below exceed those errors and the
+        // rounding of `e` itself, and each end is then moved one ulp.
+        let m = self.lo + 0.5 * self.width();
+        let r = (self.hi - m).max(m - self.lo);
+        let v = f(m);
+        let e = r * (1.0 + 4.0 * f64::EPSILON) + 4.0 * f64::EPSILON * v.abs() + 4.0 * TINY;
+        Self {
+            lo: (v - e).next_down().max(-1.0),
+            hi: (v + e).next_up().min(1.0),
+        }
+    }
+
+    /// `(self.sin(), self.cos())` of a narrow interval (as `periodic` takes
+    /// it), from one `sin_cos` of its midpoint: the same bits. `None` for
+    /// other intervals.
+    pub(crate) fn narrow_sin_cos(self) -> Option<(Self, Self)> {
+        let width = self.width();
+        if self.is_empty() || !(width <= NARROW) {
+            return None;
+        }
+        let m = self.lo + 0.5 * width;
+        let (sin, cos) = m.sin_cos();
+        Some((self.narrow_periodic(|_| sin), self.narrow_periodic(|_| cos)))
     }
 
     /// Whether `phase + 2πk` may lie in the interval for some integer `k`:
