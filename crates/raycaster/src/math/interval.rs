@@ -416,7 +416,7 @@ impl Interval {
     /// other intervals.
     pub(crate) fn narrow_sin_cos(self) -> Option<(Self, Self)> {
         let width = self.width();
-        if self.is_empty() || !(width <= NARROW) {
+        if self.is_empty() || width.is_nan() || width > NARROW {
             return None;
         }
         let m = self.lo + 0.5 * width;
