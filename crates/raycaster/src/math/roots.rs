@@ -15,7 +15,12 @@
 //! within Horner's rounding bound (after one last Newton step), where
 //! further steps would chase noise. On an interval from 0, a quartic whose
 //! Bernstein coefficients keep one sign by more than the rounding margin
-//! has no root there, and is settled without its critical points.
+//! has no root there, and is settled without its critical points; the
+//! first-root searches go on by those signs (Descartes' rule in the
+//! Bernstein basis, halving pieces a few times): a piece with one sign
+//! change holds exactly one root, bracketed by its ends, and only what
+//! the signs cannot settle (a tangent, a root at a piece's end) goes to
+//! the critical points.
 //!
 //! Guarantees: a sign change of the polynomial between two points of the
 //! interval whose values exceed the rounding-error bound of Horner's rule
@@ -180,9 +185,22 @@ pub fn any_quartic_root_in(c: [f64; 5], lo: f64, hi: f64, accept: impl Fn(f64) -
 /// (the value returned is then only some point of the piece).
 #[inline(always)]
 fn quartic_root_search(c: [f64; 5], lo: f64, hi: f64, accept: impl Fn(f64) -> bool, any: bool) -> Option<f64> {
-    if lo.is_nan() || hi.is_nan() || lo > hi || (lo == 0.0 && clear_of_zero_from_0(&c, hi)) {
+    if lo.is_nan() || hi.is_nan() || lo > hi {
         return None;
     }
+    if lo == 0.0 {
+        if let Some(settled) = isolated_first_root(&c, hi, &accept, any) {
+            return settled;
+        }
+    }
+    search_by_critical_points(c, lo, hi, accept, any)
+}
+
+/// [`quartic_root_search`] by the quartic's monotone pieces, whose knots
+/// (the derivative's roots) are found one at a time as the walk reaches
+/// them.
+#[inline(always)]
+fn search_by_critical_points(c: [f64; 5], lo: f64, hi: f64, accept: impl Fn(f64) -> bool, any: bool) -> Option<f64> {
     let c = normalized(c);
     if c[0] == 0.0 {
         let (r, n) = cubic_roots_in([c[1], c[2], c[3], c[4]], lo, hi);
@@ -286,6 +304,97 @@ fn clear_of_zero_from_0(c: &[f64; 5], w: f64) -> bool {
         .iter()
         .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), &x| (l.min(x), h.max(x)));
     least > margin || largest < -margin
+}
+
+/// Most halvings of `[0, w]` that [`isolated_first_root`] makes.
+const ISOLATION_DEPTH: u32 = 4;
+
+/// [`quartic_root_search`] on `[0, w]` settled by the signs of the
+/// quartic's Bernstein coefficients alone, without its critical points:
+/// `Some(answer)`, or `None` when the signs cannot settle it (then the
+/// search runs as before).
+///
+/// On a piece of `[0, w]` the number of roots is at most the number of
+/// sign changes among the Bernstein coefficients, and of the same parity
+/// (Descartes' rule in the Bernstein basis). A piece whose coefficients
+/// all clear the rounding margin (as in [`clear_of_zero_from_0`]) and
+/// keep one sign holds no root; with one sign change it holds exactly
+/// one, a simple root, which bracketed Newton finds between the piece's
+/// ends (or, for `any`, whose existence settles the answer when both ends
+/// are accepted); with more the piece is halved (de Casteljau), nearer
+/// half first, up to [`ISOLATION_DEPTH`] times. Pieces are settled in
+/// order, so the first accepted root found is the first there is. A
+/// coefficient within the margin of 0 (a root at a piece's end, a tangent
+/// ray's double root, a near miss) or a piece still undecided at the
+/// bottom depth gives `None`.
+///
+/// Why the signs are those of the exact coefficients: the coefficients
+/// `aₖ = cₖ wᵏ` and their Bernstein combination are within 16ε `Σ|aₖ|` of
+/// the exact ones, and each halving averages coefficients (convex
+/// combinations, each adding at most 4ε of that sum), so at the bottom
+/// depth the error is below 32ε `Σ|aₖ|`, half the margin. The root is
+/// then the one the critical-point search finds, to the last ulps of
+/// Newton's convergence; the answers (root or none, accepted or not) are
+/// the same.
+#[inline]
+fn isolated_first_root(c: &[f64; 5], w: f64, accept: &impl Fn(f64) -> bool, any: bool) -> Option<Option<f64>> {
+    let w2 = w * w;
+    // Power coefficients in s, lowest first.
+    let a = [c[4], c[3] * w, c[2] * w2, c[1] * (w2 * w), c[0] * (w2 * w2)];
+    let whole = [
+        a[0],
+        a[0] + 0.25 * a[1],
+        a[0] + 0.5 * a[1] + a[2] / 6.0,
+        a[0] + 0.75 * a[1] + 0.5 * a[2] + 0.25 * a[3],
+        a[0] + a[1] + a[2] + a[3] + a[4],
+    ];
+    let margin = 64.0 * f64::EPSILON * (a[0].abs() + a[1].abs() + a[2].abs() + a[3].abs() + a[4].abs());
+    if !margin.is_finite() {
+        return None;
+    }
+    let cn = normalized(*c);
+    // Pieces still to settle, the nearest on top: coefficients, ends, depth.
+    let mut stack = [([0.0; 5], 0.0, 0.0, 0u32); ISOLATION_DEPTH as usize + 1];
+    stack[0] = (whole, 0.0, w, 0);
+    let mut pending = 1;
+    while pending > 0 {
+        pending -= 1;
+        let (b, x0, x1, depth) = stack[pending];
+        // (A NaN coefficient is not clear either.)
+        if !b.iter().all(|x| x.abs() > margin) {
+            return None;
+        }
+        let changes = b.windows(2).filter(|p| (p[0] > 0.0) != (p[1] > 0.0)).count();
+        match changes {
+            0 => {}
+            1 => {
+                let ((s0, f0), (s1, f1)) = (sign_and_value_at(&cn, x0), sign_and_value_at(&cn, x1));
+                if s0 == 0 || s1 != -s0 {
+                    return None;
+                }
+                if any && accept(x0) && accept(x1) {
+                    return Some(Some(x0));
+                }
+                let root = bracketed_newton(&cn, (x0, f0), (x1, f1));
+                if accept(root) {
+                    return Some(Some(root));
+                }
+            }
+            _ if depth == ISOLATION_DEPTH => return None,
+            _ => {
+                // de Casteljau at the middle: the far half below, the near on top.
+                let m1 = [0, 1, 2, 3].map(|i| 0.5 * (b[i] + b[i + 1]));
+                let m2 = [0, 1, 2].map(|i| 0.5 * (m1[i] + m1[i + 1]));
+                let m3 = [0.5 * (m2[0] + m2[1]), 0.5 * (m2[1] + m2[2])];
+                let m4 = 0.5 * (m3[0] + m3[1]);
+                let xm = 0.5 * (x0 + x1);
+                stack[pending] = ([m4, m3[1], m2[2], m1[3], b[4]], xm, x1, depth + 1);
+                stack[pending + 1] = ([b[0], m1[0], m2[0], m3[0], m4], x0, xm, depth + 1);
+                pending += 2;
+            }
+        }
+    }
+    Some(None)
 }
 
 /// The distinct critical points of the quartic `c` (non-zero leading
@@ -817,6 +926,64 @@ mod tests {
         assert!(near(first_quartic_root_in(c, -5.0, 5.0, |x| x > 1.0 + 1e-9), 3.0));
         assert_eq!(first_quartic_root_in(c, -5.0, 2.5, |x| x > 1.0), None);
         assert_eq!(first_quartic_root_in(c, 5.0, 2.5, |_| true), None);
+    }
+
+    /// Where the Bernstein signs settle a search from 0 they give the
+    /// critical-point search's answer: no root, or the same first accepted
+    /// root to Newton's last ulps, and the same existence; on random
+    /// quartics with four, two or no real roots, double roots among them,
+    /// scaled and shifted, and random acceptance intervals. Most searches
+    /// are settled so (the test fails if the shortcut stops working).
+    #[test]
+    fn isolated_roots_are_the_critical_point_search_roots() {
+        let mut rnd = uniform(4242);
+        let (mut settled, mut with_root, mut total) = (0, 0, 0);
+        for i in 0..40_000 {
+            let mut r = [
+                rnd() * 4.0 + 1.5,
+                rnd() * 4.0 + 1.5,
+                rnd() * 4.0 + 1.5,
+                rnd() * 4.0 + 1.5,
+            ];
+            if i % 5 == 0 {
+                r[1] = r[0]; // a double root (a tangent ray)
+            }
+            let mut c = quartic(r);
+            c[4] += [0.0, rnd() * 3.0, rnd() * 0.01][i % 3];
+            let scale = [1.0, 1e-6, 1e5][i % 3];
+            let c = c.map(|x| x * scale);
+            let hi = rnd() * 6.0 + 3.5;
+            let (t_min, t_max) = (rnd().abs() * 3.0, 2.0 + rnd().abs() * 8.0);
+            let accept = |x: f64| x > t_min && x < t_max;
+            total += 1;
+            for any in [false, true] {
+                let Some(isolated) = isolated_first_root(&c, hi, &accept, any) else {
+                    continue;
+                };
+                let searched = search_by_critical_points(c, 0.0, hi, accept, any);
+                if any {
+                    assert_eq!(isolated.is_some(), searched.is_some(), "{c:?} on [0, {hi}]");
+                    continue;
+                }
+                settled += 1;
+                with_root += usize::from(isolated.is_some());
+                match (isolated, searched) {
+                    (Some(a), Some(b)) => {
+                        // Each is within the rounding noise's reach of the
+                        // root: |p| ≤ noise there, so |x − root| ≲ noise / |p'|.
+                        let (_, dp, noise) = horner(&normalized(c), b);
+                        let reach = 4.0 * noise / dp.abs() + 4.0 * f64::EPSILON * b.abs();
+                        assert!((a - b).abs() <= reach, "{a} vs {b} (reach {reach}): {c:?}");
+                    }
+                    (None, None) => {}
+                    other => panic!("{other:?} for {c:?} on [0, {hi}] accepting ({t_min}, {t_max})"),
+                }
+            }
+        }
+        assert!(
+            settled > total / 2 && with_root > total / 4,
+            "{settled} settled, {with_root} with a root, of {total}"
+        );
     }
 
     /// The existence query answers as the closest-root query, for random

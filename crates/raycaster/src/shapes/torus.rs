@@ -764,12 +764,19 @@ mod tests {
                 }
                 prev = (x, h);
             }
-            // The early-exit closest hit is the first accepted root of the full list.
+            // The early-exit closest hit is the first accepted root of the
+            // full list (found on another bracket when the Bernstein signs
+            // isolate it: the same root to Newton's last ulps).
             let first = u[..n].iter().map(|&u| local.t_at(u)).find(|&t| ray.accepts(t));
-            prop_assert_eq!(t.intersect_t(&ray), first);
+            let same = |a: Option<f64>| match (a, first) {
+                (Some(a), Some(b)) => (a - b).abs() <= 1e-12 * b.abs().max(local.t_per_u),
+                (a, b) => a.is_none() && b.is_none(),
+            };
+            prop_assert!(same(t.intersect_t(&ray)), "{:?} vs {first:?}", t.intersect_t(&ray));
+            prop_assert_eq!(t.occluded(&ray), first.is_some());
             if let Some(h) = t.intersect(&ray) {
                 assert_on_surface(&t, &h);
-                prop_assert_eq!(Some(h.t), first);
+                prop_assert!(same(Some(h.t)));
             }
         }
     }
