@@ -445,7 +445,9 @@ impl Bvh {
                             let (i, c) = child(k);
                             stack.push((i, c, near_of(k)));
                         }
-                        stack.sort_top_far_to_near(base);
+                        if !any_hit {
+                            stack.sort_top_far_to_near(base);
+                        }
                         let (i, c, _) = stack.pop().expect("just pushed");
                         (index, count) = (i, c);
                         continue;
