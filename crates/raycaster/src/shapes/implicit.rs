@@ -189,11 +189,14 @@ impl Implicit {
 
     /// For a polynomial of degree ≤ 4: `f(ray.at(ta) + s·dir)` as a
     /// quartic in `s` (coefficients highest first, as the solvers take
-    /// them), and the segment's length in `s`.
+    /// them), and the segment's length in `s`. `None` also where the
+    /// coefficients overflow (`(1e200*x)^2 - 1`) or all vanish (`x - x`,
+    /// zero everywhere): the interval search handles those.
     #[inline]
     fn polynomial_along(&self, ray: &Ray, ta: f64, tb: f64) -> Option<([f64; 5], f64)> {
         let [c0, c1, c2, c3, c4] = self.function.polynomial_along(ray.at(ta), ray.dir)?;
-        Some(([c4, c3, c2, c1, c0], tb - ta))
+        let c = [c4, c3, c2, c1, c0];
+        (c.iter().all(|x| x.is_finite()) && c.iter().any(|&x| x != 0.0)).then_some((c, tb - ta))
     }
 
     /// The hit for a root of this ray.
@@ -723,6 +726,30 @@ mod tests {
             }
             assert!(hits > 100 && shadowed > 100, "{src}: {hits} hits, {shadowed} shadowed");
         }
+    }
+
+    /// Polynomials whose coefficients along the ray vanish altogether
+    /// (`x - x`: zero everywhere) or overflow go to the interval search,
+    /// and answer as it does.
+    #[test]
+    fn degenerate_polynomials_take_the_interval_search() {
+        let mut rng = Rng(31);
+        for src in ["x - x", "0 * (x^2 + y)", "(1e200*x)^2 - 1", "(1e300*y)^4 + z"] {
+            let f = implicit(src, cube(1.0));
+            for _ in 0..200 {
+                let o = rng.vec(3.0);
+                let ray = Ray::new(o, rng.vec(1.0) - o);
+                let Some((ta, tb)) = f.clip(&ray) else { continue };
+                assert!(f.polynomial_along(&ray, ta, tb).is_none(), "{src}");
+                let searched =
+                    first_root(&Along::new(&f.function, &ray), ta, tb, ray.t_min).filter(|r| ray.accepts(r.t));
+                assert_eq!(f.closest_root(&ray), searched, "{src}: {ray:?}");
+            }
+        }
+        // Zero everywhere: the segment's first point is on the surface.
+        let zero = implicit("x - x", cube(1.0));
+        let h = zero.intersect(&Ray::new(Vec3::new(0.0, 0.0, -5.0), Vec3::Z)).unwrap();
+        assert!((h.t - 4.0).abs() < 1e-6, "{}", h.t);
     }
 
     /// Enclosures per search on the scene's rays, by form and search (run
