@@ -14,7 +14,7 @@ use crate::math::{max_abs, Transform, Vec3, ERROR_SCALE};
 #[derive(Clone, Debug)]
 pub struct Transformed {
     /// The surface in its own space.
-    pub inner: Box<Surface>,
+    pub inner: Surface,
     /// Object to world.
     pub transform: Transform,
     bounds: Aabb,
@@ -30,7 +30,7 @@ impl Transformed {
         };
         Self {
             bounds,
-            inner: Box::new(inner),
+            inner,
             gain: transform.error_gain(),
             transform,
         }
