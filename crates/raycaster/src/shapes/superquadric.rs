@@ -14,7 +14,10 @@
 //! Root finding, on the ray in scaled space (`t` unchanged), clipped to
 //! the bounding box widened by 1e-6 of the radii so that its exit is surely
 //! outside (the surface touches the box at the face centres, and nearly
-//! everywhere for small exponents). No interval arithmetic: shape
+//! everywhere for small exponents), then culled when the clipped segment
+//! stays outside a ball that holds the shape (`G ≥ c_p c_q |(u, v, w)|`,
+//! [`outer_ball`]; tighter than the box's corners unless both exponents
+//! are small). No interval arithmetic: shape
 //! arguments make a few point evaluations of `G` and its slope along the
 //! ray (4 `exp` and 4 `ln`, no `powf`) prove where the roots can be.
 //!
@@ -93,6 +96,26 @@ pub struct Superquadric {
     q: f64,
     /// [`negligible_ratio`] of `p` and `q`, fixed per shape.
     tiny: [f64; 2],
+    /// The squared radius of a ball (in scaled space) holding the shape,
+    /// widened for rounding, when it is smaller than the box's corners
+    /// (see [`outer_ball`]); infinite otherwise.
+    ball2: f64,
+}
+
+/// The squared radius of a ball about the centre, in scaled space, that
+/// holds the shape: `N_p(s, t) ≥ c_p·|(s, t)|` with `c_p = 1` for `p ≤ 2`
+/// and `2^(1/p − 1/2)` for `p > 2` (the least ratio of a p-norm to the
+/// Euclidean one in the plane), and `N_q` grows with each argument, so
+/// `G ≥ c_p·c_q·|(u, v, w)|` and `G ≤ 1` lies within `1/(c_p c_q)`. Widened
+/// by 1e-9; infinite when the ball reaches past the box's corners (√3).
+fn outer_ball(p: f64, q: f64) -> f64 {
+    let c = |x: f64| if x > 2.0 { (1.0 / x - 0.5).exp2() } else { 1.0 };
+    let r2 = (1.0 / (c(p) * c(q))).powi(2) * (1.0 + 1e-9);
+    if r2 < 3.0 {
+        r2
+    } else {
+        f64::INFINITY
+    }
 }
 
 impl Superquadric {
@@ -113,6 +136,7 @@ impl Superquadric {
             p,
             q,
             tiny: [negligible_ratio(p), negligible_ratio(q)],
+            ball2: outer_ball(p, q),
         }
     }
 
@@ -173,6 +197,9 @@ impl Superquadric {
             tiny_q: self.tiny[1],
             any,
         };
+        if s.misses_ball(ta, tb, self.ball2) {
+            return None;
+        }
         let root = if self.p >= 1.0 && self.q >= 1.0 {
             let h = |t| {
                 let (g, dg) = s.eval_right(t);
@@ -340,6 +367,24 @@ struct Scaled {
 }
 
 impl Scaled {
+    /// Whether the segment `[ta, tb]` stays outside the ball `|x|² ≤ r2`
+    /// (in scaled space): its nearest point to the centre, at the clamped
+    /// vertex of the convex `|o + t·d|²`, is outside by more than the
+    /// rounding of these few operations (covered by `r2`'s widening).
+    #[inline]
+    fn misses_ball(&self, ta: f64, tb: f64, r2: f64) -> bool {
+        if !r2.is_finite() {
+            return false;
+        }
+        let dd = self.d.dot(self.d);
+        let t = if dd > 0.0 {
+            (-self.o.dot(self.d) / dd).clamp(ta, tb)
+        } else {
+            ta
+        };
+        (self.o + t * self.d).length_squared() > r2
+    }
+
     /// `G` and its derivative at `t`, the magnitudes `|u|, |v|, |w|` taken
     /// as `sign · coordinate` (clamped at 0), so the derivative is the
     /// one-sided one on the side where the coordinates have these signs.
@@ -891,6 +936,61 @@ impl Shape for Superquadric {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The outer ball holds the shape (the surface along 2000 directions
+    /// per exponent pair lies inside it), and culling by it drops no hit:
+    /// random rays find the same roots with and without it, for closest
+    /// hits and shadow rays alike; and it does cull.
+    #[test]
+    fn outer_ball_holds_the_shape_and_drops_no_hit() {
+        let mut seed = 17u64;
+        let mut rnd = || {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        let exponents = [0.1, 0.3, 0.5, 0.9, 1.0, 1.5, 2.0, 3.0, 4.0];
+        let mut culled = 0;
+        for &e1 in &exponents {
+            for &e2 in &exponents {
+                let shape = Superquadric::new(Vec3::new(1.0, 2.0, 0.5), [e1, e2]);
+                let unculled = Superquadric {
+                    ball2: f64::INFINITY,
+                    ..shape
+                };
+                for _ in 0..2000 {
+                    // The surface along a direction: G is 1-homogeneous.
+                    let dir = Vec3::new(rnd(), rnd(), rnd());
+                    let g = shape.level(dir * shape.radii);
+                    if g > 0.0 && g.is_finite() {
+                        let on_surface = dir / g;
+                        assert!(on_surface.length_squared() <= shape.ball2, "{e1} {e2}: {on_surface}");
+                    }
+                    let o = Vec3::new(rnd(), rnd(), rnd()) * 6.0 * shape.radii;
+                    let target = Vec3::new(rnd(), rnd(), rnd()) * 2.2 * shape.radii;
+                    let ray = Ray::new(o, target - o);
+                    let (a, b) = (shape.closest_root(&ray, false), unculled.closest_root(&ray, false));
+                    assert_eq!(a, b, "{e1} {e2}: {ray:?}");
+                    assert_eq!(
+                        shape.closest_root(&ray, true).is_some(),
+                        unculled.closest_root(&ray, true).is_some()
+                    );
+                    if let Some((ta, tb)) = shape.clip(&ray) {
+                        let s = Scaled {
+                            o: ray.origin / shape.radii,
+                            d: ray.dir / shape.radii,
+                            p: shape.p,
+                            q: shape.q,
+                            tiny_p: 0.0,
+                            tiny_q: 0.0,
+                            any: false,
+                        };
+                        culled += usize::from(s.misses_ball(ta, tb, shape.ball2));
+                    }
+                }
+            }
+        }
+        assert!(culled > 10_000, "{culled} culled");
+    }
     use crate::shapes::test_util::*;
     use crate::shapes::Sphere;
 
