@@ -17,7 +17,9 @@
 //! everywhere for small exponents), then culled when the clipped segment
 //! stays outside a ball that holds the shape (`G ≥ c_p c_q |(u, v, w)|`,
 //! [`outer_ball`]; tighter than the box's corners unless both exponents
-//! are small). No interval arithmetic: shape
+//! are small). A shadow ray whose segment starts outside the shape (beyond
+//! that ball) and reaches a ball inside it (`G ≤ C_p C_q |(u, v, w)|`,
+//! [`inner_ball`]) is blocked without a search. No interval arithmetic: shape
 //! arguments make a few point evaluations of `G` and its slope along the
 //! ray (4 `exp` and 4 `ln`, no `powf`) prove where the roots can be.
 //!
@@ -100,6 +102,18 @@ pub struct Superquadric {
     /// widened for rounding, when it is smaller than the box's corners
     /// (see [`outer_ball`]); infinite otherwise.
     ball2: f64,
+    /// The squared radius of a ball inside the shape ([`inner_ball`]).
+    core2: f64,
+}
+
+/// The squared radius of a ball about the centre, in scaled space, inside
+/// the shape: `N_p(s, t) ≤ C_p·|(s, t)|` with `C_p = 2^(1/p − 1/2)` for
+/// `p < 2` and 1 for `p ≥ 2` (the largest ratio of a p-norm to the
+/// Euclidean one in the plane), so `G ≤ C_p·C_q·|(u, v, w)|` and the ball of
+/// radius `1/(C_p C_q)` lies in `G ≤ 1`. Narrowed by 1e-9 for rounding.
+fn inner_ball(p: f64, q: f64) -> f64 {
+    let c = |x: f64| if x < 2.0 { (1.0 / x - 0.5).exp2() } else { 1.0 };
+    (1.0 / (c(p) * c(q))).powi(2) * (1.0 - 1e-9)
 }
 
 /// The squared radius of a ball about the centre, in scaled space, that
@@ -137,6 +151,7 @@ impl Superquadric {
             q,
             tiny: [negligible_ratio(p), negligible_ratio(q)],
             ball2: outer_ball(p, q),
+            core2: inner_ball(p, q),
         }
     }
 
@@ -199,6 +214,13 @@ impl Superquadric {
         };
         if s.misses_ball(ta, tb, self.ball2) {
             return None;
+        }
+        if any && s.enters_core(ta, tb, self.ball2.min(3.0), self.core2) {
+            return Some(Root {
+                t: ta + 0.5 * (tb - ta),
+                width: tb - ta,
+                kind: RootKind::Crossing,
+            });
         }
         let root = if self.p >= 1.0 && self.q >= 1.0 {
             let h = |t| {
@@ -383,6 +405,24 @@ impl Scaled {
             ta
         };
         (self.o + t * self.d).length_squared() > r2
+    }
+
+    /// Whether the segment `[ta, tb]` starts outside the shape (beyond
+    /// `outer2`, the outer ball or the box's corner sphere) and reaches the
+    /// ball `|x|² < core2` inside it: then it crosses the surface between,
+    /// strictly after `ta` and before `tb`. What a shadow ray needs to know.
+    #[inline]
+    fn enters_core(&self, ta: f64, tb: f64, outer2: f64, core2: f64) -> bool {
+        if (self.o + ta * self.d).length_squared() <= outer2 * (1.0 + 1e-9) {
+            return false;
+        }
+        let dd = self.d.dot(self.d);
+        let t = if dd > 0.0 {
+            (-self.o.dot(self.d) / dd).clamp(ta, tb)
+        } else {
+            ta
+        };
+        (self.o + t * self.d).length_squared() < core2
     }
 
     /// `G` and its derivative at `t`, the magnitudes `|u|, |v|, |w|` taken
@@ -937,24 +977,27 @@ impl Shape for Superquadric {
 mod tests {
     use super::*;
 
-    /// The outer ball holds the shape (the surface along 2000 directions
-    /// per exponent pair lies inside it), and culling by it drops no hit:
-    /// random rays find the same roots with and without it, for closest
-    /// hits and shadow rays alike; and it does cull.
+    /// The outer ball holds the shape and the inner ball lies in it (the
+    /// surface along 2000 directions per exponent pair lies between them);
+    /// culling by the outer ball drops no hit, and the inner ball's
+    /// shortcut finds no shadow the search would not: random rays find the
+    /// same answers with and without them, closest hits and shadow rays
+    /// alike. Both settle many rays.
     #[test]
-    fn outer_ball_holds_the_shape_and_drops_no_hit() {
+    fn outer_and_inner_balls_change_no_answer() {
         let mut seed = 17u64;
         let mut rnd = || {
             seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
             (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
         };
         let exponents = [0.1, 0.3, 0.5, 0.9, 1.0, 1.5, 2.0, 3.0, 4.0];
-        let mut culled = 0;
+        let (mut culled, mut cored) = (0, 0);
         for &e1 in &exponents {
             for &e2 in &exponents {
                 let shape = Superquadric::new(Vec3::new(1.0, 2.0, 0.5), [e1, e2]);
-                let unculled = Superquadric {
+                let plain = Superquadric {
                     ball2: f64::INFINITY,
+                    core2: 0.0,
                     ..shape
                 };
                 for _ in 0..2000 {
@@ -962,18 +1005,17 @@ mod tests {
                     let dir = Vec3::new(rnd(), rnd(), rnd());
                     let g = shape.level(dir * shape.radii);
                     if g > 0.0 && g.is_finite() {
-                        let on_surface = dir / g;
-                        assert!(on_surface.length_squared() <= shape.ball2, "{e1} {e2}: {on_surface}");
+                        let r2 = (dir / g).length_squared();
+                        assert!(r2 <= shape.ball2 && r2 >= shape.core2, "{e1} {e2}: {r2}");
                     }
                     let o = Vec3::new(rnd(), rnd(), rnd()) * 6.0 * shape.radii;
                     let target = Vec3::new(rnd(), rnd(), rnd()) * 2.2 * shape.radii;
                     let ray = Ray::new(o, target - o);
-                    let (a, b) = (shape.closest_root(&ray, false), unculled.closest_root(&ray, false));
+                    let (a, b) = (shape.closest_root(&ray, false), plain.closest_root(&ray, false));
                     assert_eq!(a, b, "{e1} {e2}: {ray:?}");
-                    assert_eq!(
-                        shape.closest_root(&ray, true).is_some(),
-                        unculled.closest_root(&ray, true).is_some()
-                    );
+                    let shadow = plain.closest_root(&ray, true).is_some();
+                    assert_eq!(shape.closest_root(&ray, true).is_some(), shadow, "{e1} {e2}: {ray:?}");
+                    assert_eq!(shadow, b.is_some(), "{e1} {e2}: {ray:?}");
                     if let Some((ta, tb)) = shape.clip(&ray) {
                         let s = Scaled {
                             o: ray.origin / shape.radii,
@@ -985,11 +1027,15 @@ mod tests {
                             any: false,
                         };
                         culled += usize::from(s.misses_ball(ta, tb, shape.ball2));
+                        cored += usize::from(s.enters_core(ta, tb, shape.ball2.min(3.0), shape.core2));
                     }
                 }
             }
         }
-        assert!(culled > 10_000, "{culled} culled");
+        assert!(
+            culled > 10_000 && cored > 10_000,
+            "{culled} culled, {cored} through the core"
+        );
     }
     use crate::shapes::test_util::*;
     use crate::shapes::Sphere;
