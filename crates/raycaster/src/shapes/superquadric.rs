@@ -88,6 +88,12 @@ use std::f64::consts::PI;
 /// Relative widening of the box the ray is clipped to.
 const CLIP_PAD: f64 = 1e-6;
 
+/// Relative widening (narrowing) of the squared radii of the outer (inner)
+/// ball: twice the box's pad in radius, far above the rounding of a point
+/// on the ray (a few ulps of its distance, in these units) for rays from up
+/// to about 1e9 radii away.
+const BALL_PAD: f64 = 4e-6;
+
 /// A superellipsoid with radii `a, b, c` along x, y, z.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Superquadric {
@@ -110,10 +116,10 @@ pub struct Superquadric {
 /// the shape: `N_p(s, t) ≤ C_p·|(s, t)|` with `C_p = 2^(1/p − 1/2)` for
 /// `p < 2` and 1 for `p ≥ 2` (the largest ratio of a p-norm to the
 /// Euclidean one in the plane), so `G ≤ C_p·C_q·|(u, v, w)|` and the ball of
-/// radius `1/(C_p C_q)` lies in `G ≤ 1`. Narrowed by 1e-9 for rounding.
+/// radius `1/(C_p C_q)` lies in `G ≤ 1`. Narrowed by [`BALL_PAD`].
 fn inner_ball(p: f64, q: f64) -> f64 {
     let c = |x: f64| if x < 2.0 { (1.0 / x - 0.5).exp2() } else { 1.0 };
-    (1.0 / (c(p) * c(q))).powi(2) * (1.0 - 1e-9)
+    (1.0 / (c(p) * c(q))).powi(2) * (1.0 - BALL_PAD)
 }
 
 /// The squared radius of a ball about the centre, in scaled space, that
@@ -121,10 +127,11 @@ fn inner_ball(p: f64, q: f64) -> f64 {
 /// and `2^(1/p − 1/2)` for `p > 2` (the least ratio of a p-norm to the
 /// Euclidean one in the plane), and `N_q` grows with each argument, so
 /// `G ≥ c_p·c_q·|(u, v, w)|` and `G ≤ 1` lies within `1/(c_p c_q)`. Widened
-/// by 1e-9; infinite when the ball reaches past the box's corners (√3).
+/// by [`BALL_PAD`]; infinite when the ball reaches past the box's corners
+/// (√3).
 fn outer_ball(p: f64, q: f64) -> f64 {
     let c = |x: f64| if x > 2.0 { (1.0 / x - 0.5).exp2() } else { 1.0 };
-    let r2 = (1.0 / (c(p) * c(q))).powi(2) * (1.0 + 1e-9);
+    let r2 = (1.0 / (c(p) * c(q))).powi(2) * (1.0 + BALL_PAD);
     if r2 < 3.0 {
         r2
     } else {
@@ -413,7 +420,7 @@ impl Scaled {
     /// strictly after `ta` and before `tb`. What a shadow ray needs to know.
     #[inline]
     fn enters_core(&self, ta: f64, tb: f64, outer2: f64, core2: f64) -> bool {
-        if (self.o + ta * self.d).length_squared() <= outer2 * (1.0 + 1e-9) {
+        if (self.o + ta * self.d).length_squared() <= outer2 * (1.0 + BALL_PAD) {
             return false;
         }
         let dd = self.d.dot(self.d);
@@ -982,7 +989,7 @@ mod tests {
     /// culling by the outer ball drops no hit, and the inner ball's
     /// shortcut finds no shadow the search would not: random rays find the
     /// same answers with and without them, closest hits and shadow rays
-    /// alike. Both settle many rays.
+    /// alike, also from a million radii away. Both settle many rays.
     #[test]
     fn outer_and_inner_balls_change_no_answer() {
         let mut seed = 17u64;
@@ -1000,7 +1007,7 @@ mod tests {
                     core2: 0.0,
                     ..shape
                 };
-                for _ in 0..2000 {
+                for i in 0..2000 {
                     // The surface along a direction: G is 1-homogeneous.
                     let dir = Vec3::new(rnd(), rnd(), rnd());
                     let g = shape.level(dir * shape.radii);
@@ -1008,7 +1015,9 @@ mod tests {
                         let r2 = (dir / g).length_squared();
                         assert!(r2 <= shape.ball2 && r2 >= shape.core2, "{e1} {e2}: {r2}");
                     }
-                    let o = Vec3::new(rnd(), rnd(), rnd()) * 6.0 * shape.radii;
+                    // One ray in ten from a million radii away.
+                    let far = if i % 10 == 0 { 1e6 } else { 6.0 };
+                    let o = Vec3::new(rnd(), rnd(), rnd()) * far * shape.radii;
                     let target = Vec3::new(rnd(), rnd(), rnd()) * 2.2 * shape.radii;
                     let ray = Ray::new(o, target - o);
                     let (a, b) = (shape.closest_root(&ray, false), plain.closest_root(&ray, false));
