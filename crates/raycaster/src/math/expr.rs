@@ -1597,6 +1597,14 @@ mod tests {
 
     const P: Vec3 = Vec3::new(2.0, 3.0, 5.0);
 
+    /// A small deterministic generator of uniforms in [0, 1).
+    fn uniform(mut seed: u64) -> impl FnMut() -> f64 {
+        move || {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        }
+    }
+
     #[test]
     fn numbers_and_variables() {
         assert_eq!(eval("1", P), 1.0);
@@ -1801,11 +1809,7 @@ mod tests {
             "abs(x) + (z + 4)^y",
         ];
         let dir = Vec3::new(0.3, -1.7, 0.9);
-        let mut seed = 5u64;
-        let mut rnd = || {
-            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-            (seed >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut rnd = uniform(5);
         for src in sources {
             let e = Expr::parse(src).unwrap();
             for _ in 0..500 {
@@ -1848,11 +1852,7 @@ mod tests {
             "x^2 + y^2 + z^2 - 1",
             "3 * y - 2",
         ];
-        let mut seed = 9u64;
-        let mut rnd = || {
-            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-            (seed >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut rnd = uniform(9);
         for src in sources {
             let e = Expr::parse(src).unwrap();
             // The same expression with every value replaced by its absolute
@@ -1918,11 +1918,7 @@ mod tests {
             "cos(x) + cos(x) + sin(y)",
             "sin(x)*cos(x) + sin(y)*cos(y) + sin(z)*cos(z) + sin(x+y)*cos(x+y) + sin(y+z) + cos(y+z)",
         ];
-        let mut seed = 3u64;
-        let mut rnd = || {
-            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-            (seed >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut rnd = uniform(3);
         let same = |a: Interval, b: Interval| a.lo.to_bits() == b.lo.to_bits() && a.hi.to_bits() == b.hi.to_bits();
         for src in sources {
             let (shared, plain) = (Expr::parse(src).unwrap(), unshared(src));

@@ -289,6 +289,19 @@ impl<A: Fn(f64) -> bool> FirstRoot<'_, A> {
 /// values fail the test (and go to the solver).
 #[inline]
 fn clear_of_zero_from_0(c: &[f64; 5], w: f64) -> bool {
+    let (b, margin) = bernstein_from_0(c, w);
+    let (least, largest) = b
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), &x| (l.min(x), h.max(x)));
+    least > margin || largest < -margin
+}
+
+/// The Bernstein coefficients of the quartic `c` (highest first) on
+/// `[0, w]`, and the rounding margin their signs are judged by: 64ε
+/// `Σ|aₖ|` of the power coefficients `aₖ = cₖ wᵏ` (see
+/// [`clear_of_zero_from_0`]).
+#[inline]
+fn bernstein_from_0(c: &[f64; 5], w: f64) -> ([f64; 5], f64) {
     let w2 = w * w;
     // Power coefficients in s, lowest first.
     let a = [c[4], c[3] * w, c[2] * w2, c[1] * (w2 * w), c[0] * (w2 * w2)];
@@ -300,10 +313,7 @@ fn clear_of_zero_from_0(c: &[f64; 5], w: f64) -> bool {
         a[0] + a[1] + a[2] + a[3] + a[4],
     ];
     let margin = 64.0 * f64::EPSILON * (a[0].abs() + a[1].abs() + a[2].abs() + a[3].abs() + a[4].abs());
-    let (least, largest) = b
-        .iter()
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), &x| (l.min(x), h.max(x)));
-    least > margin || largest < -margin
+    (b, margin)
 }
 
 /// Most halvings of `[0, w]` that [`isolated_first_root`] makes.
@@ -338,17 +348,7 @@ const ISOLATION_DEPTH: u32 = 4;
 /// the same.
 #[inline]
 fn isolated_first_root(c: &[f64; 5], w: f64, accept: &impl Fn(f64) -> bool, any: bool) -> Option<Option<f64>> {
-    let w2 = w * w;
-    // Power coefficients in s, lowest first.
-    let a = [c[4], c[3] * w, c[2] * w2, c[1] * (w2 * w), c[0] * (w2 * w2)];
-    let whole = [
-        a[0],
-        a[0] + 0.25 * a[1],
-        a[0] + 0.5 * a[1] + a[2] / 6.0,
-        a[0] + 0.75 * a[1] + 0.5 * a[2] + 0.25 * a[3],
-        a[0] + a[1] + a[2] + a[3] + a[4],
-    ];
-    let margin = 64.0 * f64::EPSILON * (a[0].abs() + a[1].abs() + a[2].abs() + a[3].abs() + a[4].abs());
+    let (whole, margin) = bernstein_from_0(c, w);
     if !margin.is_finite() {
         return None;
     }

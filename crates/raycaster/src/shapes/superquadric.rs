@@ -402,16 +402,20 @@ impl Scaled {
     /// rounding of these few operations (covered by `r2`'s widening).
     #[inline]
     fn misses_ball(&self, ta: f64, tb: f64, r2: f64) -> bool {
-        if !r2.is_finite() {
-            return false;
-        }
+        r2.is_finite() && self.nearest_to_centre(ta, tb) > r2
+    }
+
+    /// The least `|o + t·d|²` over `[ta, tb]`: at the clamped vertex of
+    /// the convex quadratic.
+    #[inline]
+    fn nearest_to_centre(&self, ta: f64, tb: f64) -> f64 {
         let dd = self.d.dot(self.d);
         let t = if dd > 0.0 {
             (-self.o.dot(self.d) / dd).clamp(ta, tb)
         } else {
             ta
         };
-        (self.o + t * self.d).length_squared() > r2
+        (self.o + t * self.d).length_squared()
     }
 
     /// Whether the segment `[ta, tb]` starts outside the shape (beyond
@@ -420,16 +424,7 @@ impl Scaled {
     /// strictly after `ta` and before `tb`. What a shadow ray needs to know.
     #[inline]
     fn enters_core(&self, ta: f64, tb: f64, outer2: f64, core2: f64) -> bool {
-        if (self.o + ta * self.d).length_squared() <= outer2 * (1.0 + BALL_PAD) {
-            return false;
-        }
-        let dd = self.d.dot(self.d);
-        let t = if dd > 0.0 {
-            (-self.o.dot(self.d) / dd).clamp(ta, tb)
-        } else {
-            ta
-        };
-        (self.o + t * self.d).length_squared() < core2
+        (self.o + ta * self.d).length_squared() > outer2 * (1.0 + BALL_PAD) && self.nearest_to_centre(ta, tb) < core2
     }
 
     /// `G` and its derivative at `t`, the magnitudes `|u|, |v|, |w|` taken
@@ -992,11 +987,7 @@ mod tests {
     /// alike, also from a million radii away. Both settle many rays.
     #[test]
     fn outer_and_inner_balls_change_no_answer() {
-        let mut seed = 17u64;
-        let mut rnd = || {
-            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-            (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
-        };
+        let mut rng = Rng(17);
         let exponents = [0.1, 0.3, 0.5, 0.9, 1.0, 1.5, 2.0, 3.0, 4.0];
         let (mut culled, mut cored) = (0, 0);
         for &e1 in &exponents {
@@ -1009,16 +1000,16 @@ mod tests {
                 };
                 for i in 0..2000 {
                     // The surface along a direction: G is 1-homogeneous.
-                    let dir = Vec3::new(rnd(), rnd(), rnd());
+                    let dir = rng.vec(Vec3::ONE);
                     let g = shape.level(dir * shape.radii);
                     if g > 0.0 && g.is_finite() {
                         let r2 = (dir / g).length_squared();
                         assert!(r2 <= shape.ball2 && r2 >= shape.core2, "{e1} {e2}: {r2}");
                     }
                     // One ray in ten from a million radii away.
-                    let far = if i % 10 == 0 { 1e6 } else { 6.0 };
-                    let o = Vec3::new(rnd(), rnd(), rnd()) * far * shape.radii;
-                    let target = Vec3::new(rnd(), rnd(), rnd()) * 2.2 * shape.radii;
+                    let far = if i % 10 == 0 { 1e6 } else { 3.0 };
+                    let o = rng.vec(far * shape.radii);
+                    let target = rng.vec(1.1 * shape.radii);
                     let ray = Ray::new(o, target - o);
                     let (a, b) = (shape.closest_root(&ray, false), plain.closest_root(&ray, false));
                     assert_eq!(a, b, "{e1} {e2}: {ray:?}");

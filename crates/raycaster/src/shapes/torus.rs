@@ -15,9 +15,12 @@
 //! `(d₁² − r²)(d₂² − r²)`, `d₁, d₂` the distances to the nearest and
 //! farthest points of the core circle, each factor as `(d − r)(d + r)`, so
 //! a ray starting on the surface keeps its digits. The quartic is solved
-//! only on the clipped interval by [`quartic_roots_in`] (bracketed Newton
-//! on the pieces between the derivative's roots, see `math::roots`), which
-//! already polishes each root to the last ulps on this shifted quartic.
+//! only on the clipped interval, by [`first_quartic_root_in`] for the
+//! closest hit, [`any_quartic_root_in`] for shadow rays and
+//! [`quartic_roots_in`] for crossings (the first root isolated by the
+//! Bernstein coefficients' signs where they settle it, else bracketed
+//! Newton on the pieces between the derivative's roots; see `math::roots`),
+//! each root polished to the last ulps on this shifted quartic.
 //!
 //! Guarantees (from the solver): every simple crossing whose quartic
 //! values on either side clear Horner's rounding bound (about 16ε in
