@@ -590,12 +590,15 @@ impl Stack {
         }
     }
 
-    /// Pushes an item. The stack cannot overflow (see [`STACK_SIZE`]); the
-    /// index check is kept anyway (it panics rather than writing out of
-    /// bounds).
+    /// Pushes an item. The stack cannot overflow: a walk pushes at most
+    /// seven children per level of a tree at most `MAX_DEPTH` deep (see
+    /// [`STACK_SIZE`]), so the index is not checked in release builds (the
+    /// check kept `len` in memory, a load and a store per push and pop).
     #[inline(always)]
     fn push(&mut self, item: (u32, u32, f32)) {
-        self.items[self.len] = MaybeUninit::new(item);
+        debug_assert!(self.len < STACK_SIZE);
+        // SAFETY: `len < STACK_SIZE` by the depth bound above.
+        unsafe { *self.items.get_unchecked_mut(self.len) = MaybeUninit::new(item) };
         self.len += 1;
     }
 
@@ -607,7 +610,7 @@ impl Stack {
         self.len -= 1;
         // SAFETY: every slot below `len` was written by `push`, and `len`
         // only decreases past slots that were written.
-        Some(unsafe { self.items[self.len].assume_init() })
+        Some(unsafe { self.items.get_unchecked(self.len).assume_init() })
     }
 
     /// Sorts the items from `base` up (at most eight) by entry distance,
@@ -616,13 +619,14 @@ impl Stack {
     fn sort_top_far_to_near(&mut self, base: usize) {
         for i in base + 1..self.len {
             // SAFETY: slots below `len` were written by `push`.
-            let item = unsafe { self.items[i].assume_init() };
+            // SAFETY (all three accesses): `base <= j <= i < len <= STACK_SIZE`.
+            let item = unsafe { self.items.get_unchecked(i).assume_init() };
             let mut j = i;
-            while j > base && unsafe { self.items[j - 1].assume_init() }.2 < item.2 {
-                self.items[j] = self.items[j - 1];
+            while j > base && unsafe { self.items.get_unchecked(j - 1).assume_init() }.2 < item.2 {
+                unsafe { *self.items.get_unchecked_mut(j) = *self.items.get_unchecked(j - 1) };
                 j -= 1;
             }
-            self.items[j] = MaybeUninit::new(item);
+            unsafe { *self.items.get_unchecked_mut(j) = MaybeUninit::new(item) };
         }
     }
 }
