@@ -396,11 +396,15 @@ impl Bvh {
         let mut hit = false;
         // SAFETY: the caller guarantees what `L` needs.
         let lanes = unsafe { L::prepare(ray) };
-        let mut t_max = lanes_t_max(ray.t_max);
         // A popped child is skipped when its entry distance is not below
         // `cut`, the closest hit's distance rounded up to `f32` (comparing
         // in `f32` visits at most a child that the `f64` test would skip).
-        let mut cut = f32_up(ray.t_max);
+        // A ray without an end (a camera ray) needs no rounding.
+        let (mut t_max, mut cut) = if ray.t_max == f64::INFINITY {
+            (f32::INFINITY, f32::INFINITY)
+        } else {
+            (lanes_t_max(ray.t_max), f32_up(ray.t_max))
+        };
         // Pending children (index, primitive count, entry distance): a popped
         // child is skipped when the closest hit found meanwhile lies before it.
         // (The leaf test is called from one place only, which lets the
@@ -656,9 +660,10 @@ fn plane_row(n: &Node8, off: usize) -> *const f32 {
 /// `plane · inv − origin · inv` (one FMA per slab distance, Embree's
 /// form). Per axis: which of a node's planes is the near one (by the
 /// ray's sign, Williams et al.), the reciprocal direction rounded to
-/// `f32`, and the product `origin · inv` rounded to `f32` twice: up for
-/// the near distances and down for the far ones, so that converting the
-/// `f64` ray never culls a box it meets.
+/// `f32`, and the product `origin · inv` bracketed in `f32`
+/// ([`f32_bracket`]): the upper end for the near distances and the lower
+/// for the far ones, so that converting the `f64` ray never culls a box
+/// it meets.
 ///
 /// Why that is conservative: with `inv` the `f32` reciprocal,
 /// `plane · inv − o · inv` is exactly `(plane − o) · inv`, the slab
@@ -666,8 +671,8 @@ fn plane_row(n: &Node8, off: usize) -> *const f32 {
 /// rounded up gives at most that, and the FMA rounds once more. Both are
 /// relative errors, which [`WIDEN_F32`] covers as for the unfused form.
 /// The product's own rounding is an absolute error of an `f32` ulp of
-/// `o · inv`, taken up by the directed rounding (it only makes the
-/// near distance smaller and the far one larger).
+/// `o · inv`, taken up by the bracket (it only makes the near distance
+/// smaller and the far one larger).
 ///
 /// An axis the ray runs parallel to (a zero direction component) gets a
 /// huge stand-in reciprocal and guarded offsets ([`PARALLEL_INV`]), which
@@ -742,20 +747,31 @@ const PARALLEL_INV: f32 = f32::from_bits((127 + 100) << 23); // 2^100
 /// See [`PARALLEL_INV`].
 const PARALLEL_GUARD: f32 = f32::from_bits((127 + 60) << 23); // 2^60
 
-/// The product `o · inv` of an `f64` origin and an `f32` reciprocal,
-/// computed in `f64`, then moved by 2⁻⁵² of itself (at least one `f64`
-/// ulp, beyond its rounding error) and by `guard`, in the direction `up`
-/// (true) or down; the caller then rounds it to `f32` in the same
-/// direction.
+/// Relative margin of [`f32_bracket`]: 2⁻²².
+const BRACKET_MARGIN: f32 = f32::from_bits((127 - 22) << 23);
+
+/// `x` rounded to `f32` and moved out by a margin on either side:
+/// `(below, above)` with `below ≤ X ≤ above` for every real `X` within
+/// `2⁻⁵¹·|x|` of `x` (the rounding of the `f64` product the ray set-up
+/// rounds), in a few `f32` operations and no branch (cheaper than the
+/// directed roundings [`f32_down`] and [`f32_up`], which the set-up of
+/// every ray used to pay twice per axis).
+///
+/// Why: `y = fl₃₂(x)`, clamped to `±f32::MAX`, is within 2⁻²⁴·|y| of `x`
+/// (2⁻¹⁵⁰ below the normal range); the margin `m = |y|·2⁻²² + 2⁻¹⁴⁹` is
+/// at least 4 of those 2⁻²⁴ steps; `y ± m` rounded to nearest loses at
+/// most one, so `above ≥ y + 2⁻²³·|y| ≥ X` (and `≥ y + 2⁻¹⁴⁹`, exact
+/// there, near 0). Beyond the `f32` range the clamp keeps the sides right:
+/// `x > f32::MAX` gives `above = ∞`, `x < −f32::MAX` gives `below = −∞`.
+/// A NaN gives the bracket of `f32::MAX` (as `minps` and `maxps` do).
 #[inline(always)]
-fn offset_past(o: f64, inv: f32, guard: f32, up: bool) -> f64 {
-    let c = o * inv as f64;
-    let slack = c.abs() * f64::EPSILON;
-    if up {
-        (c + slack) + guard as f64
-    } else {
-        (c - slack) - guard as f64
-    }
+fn f32_bracket(x: f64) -> (f32, f32) {
+    let y = x as f32;
+    // `minps`/`maxps` semantics (the AVX2 set-up's), NaN included.
+    let y = if y < f32::MAX { y } else { f32::MAX };
+    let y = if y > -f32::MAX { y } else { -f32::MAX };
+    let margin = y.abs() * BRACKET_MARGIN + f32::MIN_POSITIVE;
+    (y - margin, y + margin)
 }
 
 impl RayLanes {
@@ -767,7 +783,7 @@ impl RayLanes {
             inv: [0.0; 3],
             near_offset: [f32::INFINITY; 3],
             far_offset: [f32::NEG_INFINITY; 3],
-            t_min: f32_down(ray.t_min),
+            t_min: f32_bracket(ray.t_min).0,
         };
         for axis in 0..3 {
             // One rounding: the reciprocal in f64, then to f32.
@@ -785,8 +801,12 @@ impl RayLanes {
             s.near_plane[axis] = plane_offset(negative, axis, true);
             s.far_plane[axis] = plane_offset(negative, axis, false);
             s.inv[axis] = inv;
-            s.near_offset[axis] = f32_up(offset_past(o, inv, guard, true));
-            s.far_offset[axis] = f32_down(offset_past(o, inv, guard, false));
+            // `o · inv` is exact in f64 but for one rounding; the guard
+            // goes on after the bracket (a sum with a positive term rounds
+            // to no less than the bracket's side, so the sides stay right).
+            let (below, above) = f32_bracket(o * inv as f64);
+            s.near_offset[axis] = above + guard;
+            s.far_offset[axis] = below - guard;
         }
         s
     }
@@ -876,11 +896,8 @@ fn plane_offset(negative: usize, axis: usize, near: bool) -> usize {
 /// [`RayLanes::new`]'s arithmetic with the three axes in one pass of
 /// SSE/AVX2 lanes (the compiler makes a poor job of vectorizing it): the
 /// same roundings, so the same bits. Returns the reciprocals, the near
-/// and far offsets (lane 3 of the far ones is `t_min` rounded down, the
-/// same steps) and the reciprocals' sign bits. Rounding steps are taken
-/// on the bits, as in [`f32_up`] and [`f32_down`]; a 64-bit comparison
-/// mask converts to a 32-bit one with `cvtpd_ps` (all ones is a NaN that
-/// keeps its sign and top bits).
+/// and far offsets (lane 3 of the far ones is the lower end of `t_min`'s
+/// bracket, the same steps) and the reciprocals' sign bits.
 ///
 /// # Safety
 /// The CPU must have AVX2.
@@ -896,7 +913,16 @@ unsafe fn avx2_setup(
     usize,
 ) {
     use std::arch::x86_64::*;
+    // Field by field: a camera ray has just been written, and one wide
+    // load across fields stored apart misses store-to-load forwarding (the
+    // compiler merged them into a 32-byte load: primary rays 11 % slower).
+    // SAFETY: each pointer is a field of `ray`, valid and aligned.
+    let read = |x: &f64| unsafe { std::ptr::read_volatile(x) };
     let (o, d) = (ray.origin, ray.dir);
+    let (o, d) = (
+        Vec3::new(read(&o.x), read(&o.y), read(&o.z)),
+        Vec3::new(read(&d.x), read(&d.y), read(&d.z)),
+    );
     let inv = _mm256_cvtpd_ps(_mm256_div_pd(_mm256_set1_pd(1.0), _mm256_set_pd(1.0, d.z, d.y, d.x)));
     // The three kinds of lane, as in `RayLanes::new`: a normal reciprocal;
     // an infinite one (a parallel axis), replaced by ±PARALLEL_INV with
@@ -912,32 +938,24 @@ unsafe fn avx2_setup(
         _mm_and_ps(inv, normal),
         _mm_and_ps(parallel, _mm_or_ps(_mm_and_ps(inv, sign), _mm_set1_ps(PARALLEL_INV))),
     );
-    let guard = _mm256_cvtps_pd(_mm_and_ps(parallel, _mm_set1_ps(PARALLEL_GUARD)));
+    let guard = _mm_and_ps(parallel, _mm_set1_ps(PARALLEL_GUARD));
     let normal = _mm_or_ps(normal, parallel);
-    // `offset_past` in four lanes; lane 3 of the downward one carries t_min.
-    let c = _mm256_mul_pd(_mm256_set_pd(0.0, o.z, o.y, o.x), _mm256_cvtps_pd(inv));
-    let slack = _mm256_mul_pd(_mm256_andnot_pd(_mm256_set1_pd(-0.0), c), _mm256_set1_pd(f64::EPSILON));
-    let c_up = _mm256_add_pd(_mm256_add_pd(c, slack), guard);
-    let c_down = _mm256_blend_pd::<0b1000>(_mm256_sub_pd(_mm256_sub_pd(c, slack), guard), _mm256_set1_pd(ray.t_min));
-    // The f32 at or above `x` (`up`) or at or below it.
-    let directed = |x: __m256d, up: bool| {
-        let y = _mm256_cvtpd_ps(x);
-        let back = _mm256_cvtps_pd(y);
-        let bits = _mm_castps_si128(y);
-        // One step away from zero on the bits: +1 for a non-negative
-        // value, −1 for a negative one (`neg | 1`).
-        let step = _mm_or_si128(_mm_srai_epi32::<31>(bits), _mm_set1_epi32(1));
-        if up {
-            let rounded_down = _mm_castps_si128(_mm256_cvtpd_ps(_mm256_cmp_pd::<_CMP_LT_OQ>(back, x)));
-            _mm_castsi128_ps(_mm_add_epi32(bits, _mm_and_si128(rounded_down, step)))
-        } else {
-            let rounded_up = _mm_castps_si128(_mm256_cvtpd_ps(_mm256_cmp_pd::<_CMP_GT_OQ>(back, x)));
-            _mm_castsi128_ps(_mm_sub_epi32(bits, _mm_and_si128(rounded_up, step)))
-        }
-    };
-    let near = _mm_blendv_ps(_mm_set1_ps(f32::INFINITY), directed(c_up, true), normal);
-    // Lane 3 (t_min) has a normal reciprocal (1), so it keeps its rounding.
-    let far = _mm_blendv_ps(_mm_set1_ps(f32::NEG_INFINITY), directed(c_down, false), normal);
+    // `f32_bracket` of `o · inv` in four lanes; lane 3 carries t_min (its
+    // reciprocal is 1, so the product is t_min itself).
+    let c = _mm256_mul_pd(_mm256_set_pd(read(&ray.t_min), o.z, o.y, o.x), _mm256_cvtps_pd(inv));
+    let y = _mm_max_ps(
+        _mm_min_ps(_mm256_cvtpd_ps(c), _mm_set1_ps(f32::MAX)),
+        _mm_set1_ps(-f32::MAX),
+    );
+    let margin = _mm_add_ps(
+        _mm_mul_ps(_mm_andnot_ps(sign, y), _mm_set1_ps(BRACKET_MARGIN)),
+        _mm_set1_ps(f32::MIN_POSITIVE),
+    );
+    let near = _mm_add_ps(_mm_add_ps(y, margin), guard);
+    let far = _mm_sub_ps(_mm_sub_ps(y, margin), guard);
+    let near = _mm_blendv_ps(_mm_set1_ps(f32::INFINITY), near, normal);
+    // Lane 3 (t_min) has a normal reciprocal (1), so it keeps its bracket.
+    let far = _mm_blendv_ps(_mm_set1_ps(f32::NEG_INFINITY), far, normal);
     (inv, near, far, _mm_movemask_ps(inv) as usize & 0b111)
 }
 
@@ -1529,6 +1547,57 @@ mod node_test_tests {
             assert_eq!(f32_up(x).to_bits(), reference_up(x).to_bits(), "up {x:e}");
         }
         assert!(f32_down(f64::NAN).is_nan() && f32_up(f64::NAN).is_nan());
+    }
+
+    /// `f32_bracket` holds every real within 2⁻⁵¹ of its argument (checked
+    /// on the argument and its neighbours that far off, which exceed the
+    /// `f64` product's rounding), at the range's edges and on 200 000
+    /// values over every binade, and is tight: within 2⁻²⁰ of the value
+    /// (plus 2⁻¹²⁴) inside the `f32` range. It fails with a margin of
+    /// 2⁻²⁴, which rounding to nearest can give back.
+    #[test]
+    fn brackets_hold_what_they_round() {
+        let mut rng = crate::render::sampling::PixelRng::from_state(11);
+        let edges = [
+            0.0,
+            -0.0,
+            1e-46,
+            -1e-46,
+            1e-40,
+            -1e-40,
+            f32::MIN_POSITIVE as f64,
+            f32::MAX as f64,
+            -(f32::MAX as f64),
+            f32::MAX as f64 * 1.0000001,
+            -(f32::MAX as f64) * 1.0000001,
+            1e300,
+            -1e300,
+            1.0,
+            -1.0,
+        ];
+        let random = (0..200_000).map(|_| {
+            let sign = if rng.next_f64() < 0.5 { -1.0 } else { 1.0 };
+            sign * (1.0 + rng.next_f64()) * 2f64.powi((rng.next_f64() * 300.0) as i32 - 150)
+        });
+        let step = 2f64.powi(-51);
+        for x in edges.into_iter().chain(random) {
+            let (below, above) = f32_bracket(x);
+            for near in [x, x * (1.0 - step), x * (1.0 + step)] {
+                assert!(
+                    below as f64 <= near && near <= above as f64,
+                    "{x:e}: [{below:e}, {above:e}]"
+                );
+            }
+            if x.abs() < f32::MAX as f64 / 2.0 {
+                let width = above as f64 - below as f64;
+                assert!(
+                    width <= x.abs() * 2f64.powi(-20) + 2f64.powi(-124),
+                    "{x:e}: width {width:e}"
+                );
+            }
+        }
+        assert_eq!(f32_bracket(f64::INFINITY).1, f32::INFINITY);
+        assert_eq!(f32_bracket(f64::NEG_INFINITY).0, f32::NEG_INFINITY);
     }
 
     /// A node with random boxes in the first `used` lanes (the rest empty),
