@@ -918,7 +918,7 @@ unsafe fn avx2_setup(
     // compiler merged them into a 32-byte load: primary rays 11 % slower).
     // SAFETY: each pointer is a field of `ray`, valid and aligned.
     let read = |x: &f64| unsafe { std::ptr::read_volatile(x) };
-    let (o, d) = (ray.origin, ray.dir);
+    let (o, d) = (&ray.origin, &ray.dir);
     let (o, d) = (
         Vec3::new(read(&o.x), read(&o.y), read(&o.z)),
         Vec3::new(read(&d.x), read(&d.y), read(&d.z)),

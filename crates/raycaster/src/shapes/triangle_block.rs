@@ -227,18 +227,26 @@ const AXES: [[usize; 3]; 3] = [[1, 2, 0], [2, 0, 1], [0, 1, 2]];
 impl Sheared {
     #[inline]
     pub fn new(ray: &Ray) -> Self {
-        let (d, o) = (ray.dir.to_array(), ray.origin.to_array());
+        let (d, o) = (ray.dir, ray.origin);
         // The first largest |d| (as `max_position`), without branches.
-        let a = ray.dir.abs();
+        let a = d.abs();
         let kz = if a.z > a.x.max(a.y) { 2 } else { usize::from(a.y > a.x) };
-        let k = AXES[kz];
+        // The components in the order `AXES[kz]`, picked by selects rather
+        // than by indexing an array on the stack: a load from the middle of
+        // a just-stored vector may not forward from the store buffer.
+        let cyclic = |v: Vec3| match kz {
+            0 => Vec3::new(v.y, v.z, v.x),
+            1 => Vec3::new(v.z, v.x, v.y),
+            _ => v,
+        };
+        let (dk, ok) = (cyclic(d), cyclic(o));
         // One division: the shear multiplies by 1 / dz (the same shear for
         // every triangle of the ray, which is all watertightness needs).
-        let inv = 1.0 / d[k[2]];
+        let inv = 1.0 / dk.z;
         Self {
-            k,
-            shear: Vec3::new(-d[k[0]] * inv, -d[k[1]] * inv, inv),
-            origin_k: k.map(|i| o[i]),
+            k: AXES[kz],
+            shear: Vec3::new(-dk.x * inv, -dk.y * inv, inv),
+            origin_k: ok.to_array(),
         }
     }
 
