@@ -86,7 +86,15 @@ pub struct Expr {
     degree: Option<usize>,
     /// Whether the program uses registers (`SinCos`, `Load`).
     registers: bool,
+    /// When the expression is `min(a, b)` (or a chain of such) of
+    /// polynomials of degree at most [`MAX_DEGREE`] (a union of polynomial
+    /// solids, a `min` blend), those polynomials, at most
+    /// [`MAX_UNION`]; else empty.
+    union: Vec<Expr>,
 }
+
+/// Most polynomial pieces [`Expr::union_pieces`] splits a `min` into.
+pub const MAX_UNION: usize = 4;
 
 /// The highest degree `Expr::polynomial_along` handles: quartics (tori, the
 /// tangle cube, Kummer surfaces); higher degrees take the general path.
@@ -161,13 +169,27 @@ impl Expr {
             .any(|op| matches!(op, Op::Sqrt | Op::Powf(_) | Op::Pow));
         let degree = polynomial_degree(&compiler.ops).filter(|&n| n <= MAX_DEGREE);
         let registers = compiler.ops.iter().any(|op| matches!(op, Op::SinCos { .. }));
+        let mut union = Vec::new();
+        if degree.is_none() && !registers && !min_pieces(&compiler.ops, &mut union) {
+            union.clear();
+        }
         Ok(Expr {
             ops: compiler.ops,
             depth: compiler.max_depth,
             total,
             degree,
             registers,
+            union,
         })
+    }
+
+    /// The polynomial pieces of a `min` chain (see the field `union`):
+    /// `f = min(p₁, …, pₖ)`, each `pᵢ` a polynomial of degree at most
+    /// [`MAX_DEGREE`]; empty for any other expression. Each piece is
+    /// compiled from the expression's own instructions, so `f`'s value is
+    /// the least of the pieces' values, bit for bit.
+    pub(crate) fn union_pieces(&self) -> &[Expr] {
+        &self.union
     }
 
     /// Runs the program on a stack just large enough (a smaller array to
@@ -1060,6 +1082,66 @@ impl Number for Series {
 /// The degree of the program as a polynomial in x, y, z, or `None` when
 /// it uses an operation other than `+ - *`, constants and non-negative
 /// integer powers.
+/// Splits the postfix program `ops` of `min(a, b)` (its last instruction
+/// a `Min`) into the programs of `a` and `b`: `b` is the shortest suffix
+/// before the `Min` that leaves one value on the stack.
+fn split_min(ops: &[Op]) -> Option<(&[Op], &[Op])> {
+    let (last, rest) = ops.split_last()?;
+    if *last != Op::Min {
+        return None;
+    }
+    // Values still to be produced, walking back from the `Min`'s second
+    // operand: each instruction produces one and consumes its arity.
+    let mut need = 1usize;
+    for i in (0..rest.len()).rev() {
+        let arity = match rest[i] {
+            Op::Const(_) | Op::X | Op::Y | Op::Z | Op::Load(_) => 0,
+            Op::Add | Op::Sub | Op::Mul | Op::Div | Op::Pow | Op::Min | Op::Max => 2,
+            _ => 1,
+        };
+        need = need - 1 + arity;
+        if need == 0 {
+            return Some((&rest[..i], &rest[i..]));
+        }
+    }
+    None
+}
+
+/// Appends to `out` the polynomial pieces of the `min` chain `ops` (see
+/// [`Expr::union_pieces`]); false when `ops` is not such a chain or has
+/// more than [`MAX_UNION`] pieces.
+fn min_pieces(ops: &[Op], out: &mut Vec<Expr>) -> bool {
+    if let Some((a, b)) = split_min(ops) {
+        return min_pieces(a, out) && min_pieces(b, out);
+    }
+    if out.len() == MAX_UNION || polynomial_degree(ops).is_none_or(|n| n > MAX_DEGREE) {
+        return false;
+    }
+    out.push(Expr {
+        ops: ops.to_vec(),
+        depth: stack_depth(ops),
+        total: true,
+        degree: polynomial_degree(ops),
+        registers: false,
+        union: Vec::new(),
+    });
+    true
+}
+
+/// The most values the postfix program `ops` (no registers) holds at once.
+fn stack_depth(ops: &[Op]) -> usize {
+    let (mut depth, mut most) = (0usize, 0usize);
+    for op in ops {
+        match op {
+            Op::Const(_) | Op::X | Op::Y | Op::Z => depth += 1,
+            Op::Add | Op::Sub | Op::Mul | Op::Div | Op::Pow | Op::Min | Op::Max => depth -= 1,
+            _ => {}
+        }
+        most = most.max(depth);
+    }
+    most
+}
+
 fn polynomial_degree(ops: &[Op]) -> Option<usize> {
     let mut stack: Vec<usize> = Vec::new();
     for &op in ops {
@@ -1903,6 +1985,7 @@ mod tests {
             registers: false,
             depth: c.max_depth,
             ops: c.ops,
+            union: Vec::new(),
         }
     }
 

@@ -4,7 +4,7 @@
 //! Method: the box is first shrunk to the part where `f` can vanish (its
 //! interval extension on cells of 1/16 of the box, [`tight_bounds`]); the
 //! ray is clipped to that box, and the first root of `f(o + t·d)` on that
-//! segment is found in one of two ways.
+//! segment is found in one of three ways.
 //!
 //! - A polynomial of degree ≤ 4 (tori, the tangle cube, spheres) is a
 //!   polynomial of degree ≤ 4 along the ray too: the expression is run
@@ -17,6 +17,13 @@
 //!   tangle cube a closest-hit call now takes 4 700 instructions (was
 //!   29 300) and a shadow call 3 950 (was 19 900), for the same 8-bit
 //!   images of the surface scenes.
+//! - A `min` of such polynomials (a union of solids, e.g. a blend of two
+//!   spheres; up to four pieces, `Expr::union_pieces`), on a segment that
+//!   starts outside every piece: the union is entered where the first
+//!   piece is, so each piece is solved as above and the least root wins.
+//!   A segment
+//!   that starts inside a piece leaves the union only where it has left
+//!   every piece: the interval search below takes it.
 //! - Any other expression goes to interval subdivision
 //!   ([`interval_search`](crate::math::interval_search)): a piece of the
 //!   segment whose enclosure excludes 0 is dropped, one whose derivative
@@ -74,6 +81,7 @@
 use super::{Candidate, Shape};
 use crate::geometry::cell_search::shrink_to_cells;
 use crate::geometry::{Aabb, Hit, Ray};
+use crate::math::expr::MAX_UNION;
 use crate::math::interval_search::{any_root, first_root, AlongRay, Enclosure, Root, RootKind};
 use crate::math::roots::{any_quartic_root_in, first_quartic_root_in};
 use crate::math::{max_abs, Expr, ExprError, Interval, Vec2, Vec3, ERROR_SCALE};
@@ -174,14 +182,21 @@ impl Implicit {
 
     fn closest_root(&self, ray: &Ray) -> Option<Root> {
         let (ta, tb) = self.clip(ray)?;
-        if let Some((c, len)) = self.polynomial_along(ray, ta, tb) {
-            let s = first_quartic_root_in(c, 0.0, len, |s| ray.accepts(ta + s))?;
+        let root_at = |s: f64| Root {
+            t: ta + s,
             // Polished to a few ulps of s by the solver.
-            return Some(Root {
-                t: ta + s,
-                width: 4.0 * f64::EPSILON * s,
-                kind: RootKind::Crossing,
-            });
+            width: 4.0 * f64::EPSILON * s,
+            kind: RootKind::Crossing,
+        };
+        let accepts = |s: f64| ray.accepts(ta + s);
+        if let Some((c, len)) = self.polynomial_along(ray, ta, tb) {
+            return first_quartic_root_in(c, 0.0, len, accepts).map(root_at);
+        }
+        if let Some((pieces, n, len)) = self.union_along(ray, ta, tb) {
+            let first = pieces[..n]
+                .iter()
+                .filter_map(|&c| first_quartic_root_in(c, 0.0, len, accepts));
+            return first.min_by(f64::total_cmp).map(root_at);
         }
         let along = Along::new(&self.function, ray);
         first_root(&along, ta, tb, ray.t_min).filter(|r| ray.accepts(r.t))
@@ -197,6 +212,35 @@ impl Implicit {
         let [c0, c1, c2, c3, c4] = self.function.polynomial_along(ray.at(ta), ray.dir)?;
         let c = [c4, c3, c2, c1, c0];
         (c.iter().all(|x| x.is_finite()) && c.iter().any(|&x| x != 0.0)).then_some((c, tb - ta))
+    }
+
+    /// For a union of polynomials (`min(p₁, …, pₖ)`, see
+    /// `Expr::union_pieces`) and a segment that starts outside every piece
+    /// (each `pᵢ > 0` at `ta`): each piece along the segment as in
+    /// [`Implicit::polynomial_along`], their number and the segment's
+    /// length. The union is entered where the first piece is, so its first
+    /// root is the least of the pieces' first roots (and a touching root
+    /// of a piece is one of the union). `None` for a segment that starts
+    /// inside or on a piece (the union's exit needs every piece), or where
+    /// a piece's coefficients fail as in `polynomial_along`: the interval
+    /// search takes those.
+    #[inline]
+    fn union_along(&self, ray: &Ray, ta: f64, tb: f64) -> Option<([[f64; 5]; MAX_UNION], usize, f64)> {
+        let pieces = self.function.union_pieces();
+        if pieces.is_empty() {
+            return None;
+        }
+        let start = ray.at(ta);
+        let mut out = [[0.0; 5]; MAX_UNION];
+        for (slot, piece) in out.iter_mut().zip(pieces) {
+            let [c0, c1, c2, c3, c4] = piece.polynomial_along(start, ray.dir)?;
+            let c = [c4, c3, c2, c1, c0];
+            if !(c0 > 0.0 && c.iter().all(|x| x.is_finite())) {
+                return None;
+            }
+            *slot = c;
+        }
+        Some((out, pieces.len(), tb - ta))
     }
 
     /// The hit for a root of this ray.
@@ -340,8 +384,12 @@ impl Shape for Implicit {
         let Some((ta, tb)) = self.clip(ray) else {
             return false;
         };
+        let accepts = |s: f64| ray.accepts(ta + s);
         if let Some((c, len)) = self.polynomial_along(ray, ta, tb) {
-            return any_quartic_root_in(c, 0.0, len, |s| ray.accepts(ta + s));
+            return any_quartic_root_in(c, 0.0, len, accepts);
+        }
+        if let Some((pieces, n, len)) = self.union_along(ray, ta, tb) {
+            return pieces[..n].iter().any(|&c| any_quartic_root_in(c, 0.0, len, accepts));
         }
         let along = Along::new(&self.function, ray);
         any_root(&along, ta, tb, ray.t_min)
@@ -750,6 +798,71 @@ mod tests {
         let zero = implicit("x - x", cube(1.0));
         let h = zero.intersect(&Ray::new(Vec3::new(0.0, 0.0, -5.0), Vec3::Z)).unwrap();
         assert!((h.t - 4.0).abs() < 1e-6, "{}", h.t);
+    }
+
+    /// A `min` of polynomials (a union of polynomial solids) is split into
+    /// its pieces; a segment starting outside them all is solved piece by
+    /// piece, and gives the interval search's answer (hit or miss, the
+    /// same root to 1e-9, shadow rays alike); segments that start inside
+    /// go to the search itself. Other forms are not split.
+    #[test]
+    fn unions_of_polynomials_agree_with_the_interval_search() {
+        let unions = [
+            ("min(x^2 + y^2 + z^2 - 1, (x - 1.2)^2 + y^2 + z^2 - 0.5)", 2),
+            (
+                "min(min(x^2+y^2+z^2-0.25, (x-0.6)^2+y^2+z^2-0.25), x^2+(y-0.6)^2+z^2-0.09)",
+                3,
+            ),
+            ("min((x^2+y^2+z^2+0.8^2-0.2^2)^2 - 4*0.8^2*(x^2+z^2), y + 0.5)", 2),
+        ];
+        let mut rng = Rng(41);
+        for (src, pieces) in unions {
+            let f = implicit(src, cube(1.5));
+            assert_eq!(f.function.union_pieces().len(), pieces, "{src}");
+            // The pieces' least value is the function's, bit for bit.
+            for _ in 0..1000 {
+                let p = rng.vec(2.0);
+                let least = f
+                    .function
+                    .union_pieces()
+                    .iter()
+                    .map(|e| e.eval(p))
+                    .fold(f64::INFINITY, f64::min);
+                assert_eq!(least.to_bits(), f.function.eval(p).to_bits(), "{src} at {p:?}");
+            }
+            let (mut hits, mut split) = (0, 0);
+            for i in 0..4000 {
+                // One ray in four from inside the box (often inside a piece).
+                let o = if i % 4 == 0 { rng.vec(1.0) } else { rng.vec(4.0) };
+                let ray = Ray::new(o, rng.vec(1.0) - o * 0.3);
+                let Some((ta, tb)) = f.clip(&ray) else { continue };
+                split += usize::from(f.union_along(&ray, ta, tb).is_some());
+                let searched =
+                    first_root(&Along::new(&f.function, &ray), ta, tb, ray.t_min).filter(|r| ray.accepts(r.t));
+                let found = f.closest_root(&ray);
+                assert_eq!(found.is_some(), searched.is_some(), "{src}: {ray:?}");
+                assert_eq!(f.occluded(&ray), found.is_some(), "{src}: {ray:?}");
+                if let (Some(a), Some(b)) = (found, searched) {
+                    hits += 1;
+                    assert!(
+                        (a.t - b.t).abs() <= 1e-9 * b.t.abs().max(1.0),
+                        "{src}: {} vs {}",
+                        a.t,
+                        b.t
+                    );
+                }
+            }
+            assert!(hits > 300 && split > 600, "{src}: {hits} hits, {split} split");
+        }
+        for src in [
+            "max(x^2 + y^2 - 1, z)",
+            "min(x^2 + y^2 - 1, sin(z))",
+            "min(x^5 - 1, y)",
+            "min(min(x, y), min(z, min(x + y, x - y)))",
+            "x^2 + y^2 + z^2 - 1",
+        ] {
+            assert!(implicit(src, cube(1.0)).function.union_pieces().is_empty(), "{src}");
+        }
     }
 
     /// Enclosures per search on the scene's rays, by form and search (run
