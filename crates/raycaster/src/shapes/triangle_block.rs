@@ -164,10 +164,14 @@ macro_rules! hit4_avx2 {
         let e1 = _mm256_sub_pd(_mm256_mul_pd(x2, y0), _mm256_mul_pd(y2, x0));
         let e2 = _mm256_sub_pd(_mm256_mul_pd(x0, y1), _mm256_mul_pd(y0, x1));
         let zero = _mm256_setzero_pd();
-        let any =
-            |f: fn(__m256d, __m256d) -> __m256d| _mm256_or_pd(_mm256_or_pd(f(e0, zero), f(e1, zero)), f(e2, zero));
-        let negative = any(|a, b| _mm256_cmp_pd::<_CMP_LT_OQ>(a, b));
-        let positive = any(|a, b| _mm256_cmp_pd::<_CMP_GT_OQ>(a, b));
+        // Outside where some edge function is negative and some positive:
+        // the least below 0 and the largest above (for finite values, the
+        // same lanes as testing each; a NaN lane only goes on to fail the
+        // determinant's and t's tests below).
+        let least = _mm256_min_pd(_mm256_min_pd(e0, e1), e2);
+        let most = _mm256_max_pd(_mm256_max_pd(e0, e1), e2);
+        let negative = _mm256_cmp_pd::<_CMP_LT_OQ>(least, zero);
+        let positive = _mm256_cmp_pd::<_CMP_GT_OQ>(most, zero);
         let inside = !_mm256_movemask_pd(_mm256_and_pd(negative, positive)) as u32 & 0xF;
         // Most blocks a ray reaches it misses altogether: stop before t.
         if inside == 0 {
