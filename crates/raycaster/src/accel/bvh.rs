@@ -277,6 +277,29 @@ impl Bvh {
         layout
     }
 
+    /// After [`Bvh::pad_leaves`]`(width)`: names every leaf by its blocks
+    /// instead of its primitives, `(first block, number of blocks)` (what
+    /// [`Bvh::leaf_blocks`] gives), so that a walk's leaf test takes its
+    /// block range as it comes, with no division or rounding per leaf.
+    pub fn name_leaves_by_block(&mut self, width: usize) {
+        let by_block = |first: u32, count: u32| {
+            let blocks = Self::leaf_blocks(first as usize, count as usize, width);
+            (blocks.start as u32, blocks.len() as u32)
+        };
+        if let Some(root) = &mut self.root {
+            if root.count > 0 {
+                (root.first, root.count) = by_block(root.first, root.count);
+            }
+        }
+        for node in &mut self.nodes {
+            for k in 0..WIDTH {
+                if node.count[k] > 0 {
+                    (node.child[k], node.count[k]) = by_block(node.child[k], node.count[k]);
+                }
+            }
+        }
+    }
+
     /// Number of threads in the rayon pool the build ran in (0 for a
     /// default, unbuilt tree).
     pub fn build_threads(&self) -> usize {
@@ -1189,6 +1212,34 @@ mod tests {
             assert_eq!(best, brute);
         }
         assert!(leaves > 0);
+        // Named by blocks, the same walk meets the same leaves: each as
+        // its blocks, the primitives of which give the same hits.
+        let mut by_block = bvh.clone();
+        by_block.name_leaves_by_block(4);
+        for _ in 0..300 {
+            let o = Vec3::new(rnd(), rnd(), rnd()) * 30.0 - Vec3::splat(5.0);
+            let ray = Ray::new(o, Vec3::new(rnd() - 0.5, rnd() - 0.5, rnd() - 0.5).normalize());
+            let walk = |tree: &Bvh, blocks: bool| {
+                let (mut r, mut met) = (ray, Vec::new());
+                tree.traverse_leaves(&mut r, false, |first, count, r| {
+                    let slots = if blocks {
+                        first * 4..(first + count) * 4
+                    } else {
+                        first..first + count
+                    };
+                    met.push(slots.start);
+                    let mut hit = false;
+                    for &k in layout[slots].iter().filter(|&&k| k != u32::MAX) {
+                        if let Some(t) = spheres[order[k as usize] as usize].intersect_t(r) {
+                            (r.t_max, hit) = (t, true);
+                        }
+                    }
+                    hit
+                });
+                (met, r.t_max)
+            };
+            assert_eq!(walk(&by_block, true), walk(&bvh, false));
+        }
     }
 
     #[test]

@@ -188,6 +188,7 @@ impl Mesh {
             .into_iter()
             .map(|k| if k == u32::MAX { k } else { order[k as usize] })
             .collect();
+        bvh.name_leaves_by_block(LANES);
         drop(order);
         // A padding lane repeats lane 0 of its block (padding ends a leaf,
         // which starts a block) rather than holding an empty triangle: the
@@ -297,10 +298,11 @@ impl Mesh {
         }
     }
 
-    /// The blocks of leaf `first .. first + count`.
+    /// The blocks of the leaf the walk names `(first, count)`: its first
+    /// block and their number (`Bvh::name_leaves_by_block`).
     #[inline(always)]
     fn leaf_blocks(first: usize, count: usize) -> std::ops::Range<usize> {
-        Bvh::leaf_blocks(first, count, LANES)
+        first..first + count
     }
 
     #[inline]
