@@ -32,6 +32,10 @@ struct Record {
     hit: bool,
 }
 
+/// Inlined, so that its result goes to the output slot field by field: a
+/// `Record` returned through memory and copied on with 16-byte moves that
+/// span its separately stored fields missed store-to-load forwarding.
+#[inline(always)]
 fn record(scene: &Scene, ray: &Ray) -> Record {
     match scene.intersect_primitive(ray) {
         Some((t, prim, [u, v])) => Record {
@@ -137,15 +141,17 @@ pub fn run(
                     .enumerate()
                     .map(|(t, out)| {
                         let (x0, y0) = ((t as u32 % tiles_x) * 16, (t as u32 / tiles_x) * 16);
+                        let (x1, y1) = ((x0 + 16).min(w), (y0 + 16).min(h));
+                        let pixels = (y0..y1).flat_map(|y| (x0..x1).map(move |x| (x, y)));
                         let mut hits = 0;
-                        for y in y0..(y0 + 16).min(h) {
-                            for x in x0..(x0 + 16).min(w) {
-                                let ray = scene.camera.ray(x as f64 + 0.5, y as f64 + 0.5);
-                                let r = record(&scene, &ray);
-                                hits += usize::from(r.hit);
-                                out[((y - y0) * 16 + x - x0) as usize] = r;
-                            }
-                        }
+                        // Each pixel's ray is made one pixel ahead: its
+                        // square root and division then run while the
+                        // previous ray is traced, not before this one.
+                        for_each_ray_ahead(&scene.camera, pixels, |(x, y), ray| {
+                            let r = record(&scene, ray);
+                            hits += usize::from(r.hit);
+                            out[((y - y0) * 16 + x - x0) as usize] = r;
+                        });
                         hits
                     })
                     .sum()
@@ -190,6 +196,30 @@ pub fn run(
         });
     }
     Ok(())
+}
+
+/// Calls `trace` on each pixel's camera ray (through the pixel centre),
+/// making the next pixel's ray before tracing the current one: the making
+/// (a square root and a division, a long chain of latency) is independent
+/// of the trace, so the processor runs it during the trace instead of
+/// waiting for it at the next ray's start (made in turn, camera rays on
+/// bunny.obj ran 19 % below the same rays made beforehand).
+fn for_each_ray_ahead(
+    camera: &raycaster::camera::Camera,
+    mut pixels: impl Iterator<Item = (u32, u32)>,
+    mut trace: impl FnMut((u32, u32), &Ray),
+) {
+    let make = |(x, y): (u32, u32)| camera.ray(x as f64 + 0.5, y as f64 + 0.5);
+    let Some(mut pixel) = pixels.next() else {
+        return;
+    };
+    let mut ray = make(pixel);
+    for next in pixels {
+        let following = make(next);
+        trace(pixel, &ray);
+        (pixel, ray) = (next, following);
+    }
+    trace(pixel, &ray);
 }
 
 fn best_of(reps: usize, mut pass: impl FnMut() -> usize) -> (f64, usize) {

@@ -122,9 +122,10 @@ impl Group {
         self.primitive_count
     }
 
-    /// The surface of the closest hit along `ray` and its candidate.
+    /// The candidate of the closest hit along `ray`, naming in
+    /// `surface` the member hit.
     #[inline(always)]
-    pub fn closest(&self, ray: &Ray) -> Option<(Member, Candidate)> {
+    pub fn closest(&self, ray: &Ray) -> Option<Candidate> {
         if let Some(only) = self.only_surface() {
             // The aggregates go straight to their walks: the generic
             // dispatch is one large function, whose frame (kilobytes of
@@ -135,7 +136,8 @@ impl Group {
                 Surface::Quadrics(s) => s.intersect_candidate(ray),
                 s => s.intersect_candidate(ray),
             };
-            return candidate.map(|c| (0, c));
+            // Shapes leave `surface` 0 (see `Candidate::surface`).
+            return candidate;
         }
         self.closest_of_many(ray)
     }
@@ -143,20 +145,23 @@ impl Group {
     /// [`Group::closest`] for a group of several surfaces: apart, so that
     /// the one-surface case inlined into callers carries none of its stack.
     #[inline(never)]
-    fn closest_of_many(&self, ray: &Ray) -> Option<(Member, Candidate)> {
+    fn closest_of_many(&self, ray: &Ray) -> Option<Candidate> {
         let mut r = *ray;
-        let mut best: Option<(Member, Candidate)> = None;
+        let mut best: Option<Candidate> = None;
         for (i, (s, _)) in self.unbounded.iter().enumerate() {
             if let Some(c) = s.intersect_candidate(&r) {
                 r.t_max = c.t;
-                best = Some((u32::MAX - i as u32, c));
+                best = Some(Candidate {
+                    surface: u32::MAX - i as u32,
+                    ..c
+                });
             }
         }
         let surfaces = &self.surfaces;
         let mut test = |i: usize, r: &mut Ray| match surfaces[i].intersect_candidate(r) {
             Some(c) => {
                 r.t_max = c.t;
-                best = Some((i as u32, c));
+                best = Some(Candidate { surface: i as u32, ..c });
                 true
             }
             None => false,
@@ -554,7 +559,7 @@ mod tests {
                 .filter_map(|s| crate::shapes::Shape::intersect_t(s, &ray))
                 .min_by(f64::total_cmp);
             let found = group.closest(&ray);
-            assert_eq!(found.map(|(_, c)| c.t), brute);
+            assert_eq!(found.map(|c| c.t), brute);
             let occluded = group.occluded(&ray);
             assert_eq!(occluded, brute.is_some());
             let Some((h, _)) = scene.intersect(&ray) else { continue };

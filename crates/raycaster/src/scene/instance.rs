@@ -88,11 +88,13 @@ impl Shape for Instance {
     #[inline]
     fn intersect_candidate(&self, ray: &Ray) -> Option<Candidate> {
         let r = ray_to_object(&self.transform, ray);
-        let (member, c) = self.group.closest(&r)?;
+        let c = self.group.closest(&r)?;
+        let member = c.surface;
         let (_, tag) = self.group.entry(member);
         Some(Candidate {
             member,
             primitive: tag.primitive + c.primitive,
+            surface: 0,
             ..c
         })
     }

@@ -96,8 +96,11 @@ impl Scene {
     /// for the winner.
     #[inline]
     pub fn intersect(&self, ray: &Ray) -> Option<(Hit, u32)> {
-        let (member, candidate) = self.geometry.closest(ray)?;
-        self.geometry.hit(ray, member, &candidate)
+        // Borrowed where the walk left it, not moved out of the option: a
+        // move is a copy whose wide loads straddle the walk's field stores.
+        let found = self.geometry.closest(ray);
+        let candidate = found.as_ref()?;
+        self.geometry.hit(ray, candidate.surface, candidate)
     }
 
     /// What a ray-casting kernel's closest-hit query returns (Embree's
@@ -108,11 +111,13 @@ impl Scene {
     /// tell them).
     #[inline]
     pub fn intersect_primitive(&self, ray: &Ray) -> Option<(f64, u32, [f64; 2])> {
-        let (member, candidate) = self.geometry.closest(ray)?;
-        if let Some((primitive, b)) = self.geometry.primitive_of(ray, member, &candidate) {
+        let found = self.geometry.closest(ray);
+        let candidate = found.as_ref()?;
+        let member = candidate.surface;
+        if let Some((primitive, b)) = self.geometry.primitive_of(ray, member, candidate) {
             return Some((candidate.t, primitive, b));
         }
-        let (h, _) = self.geometry.hit(ray, member, &candidate)?;
+        let (h, _) = self.geometry.hit(ray, member, candidate)?;
         Some((h.t, h.primitive, [h.barycentrics.x, h.barycentrics.y]))
     }
 

@@ -500,6 +500,7 @@ impl Shape for BezierPatches {
                         slot: k as u32,
                         barycentrics: [u, v],
                         member: 0,
+                        surface: 0,
                     });
                     true
                 }

@@ -342,6 +342,7 @@ macro_rules! mesh_walks {
                     slot: slot as u32,
                     barycentrics: [h.b1, h.b2],
                     member: 0,
+                    surface: 0,
                 });
                 true
             }) };

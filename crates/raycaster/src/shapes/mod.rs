@@ -69,6 +69,14 @@ pub struct Candidate {
     pub barycentrics: [f64; 2],
     /// For an instance: which surface of its definition was hit.
     pub member: u32,
+    /// The member of the group whose walk found it ([`Group::closest`]
+    /// sets it; shapes leave it 0). Kept in the candidate, in what was its padding,
+    /// rather than paired with it: re-packing a returned candidate into a
+    /// pair cost a chain of copies whose 16-byte moves each straddled two
+    /// of its stored fields and missed store-to-load forwarding.
+    ///
+    /// [`Group::closest`]: crate::scene::Group::closest
+    pub surface: u32,
 }
 
 impl Candidate {
@@ -81,6 +89,7 @@ impl Candidate {
             slot: 0,
             barycentrics: [0.0; 2],
             member: 0,
+            surface: 0,
         }
     }
 

@@ -461,6 +461,7 @@ impl SphereSet {
             slot: k as u32,
             barycentrics: [0.0; 2],
             member: 0,
+            surface: 0,
         }
     }
 
