@@ -61,6 +61,14 @@ pub fn run(args: InfoArgs) -> Result<(), Failure> {
         s.ambient.y,
         s.ambient.z
     );
+    let (triangles, bytes) = scene.mesh_memory();
+    if triangles > 0 {
+        crate::outln!(
+            "meshes: {triangles} triangles, {:.1} MB with their BVHs ({:.1} bytes a triangle)",
+            bytes as f64 / 1e6,
+            bytes as f64 / triangles as f64
+        );
+    }
     let threads = scene.build_threads();
     crate::outln!(
         "bvh: {} nodes, built on {threads} thread{}",

@@ -417,6 +417,19 @@ impl Group {
         self.surfaces.len() + self.unbounded.len()
     }
 
+    /// The triangles of the group's own meshes and the bytes those
+    /// meshes hold with their BVHs (`Mesh::memory_bytes`; a mesh reached
+    /// through an instance is not counted).
+    pub fn mesh_memory(&self) -> (usize, usize) {
+        let meshes = self.surfaces.iter().filter_map(|s| match s {
+            Surface::Mesh(m) => Some(m),
+            _ => None,
+        });
+        meshes.fold((0, 0), |(n, bytes), m| {
+            (n + m.triangle_count(), bytes + m.memory_bytes())
+        })
+    }
+
     /// Number of unbounded surfaces (planes).
     pub fn unbounded_count(&self) -> usize {
         self.unbounded.len()

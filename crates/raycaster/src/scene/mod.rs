@@ -151,6 +151,12 @@ impl Scene {
         self.geometry.surface_count()
     }
 
+    /// The scene's mesh triangles and the bytes their meshes and BVHs
+    /// hold (see [`Group::mesh_memory`]).
+    pub fn mesh_memory(&self) -> (usize, usize) {
+        self.geometry.mesh_memory()
+    }
+
     /// Number of BVH nodes.
     pub fn bvh_node_count(&self) -> usize {
         self.geometry.bvh_node_count()
