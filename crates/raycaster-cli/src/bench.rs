@@ -116,7 +116,7 @@ pub fn run(args: BenchArgs) -> Result<(), Failure> {
         .collect();
     let hits: Vec<_> = primary
         .iter()
-        .filter_map(|r| scene.intersect(r).map(|(hit, _)| (hit, r.dir)))
+        .filter_map(|r| scene.intersect(r).map(|hit| (hit, r.dir)))
         .collect();
     let shadow: Vec<Ray> = hits
         .iter()

@@ -176,12 +176,13 @@ fn a_scene_objects_material_applies_to_included_objects_without_one() {
     )
     .unwrap();
     let scene = formats::read(&outer).unwrap().build().unwrap();
-    let (_, material) = scene
+    let material = scene
         .intersect(&raycaster::geometry::Ray::new(
             glam::DVec3::new(0.0, 0.0, 5.0),
             -glam::DVec3::Z,
         ))
-        .unwrap();
+        .unwrap()
+        .material;
     assert_eq!(
         scene.materials[material as usize].color,
         glam::DVec3::new(1.0, 0.0, 0.0)

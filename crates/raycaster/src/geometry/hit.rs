@@ -37,6 +37,13 @@ pub struct Hit {
     /// Whether the surface bounds a solid (filled in by the scene): only
     /// then does a refracted ray enter or leave a medium.
     pub closed: bool,
+    /// The scene material at the hit (filled in by the scene; 0, the
+    /// default material, before). Carried in the hit rather than paired
+    /// with it, so that a hit passes from the shape to the shader without
+    /// being copied into a new aggregate: each such copy was a `memcpy`
+    /// whose wide loads straddled the shape's field stores and missed
+    /// store-to-load forwarding.
+    pub material: u32,
 }
 
 impl Hit {
@@ -56,6 +63,7 @@ impl Hit {
             object: 0,
             primitive: 0,
             closed: false,
+            material: 0,
         }
     }
 

@@ -217,16 +217,17 @@ pub fn trace_primary(scene: &Scene, ray: &Ray, ctx: &mut TraceContext) -> (Color
     };
     match scene.intersect(ray) {
         None => (scene.settings.background, None),
-        Some((hit, material)) => (shade(scene, ray, &hit, material, path, ctx), Some(hit)),
+        Some(hit) => (shade(scene, ray, &hit, hit.material, path, ctx), Some(hit)),
     }
 }
 
 /// The colour seen along a secondary ray.
 fn trace(scene: &Scene, ray: &Ray, path: PathState, ctx: &mut TraceContext) -> Color {
     ctx.counts.secondary += 1;
-    match scene.intersect(ray) {
+    // Borrowed where the scene built it (see `Hit::material`).
+    match &scene.intersect(ray) {
         None => scene.settings.background,
-        Some((hit, material)) => shade(scene, ray, &hit, material, path, ctx),
+        Some(hit) => shade(scene, ray, hit, hit.material, path, ctx),
     }
 }
 

@@ -127,7 +127,7 @@ fn render_tile(scene: &Scene, x0: u32, y0: u32, w: u32, h: u32, want_aov: bool) 
                 // The AOVs describe the pixel-centre ray, cast once more.
                 let ray = scene.camera.ray(x as f64 + 0.5, y as f64 + 0.5);
                 let hit = scene.intersect(&ray);
-                aov.push(hit.map_or(AovSample::MISS, |(h, _)| AovSample::from_hit(&h, ray.dir)));
+                aov.push(hit.map_or(AovSample::MISS, |h| AovSample::from_hit(&h, ray.dir)));
             }
         }
     }

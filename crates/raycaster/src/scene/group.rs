@@ -236,33 +236,40 @@ impl Group {
     /// its object, primitive, closedness and material. Material 0 (the
     /// default) means "none given", which an instance's own material fills.
     #[inline]
-    pub fn hit(&self, ray: &Ray, member: Member, candidate: &Candidate) -> Option<(Hit, u32)> {
+    pub fn hit(&self, ray: &Ray, member: Member, candidate: &Candidate) -> Option<Hit> {
         let (surface, tag) = self.entry(member);
-        let (mut h, material) = match surface {
-            Surface::Instance(instance) => {
-                let (h, m) = instance.hit(ray, candidate)?;
-                (h, if m == 0 { tag.material } else { m })
-            }
-            Surface::Mesh(mesh) => {
-                let mut h = surface.hit_from(ray, candidate)?;
-                h.closed = mesh.closed();
-                (h, mesh.material(candidate).unwrap_or(tag.material))
-            }
-            Surface::Quadrics(set) => {
-                // Each member keeps its own numbers.
-                let mut h = set.hit_from(ray, candidate)?;
-                h.closed = false;
-                (h.object, h.primitive) = set.ids_of(candidate);
-                return Some((h, tag.material));
-            }
-            _ => {
-                let mut h = surface.hit_from(ray, candidate)?;
-                h.closed = surface.is_closed();
-                (h, tag.material)
-            }
+        // The shape's hit is completed where it was built, the value
+        // returned (no copy into a new one; see `Hit::material`).
+        let mut found = match surface {
+            Surface::Instance(instance) => instance.hit(ray, candidate),
+            Surface::Quadrics(set) => set.hit_from(ray, candidate),
+            _ => surface.hit_from(ray, candidate),
         };
-        (h.object, h.primitive) = tag.ids(candidate.primitive);
-        Some((h, material))
+        if let Some(h) = &mut found {
+            (h.object, h.primitive) = tag.ids(candidate.primitive);
+            match surface {
+                Surface::Instance(_) => {
+                    if h.material == 0 {
+                        h.material = tag.material;
+                    }
+                }
+                Surface::Mesh(mesh) => {
+                    h.closed = mesh.closed();
+                    h.material = mesh.material(candidate).unwrap_or(tag.material);
+                }
+                Surface::Quadrics(set) => {
+                    // Each member keeps its own numbers.
+                    h.closed = false;
+                    (h.object, h.primitive) = set.ids_of(candidate);
+                    h.material = tag.material;
+                }
+                _ => {
+                    h.closed = surface.is_closed();
+                    h.material = tag.material;
+                }
+            }
+        }
+        found
     }
 
     /// Whether anything lies along `ray` within its interval.
@@ -575,7 +582,7 @@ mod tests {
             assert_eq!(found.map(|c| c.t), brute);
             let occluded = group.occluded(&ray);
             assert_eq!(occluded, brute.is_some());
-            let Some((h, _)) = scene.intersect(&ray) else { continue };
+            let Some(h) = scene.intersect(&ray) else { continue };
             hits += 1;
             let (t, prim, uv) = scene.intersect_primitive(&ray).unwrap();
             assert_eq!((t, prim), (h.t, h.primitive));

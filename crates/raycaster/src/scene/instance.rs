@@ -38,9 +38,9 @@ impl Instance {
         }
     }
 
-    /// The full hit and material (0: none given) for a candidate this
-    /// instance returned for the same ray.
-    pub fn hit(&self, ray: &Ray, candidate: &Candidate) -> Option<(Hit, u32)> {
+    /// The full hit, its material (`Hit::material`, 0: none given) for a
+    /// candidate this instance returned for the same ray.
+    pub fn hit(&self, ray: &Ray, candidate: &Candidate) -> Option<Hit> {
         let r = ray_to_object(&self.transform, ray);
         let member = candidate.member;
         let (surface, tag) = self.group.entry(member);
@@ -53,8 +53,8 @@ impl Instance {
                 ..*candidate
             },
         };
-        let (h, material) = self.group.hit(&r, member, &inner)?;
-        Some((hit_to_world(&self.transform, self.gain, h), material))
+        let h = self.group.hit(&r, member, &inner)?;
+        Some(hit_to_world(&self.transform, self.gain, h))
     }
 
     /// The definition.
@@ -76,7 +76,7 @@ impl Instance {
 impl Shape for Instance {
     fn intersect(&self, ray: &Ray) -> Option<Hit> {
         let c = self.intersect_candidate(ray)?;
-        self.hit(ray, &c).map(|(h, _)| h)
+        self.hit(ray, &c)
     }
 
     fn intersect_t(&self, ray: &Ray) -> Option<f64> {
@@ -100,7 +100,7 @@ impl Shape for Instance {
     }
 
     fn hit_from(&self, ray: &Ray, candidate: &Candidate) -> Option<Hit> {
-        self.hit(ray, candidate).map(|(h, _)| h)
+        self.hit(ray, candidate)
     }
 
     fn occluded(&self, ray: &Ray) -> bool {

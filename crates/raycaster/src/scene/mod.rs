@@ -89,13 +89,14 @@ pub struct Scene {
 }
 
 impl Scene {
-    /// The closest hit along `ray`, with its object, primitive and material.
+    /// The closest hit along `ray`, with its object, primitive and material
+    /// (`Hit::material`).
     ///
     /// The BVH walk keeps only a [`Candidate`] (distance, primitive,
     /// barycentrics); the full [`Hit`] (normal, (u, v), ...) is built once,
     /// for the winner.
     #[inline]
-    pub fn intersect(&self, ray: &Ray) -> Option<(Hit, u32)> {
+    pub fn intersect(&self, ray: &Ray) -> Option<Hit> {
         // Borrowed where the walk left it, not moved out of the option: a
         // move is a copy whose wide loads straddle the walk's field stores.
         let found = self.geometry.closest(ray);
@@ -117,7 +118,7 @@ impl Scene {
         if let Some((primitive, b)) = self.geometry.primitive_of(ray, member, candidate) {
             return Some((candidate.t, primitive, b));
         }
-        let (h, _) = self.geometry.hit(ray, member, candidate)?;
+        let h = self.geometry.hit(ray, member, candidate)?;
         Some((h.t, h.primitive, [h.barycentrics.x, h.barycentrics.y]))
     }
 
