@@ -781,10 +781,12 @@ const BRACKET_MARGIN: f32 = f32::from_bits((127 - 22) << 23);
 /// every ray used to pay twice per axis).
 ///
 /// Why: `y = fl₃₂(x)`, clamped to `±f32::MAX`, is within 2⁻²⁴·|y| of `x`
-/// (2⁻¹⁵⁰ below the normal range); the margin `m = |y|·2⁻²² + 2⁻¹⁴⁹` is
+/// (2⁻¹⁵⁰ below the normal range); the margin `m = |y|·2⁻²² + 2⁻¹²⁶` is
 /// at least 4 of those 2⁻²⁴ steps; `y ± m` rounded to nearest loses at
-/// most one, so `above ≥ y + 2⁻²³·|y| ≥ X` (and `≥ y + 2⁻¹⁴⁹`, exact
-/// there, near 0). Beyond the `f32` range the clamp keeps the sides right:
+/// most one, so `above ≥ y + 2⁻²³·|y| ≥ X` (near 0, `above ≥ y + 2⁻¹²⁶`
+/// less half an ulp there, far past 2⁻¹⁵⁰). The floor is the smallest
+/// normal, not the smallest subnormal: subnormal arithmetic in the set-up
+/// made every ray 11 % slower. Beyond the `f32` range the clamp keeps the sides right:
 /// `x > f32::MAX` gives `above = ∞`, `x < −f32::MAX` gives `below = −∞`.
 /// A NaN gives the bracket of `f32::MAX` (as `minps` and `maxps` do).
 #[inline(always)]
