@@ -233,8 +233,9 @@ impl Group {
     }
 
     /// The full hit for a candidate of [`Group::closest`] (same ray), with
-    /// its object, primitive, closedness and material. Material 0 (the
-    /// default) means "none given", which an instance's own material fills.
+    /// its object, primitive, closedness and material (`Hit::material`).
+    /// Material 0 (the default) means "none given", which an instance's
+    /// own material fills.
     #[inline]
     pub fn hit(&self, ray: &Ray, member: Member, candidate: &Candidate) -> Option<Hit> {
         let (surface, tag) = self.entry(member);
