@@ -1571,31 +1571,36 @@ mod node_test_tests {
         }
     }
 
+    /// Values at the edges of the `f32` range (zeros, subnormals, the
+    /// largest finite values and past them, infinities), and a few inside:
+    /// what the roundings to `f32` are checked on.
+    const EDGES: [f64; 21] = [
+        0.0,
+        -0.0,
+        f32::from_bits(1) as f64 / 3.0,
+        -(f32::from_bits(1) as f64) / 3.0,
+        f32::from_bits(1) as f64,
+        -(f32::from_bits(1) as f64),
+        1e-40,
+        -1e-40,
+        f32::MIN_POSITIVE as f64,
+        f32::MAX as f64,
+        -(f32::MAX as f64),
+        f32::MAX as f64 * 1.0000001,
+        -(f32::MAX as f64) * 1.0000001,
+        1e300,
+        -1e300,
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+        0.1,
+        -0.1,
+        1.0,
+        -1.0,
+    ];
+
     #[test]
     fn branch_free_rounding_matches_next_up_and_next_down_at_the_edges() {
-        let tiny = f32::from_bits(1) as f64;
-        for x in [
-            0.0,
-            -0.0,
-            tiny / 3.0,
-            -tiny / 3.0,
-            tiny,
-            -tiny,
-            1e-40,
-            -1e-40,
-            f32::MAX as f64,
-            -(f32::MAX as f64),
-            f32::MAX as f64 * 1.0000001,
-            -(f32::MAX as f64) * 1.0000001,
-            1e300,
-            -1e300,
-            f64::INFINITY,
-            f64::NEG_INFINITY,
-            0.1,
-            -0.1,
-            1.0,
-            -1.0,
-        ] {
+        for x in EDGES {
             assert_eq!(f32_down(x).to_bits(), reference_down(x).to_bits(), "down {x:e}");
             assert_eq!(f32_up(x).to_bits(), reference_up(x).to_bits(), "up {x:e}");
         }
@@ -1611,29 +1616,12 @@ mod node_test_tests {
     #[test]
     fn brackets_hold_what_they_round() {
         let mut rng = crate::render::sampling::PixelRng::from_state(11);
-        let edges = [
-            0.0,
-            -0.0,
-            1e-46,
-            -1e-46,
-            1e-40,
-            -1e-40,
-            f32::MIN_POSITIVE as f64,
-            f32::MAX as f64,
-            -(f32::MAX as f64),
-            f32::MAX as f64 * 1.0000001,
-            -(f32::MAX as f64) * 1.0000001,
-            1e300,
-            -1e300,
-            1.0,
-            -1.0,
-        ];
         let random = (0..200_000).map(|_| {
             let sign = if rng.next_f64() < 0.5 { -1.0 } else { 1.0 };
             sign * (1.0 + rng.next_f64()) * 2f64.powi((rng.next_f64() * 300.0) as i32 - 150)
         });
         let step = 2f64.powi(-51);
-        for x in edges.into_iter().chain(random) {
+        for x in EDGES.into_iter().chain(random) {
             let (below, above) = f32_bracket(x);
             for near in [x, x * (1.0 - step), x * (1.0 + step)] {
                 assert!(

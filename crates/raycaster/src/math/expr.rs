@@ -1079,9 +1079,6 @@ impl Number for Series {
     }
 }
 
-/// The degree of the program as a polynomial in x, y, z, or `None` when
-/// it uses an operation other than `+ - *`, constants and non-negative
-/// integer powers.
 /// Splits the postfix program `ops` of `min(a, b)` (its last instruction
 /// a `Min`) into the programs of `a` and `b`: `b` is the shortest suffix
 /// before the `Min` that leaves one value on the stack.
@@ -1114,26 +1111,27 @@ fn min_pieces(ops: &[Op], out: &mut Vec<Expr>) -> bool {
     if let Some((a, b)) = split_min(ops) {
         return min_pieces(a, out) && min_pieces(b, out);
     }
-    if out.len() == MAX_UNION || polynomial_degree(ops).is_none_or(|n| n > MAX_DEGREE) {
+    let degree = polynomial_degree(ops).filter(|&n| n <= MAX_DEGREE);
+    if out.len() == MAX_UNION || degree.is_none() {
         return false;
     }
     out.push(Expr {
         ops: ops.to_vec(),
         depth: stack_depth(ops),
         total: true,
-        degree: polynomial_degree(ops),
+        degree,
         registers: false,
         union: Vec::new(),
     });
     true
 }
 
-/// The most values the postfix program `ops` (no registers) holds at once.
+/// The most values the postfix program `ops` holds at once.
 fn stack_depth(ops: &[Op]) -> usize {
     let (mut depth, mut most) = (0usize, 0usize);
     for op in ops {
         match op {
-            Op::Const(_) | Op::X | Op::Y | Op::Z => depth += 1,
+            Op::Const(_) | Op::X | Op::Y | Op::Z | Op::Load(_) => depth += 1,
             Op::Add | Op::Sub | Op::Mul | Op::Div | Op::Pow | Op::Min | Op::Max => depth -= 1,
             _ => {}
         }
@@ -1142,6 +1140,9 @@ fn stack_depth(ops: &[Op]) -> usize {
     most
 }
 
+/// The degree of the program as a polynomial in x, y, z, or `None` when
+/// it uses an operation other than `+ - *`, constants and non-negative
+/// integer powers.
 fn polynomial_degree(ops: &[Op]) -> Option<usize> {
     let mut stack: Vec<usize> = Vec::new();
     for &op in ops {

@@ -247,7 +247,11 @@ impl Group {
             _ => surface.hit_from(ray, candidate),
         };
         if let Some(h) = &mut found {
-            (h.object, h.primitive) = tag.ids(candidate.primitive);
+            // A quadric set's members keep their own numbers.
+            (h.object, h.primitive) = match surface {
+                Surface::Quadrics(set) => set.ids_of(candidate),
+                _ => tag.ids(candidate.primitive),
+            };
             match surface {
                 Surface::Instance(_) => {
                     if h.material == 0 {
@@ -258,10 +262,8 @@ impl Group {
                     h.closed = mesh.closed();
                     h.material = mesh.material(candidate).unwrap_or(tag.material);
                 }
-                Surface::Quadrics(set) => {
-                    // Each member keeps its own numbers.
+                Surface::Quadrics(_) => {
                     h.closed = false;
-                    (h.object, h.primitive) = set.ids_of(candidate);
                     h.material = tag.material;
                 }
                 _ => {

@@ -21,9 +21,8 @@
 //!   spheres; up to four pieces, `Expr::union_pieces`), on a segment that
 //!   starts outside every piece: the union is entered where the first
 //!   piece is, so each piece is solved as above and the least root wins.
-//!   A segment
-//!   that starts inside a piece leaves the union only where it has left
-//!   every piece: the interval search below takes it.
+//!   A segment that starts inside a piece leaves the union only where it
+//!   has left every piece: the interval search below takes it.
 //! - Any other expression goes to interval subdivision
 //!   ([`interval_search`](crate::math::interval_search)): a piece of the
 //!   segment whose enclosure excludes 0 is dropped, one whose derivative
@@ -209,9 +208,7 @@ impl Implicit {
     /// zero everywhere): the interval search handles those.
     #[inline]
     fn polynomial_along(&self, ray: &Ray, ta: f64, tb: f64) -> Option<([f64; 5], f64)> {
-        let [c0, c1, c2, c3, c4] = self.function.polynomial_along(ray.at(ta), ray.dir)?;
-        let c = [c4, c3, c2, c1, c0];
-        (c.iter().all(|x| x.is_finite()) && c.iter().any(|&x| x != 0.0)).then_some((c, tb - ta))
+        Some((quartic_along(&self.function, ray.at(ta), ray.dir)?, tb - ta))
     }
 
     /// For a union of polynomials (`min(p₁, …, pₖ)`, see
@@ -233,12 +230,8 @@ impl Implicit {
         let start = ray.at(ta);
         let mut out = [[0.0; 5]; MAX_UNION];
         for (slot, piece) in out.iter_mut().zip(pieces) {
-            let [c0, c1, c2, c3, c4] = piece.polynomial_along(start, ray.dir)?;
-            let c = [c4, c3, c2, c1, c0];
-            if !(c0 > 0.0 && c.iter().all(|x| x.is_finite())) {
-                return None;
-            }
-            *slot = c;
+            // c[4], the constant term, is the piece's value at the start.
+            *slot = quartic_along(piece, start, ray.dir).filter(|c| c[4] > 0.0)?;
         }
         Some((out, pieces.len(), tb - ta))
     }
@@ -264,6 +257,17 @@ impl Implicit {
         let across = |k: usize| ((point[k] - self.given.min[k]) / extent[k]).clamp(0.0, 1.0);
         Hit::new(root.t, point, error, normal, Vec2::new(across(0), across(1)))
     }
+}
+
+/// `f(start + s·dir)` for a polynomial `f` of degree ≤ 4, as a quartic in
+/// `s` (coefficients highest first, as the solvers take them); `None`
+/// where `f` is no such polynomial, or its coefficients overflow or all
+/// vanish.
+#[inline]
+fn quartic_along(f: &Expr, start: Vec3, dir: Vec3) -> Option<[f64; 5]> {
+    let [c0, c1, c2, c3, c4] = f.polynomial_along(start, dir)?;
+    let c = [c4, c3, c2, c1, c0];
+    (c.iter().all(|x| x.is_finite()) && c.iter().any(|&x| x != 0.0)).then_some(c)
 }
 
 /// The function along one ray (for the interval search: the expressions
