@@ -46,6 +46,26 @@ impl Ray {
         self.origin + t * self.dir
     }
 
+    /// The same ray, its fields read one at a time (8-byte loads). For a
+    /// ray just written (a camera ray, a ray mapped into an object's space)
+    /// a wider load that spans two of its stores misses store-to-load
+    /// forwarding and waits for the stores to retire, which the compiler's
+    /// merging of neighbouring field reads would otherwise risk (the
+    /// object-space box clip of a rotated torus spent a tenth of the tori
+    /// scene's time waiting so).
+    #[inline(always)]
+    pub fn read_fields(&self) -> Ray {
+        // SAFETY: each pointer is a field of `self`, valid and aligned.
+        let read = |x: &f64| unsafe { std::ptr::read_volatile(x) };
+        let (o, d) = (&self.origin, &self.dir);
+        Ray {
+            origin: Vec3::new(read(&o.x), read(&o.y), read(&o.z)),
+            dir: Vec3::new(read(&d.x), read(&d.y), read(&d.z)),
+            t_min: read(&self.t_min),
+            t_max: read(&self.t_max),
+        }
+    }
+
     /// True when `t` lies strictly inside (t_min, t_max).
     #[inline]
     pub fn accepts(&self, t: f64) -> bool {

@@ -308,7 +308,7 @@ fn bernstein_from_0(c: &[f64; 5], w: f64) -> ([f64; 5], f64) {
     let b = [
         a[0],
         a[0] + 0.25 * a[1],
-        a[0] + 0.5 * a[1] + a[2] / 6.0,
+        a[0] + 0.5 * a[1] + a[2] * (1.0 / 6.0),
         a[0] + 0.75 * a[1] + 0.5 * a[2] + 0.25 * a[3],
         a[0] + a[1] + a[2] + a[3] + a[4],
     ];
@@ -352,14 +352,15 @@ fn isolated_first_root(c: &[f64; 5], w: f64, accept: &impl Fn(f64) -> bool, any:
     if !margin.is_finite() {
         return None;
     }
-    let cn = normalized(*c);
-    // Pieces still to settle, the nearest on top: coefficients, ends, depth.
-    let mut stack = [([0.0; 5], 0.0, 0.0, 0u32); ISOLATION_DEPTH as usize + 1];
-    stack[0] = (whole, 0.0, w, 0);
-    let mut pending = 1;
-    while pending > 0 {
-        pending -= 1;
-        let (b, x0, x1, depth) = stack[pending];
+    // The piece being settled, kept in registers (most calls settle the
+    // whole interval at once, and reading it back from a stack slot just
+    // written missed store-to-load forwarding), and the far halves still
+    // to settle, the nearest on top: coefficients, ends, depth.
+    let mut piece = (whole, 0.0, w, 0u32);
+    let mut stack = [([0.0; 5], 0.0, 0.0, 0u32); ISOLATION_DEPTH as usize];
+    let mut pending = 0;
+    loop {
+        let (b, x0, x1, depth) = piece;
         // (A NaN coefficient is not clear either.)
         if !b.iter().all(|x| x.abs() > margin) {
             return None;
@@ -368,6 +369,7 @@ fn isolated_first_root(c: &[f64; 5], w: f64, accept: &impl Fn(f64) -> bool, any:
         match changes {
             0 => {}
             1 => {
+                let cn = normalized(*c);
                 let ((s0, f0), (s1, f1)) = (sign_and_value_at(&cn, x0), sign_and_value_at(&cn, x1));
                 if s0 == 0 || s1 != -s0 {
                     return None;
@@ -382,19 +384,27 @@ fn isolated_first_root(c: &[f64; 5], w: f64, accept: &impl Fn(f64) -> bool, any:
             }
             _ if depth == ISOLATION_DEPTH => return None,
             _ => {
-                // de Casteljau at the middle: the far half below, the near on top.
+                // de Casteljau at the middle: the far half kept for later,
+                // the near one settled next.
                 let m1 = [0, 1, 2, 3].map(|i| 0.5 * (b[i] + b[i + 1]));
                 let m2 = [0, 1, 2].map(|i| 0.5 * (m1[i] + m1[i + 1]));
                 let m3 = [0.5 * (m2[0] + m2[1]), 0.5 * (m2[1] + m2[2])];
                 let m4 = 0.5 * (m3[0] + m3[1]);
                 let xm = 0.5 * (x0 + x1);
+                // (At most one far half per depth is pending.)
                 stack[pending] = ([m4, m3[1], m2[2], m1[3], b[4]], xm, x1, depth + 1);
-                stack[pending + 1] = ([b[0], m1[0], m2[0], m3[0], m4], x0, xm, depth + 1);
-                pending += 2;
+                pending += 1;
+                piece = ([b[0], m1[0], m2[0], m3[0], m4], x0, xm, depth + 1);
+                continue;
             }
         }
+        // Settled without a root: on to the nearest piece left.
+        if pending == 0 {
+            return Some(None);
+        }
+        pending -= 1;
+        piece = stack[pending];
     }
-    Some(None)
 }
 
 /// The distinct critical points of the quartic `c` (non-zero leading

@@ -320,8 +320,7 @@ impl Group {
         if self.unbounded.iter().any(|(s, _)| s.occluded(ray)) {
             return true;
         }
-        let mut r = *ray;
-        let blocked = self.bvh.traverse(&mut r, true, |i, r| {
+        let mut test = |i: usize, r: &mut Ray| {
             if i == tried {
                 return false;
             }
@@ -336,7 +335,13 @@ impl Group {
                 };
             }
             hit
-        });
+        };
+        // As in `occluded_by_many`: few surfaces are tested without a walk.
+        let blocked = if self.is_few() {
+            (0..surfaces.len()).any(|i| test(i, &mut ray.clone()))
+        } else {
+            self.bvh.traverse(&mut ray.clone(), true, test)
+        };
         if !blocked {
             *last = Blocker::NONE;
         }

@@ -16,6 +16,8 @@ use crate::math::Vec3;
 /// `(t_min, t_max)` is not applied.
 #[inline(always)]
 pub(crate) fn box_interval(bounds: &Aabb, ray: &Ray) -> Option<(f64, f64)> {
+    // Often a ray just mapped into object space: see `Ray::read_fields`.
+    let ray = &ray.read_fields();
     if ray.dir == Vec3::ZERO {
         return None;
     }

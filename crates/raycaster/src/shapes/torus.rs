@@ -62,6 +62,12 @@ pub struct Torus {
     major: f64,
     /// r: radius of the tube, > 0 (may exceed R: a spindle torus).
     minor: f64,
+    /// `1 / (R + r)`, and R and r in units of `R + r`: what every solve
+    /// needs, divided once here rather than per ray (divisions are the
+    /// slowest steps of the set-up).
+    inv_size: f64,
+    unit_major: f64,
+    unit_minor: f64,
 }
 
 impl Torus {
@@ -70,9 +76,13 @@ impl Torus {
     /// (spindle torus) is allowed and must render correctly.
     pub fn new(major_radius: f64, minor_radius: f64) -> Torus {
         debug_assert!(major_radius > 0.0 && minor_radius > 0.0);
+        let size = major_radius + minor_radius;
         Torus {
             major: major_radius,
             minor: minor_radius,
+            inv_size: 1.0 / size,
+            unit_major: major_radius / size,
+            unit_minor: minor_radius / size,
         }
     }
 
@@ -221,7 +231,7 @@ struct Clipped {
 }
 
 impl Clipped {
-    #[inline]
+    #[inline(always)]
     fn new(torus: &Torus, ray: &Ray) -> Option<Self> {
         let (lo, hi) = clipped_interval(&torus.bounds(), ray)?;
         Some(Self {
@@ -267,13 +277,13 @@ impl Clipped {
         if !(len > 0.0 && len.is_finite()) {
             return None;
         }
-        let size = torus.size();
+        let (size, inv_size, inv_len) = (torus.size(), torus.inv_size, 1.0 / len);
         Some(LocalRay {
             t_start: self.t_start,
-            t_per_u: size / len,
-            origin: self.start / size,
-            dir: self.dir / len,
-            u_end: self.t_len * len / size,
+            t_per_u: size * inv_len,
+            origin: self.start * inv_size,
+            dir: self.dir * inv_len,
+            u_end: self.t_len * len * inv_size,
         })
     }
 }
@@ -281,7 +291,7 @@ impl Clipped {
 impl LocalRay {
     /// The ray in the solve's units, or `None` when it misses the box or
     /// is culled by [`Clipped::misses_between_cylinders`].
-    #[inline]
+    #[inline(always)]
     fn new(torus: &Torus, ray: &Ray) -> Option<Self> {
         let clipped = Clipped::new(torus, ray)?;
         if clipped.misses_between_cylinders(torus) {
@@ -307,8 +317,7 @@ impl LocalRay {
     /// `e = |o|² + R² − r²`) and `ρ²(u) = x² + z²`, `f = A² − 4R²ρ²`.
     #[inline]
     fn quartic(&self, torus: &Torus) -> [f64; 5] {
-        let size = torus.size();
-        let (big, small) = (torus.major / size, torus.minor / size);
+        let (big, small) = (torus.unit_major, torus.unit_minor);
         let (o, d) = (self.origin, self.dir);
         let (dd, k) = (d.dot(d), o.dot(d));
         let e = o.dot(o) + (big - small) * (big + small);
