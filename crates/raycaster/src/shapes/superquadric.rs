@@ -98,6 +98,8 @@ const BALL_PAD: f64 = 4e-6;
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Superquadric {
     radii: Vec3,
+    /// `1 / radii`: the scaling of every ray, by multiplications.
+    inv_radii: Vec3,
     /// `2/e2`: the power across x and z.
     p: f64,
     /// `2/e1`: the power between the xz "radius" and y.
@@ -154,6 +156,7 @@ impl Superquadric {
         let (p, q) = (2.0 / exponents[1], 2.0 / exponents[0]);
         Superquadric {
             radii,
+            inv_radii: radii.recip(),
             p,
             q,
             tiny: [negligible_ratio(p), negligible_ratio(q)],
@@ -209,10 +212,12 @@ impl Superquadric {
     /// a crossing is then reported at the middle of its first bracket,
     /// unrefined (shadow rays need no more).
     fn closest_root(&self, ray: &Ray, any: bool) -> Option<Root> {
+        // Often a ray just mapped into object space: see `Ray::read_fields`.
+        let ray = &ray.read_fields();
         let (ta, tb) = self.clip(ray)?;
         let s = Scaled {
-            o: ray.origin / self.radii,
-            d: ray.dir / self.radii,
+            o: ray.origin * self.inv_radii,
+            d: ray.dir * self.inv_radii,
             p: self.p,
             q: self.q,
             tiny_p: self.tiny[0],
@@ -230,9 +235,10 @@ impl Superquadric {
             });
         }
         let root = if self.p >= 1.0 && self.q >= 1.0 {
-            let h = |t| {
-                let (g, dg) = s.eval_right(t);
-                (g - 1.0, dg)
+            let h = LevelAlong {
+                s: &s,
+                sign: None,
+                flip: false,
             };
             first_root_convex(&h, ta, tb, ray.t_min, any)
         } else {
@@ -269,15 +275,17 @@ impl Superquadric {
             let rate = s.d * sign;
             let found = if !(rate.cmpgt(Vec3::ZERO).any() && rate.cmplt(Vec3::ZERO).any()) {
                 // |u|, |v|, |w| all grow or all shrink: G is monotone.
-                let f = |t| {
-                    let (g, dg) = s.eval(t, sign);
-                    (g - 1.0, dg)
+                let f = LevelAlong {
+                    s,
+                    sign: Some(sign),
+                    flip: false,
                 };
                 resolve_monotone(&f, a, b, ray.t_min, s.any)
             } else if concave {
-                let h = |t| {
-                    let (g, dg) = s.eval(t, sign);
-                    (1.0 - g, -dg)
+                let h = LevelAlong {
+                    s,
+                    sign: Some(sign),
+                    flip: true,
                 };
                 first_root_convex(&h, a, b, ray.t_min, s.any)
             } else {
@@ -339,11 +347,71 @@ fn pow_pos(x: f64, y: f64) -> f64 {
 /// power has a vertical tangent at 0). Scalars only: no allocation.
 #[inline]
 fn norm_slope(a: f64, da: f64, b: f64, db: f64, p: f64, tiny: f64) -> (f64, f64) {
+    match norm_slope_without_powers(a, da, b, db, p, tiny) {
+        Ok(done) => done,
+        Err(parts) => {
+            let rho = pow_pos(parts.n / parts.m, p);
+            parts.finish(rho, pow_pos(1.0 + rho, 1.0 / p))
+        }
+    }
+}
+
+/// [`norm_slope`] at two points at once: the same values, the two chains
+/// of powers interleaved (each is four `ln`/`exp` calls, one waiting on
+/// the other, so side by side they overlap where one after the other
+/// they could not).
+#[inline]
+fn norm_slope2(x: [(f64, f64, f64, f64); 2], p: f64, tiny: f64) -> [(f64, f64); 2] {
+    let [(a0, da0, b0, db0), (a1, da1, b1, db1)] = x;
+    match (
+        norm_slope_without_powers(a0, da0, b0, db0, p, tiny),
+        norm_slope_without_powers(a1, da1, b1, db1, p, tiny),
+    ) {
+        (Err(u), Err(v)) => {
+            // `pow_pos` spelt out, in the same operations.
+            let (lu, lv) = ((u.n / u.m).ln(), (v.n / v.m).ln());
+            let (rho_u, rho_v) = ((p * lu).exp(), (p * lv).exp());
+            let (ku, kv) = ((1.0 + rho_u).ln(), (1.0 + rho_v).ln());
+            let (ku, kv) = ((1.0 / p * ku).exp(), (1.0 / p * kv).exp());
+            [u.finish(rho_u, ku), v.finish(rho_v, kv)]
+        }
+        _ => [
+            norm_slope(a0, da0, b0, db0, p, tiny),
+            norm_slope(a1, da1, b1, db1, p, tiny),
+        ],
+    }
+}
+
+/// The larger magnitude `m` and the smaller `n` of [`norm_slope`], with
+/// their derivatives, where the powers are needed.
+#[derive(Clone, Copy)]
+struct NormParts {
+    m: f64,
+    dm: f64,
+    n: f64,
+    dn: f64,
+}
+
+impl NormParts {
+    /// `N = m k` with `k = (1 + ρ)^(1/p)`, `ρ = (n/m)^p ≤ 1`; then
+    /// `∂N/∂m = (m/N)^(p−1) = k/(1 + ρ)`, `∂N/∂n = (n/N)^(p−1) = ρ k m/(n (1 + ρ))`:
+    /// no further powers.
+    #[inline]
+    fn finish(self, rho: f64, k: f64) -> (f64, f64) {
+        let dk = k / (1.0 + rho);
+        (self.m * k, dk * self.dm + dk * rho * (self.m / self.n) * self.dn)
+    }
+}
+
+/// [`norm_slope`] where no power is needed (a magnitude 0, or the smaller
+/// negligible), else the parts the powers need.
+#[inline]
+fn norm_slope_without_powers(a: f64, da: f64, b: f64, db: f64, p: f64, tiny: f64) -> Result<(f64, f64), NormParts> {
     let (m, dm, n, dn) = if a >= b { (a, da, b, db) } else { (b, db, a, da) };
     if m == 0.0 {
         // Both zero: N grows like |t| N_p(da, db) (homogeneity).
         let s = norm(da, db, p);
-        return (0.0, if da + db < 0.0 { -s } else { s });
+        return Ok((0.0, if da + db < 0.0 { -s } else { s }));
     }
     if n == 0.0 {
         // ∂N/∂n = (n/N)^(p−1): 0 for p > 1, 1 for p = 1, ∞ for p < 1.
@@ -354,19 +422,13 @@ fn norm_slope(a: f64, da: f64, b: f64, db: f64, p: f64, tiny: f64) -> (f64, f64)
         } else {
             f64::INFINITY.copysign(dn)
         };
-        return (m, dm + dn_term);
+        return Ok((m, dm + dn_term));
     }
     if n < tiny * m {
         // ρ and ∂N/∂n ≤ (n/m)^(p−1) below 2⁻⁵⁴: N = m to rounding.
-        return (m, dm);
+        return Ok((m, dm));
     }
-    // N = m k with k = (1 + ρ)^(1/p), ρ = (n/m)^p ≤ 1; then
-    // ∂N/∂m = (m/N)^(p−1) = k/(1 + ρ), ∂N/∂n = (n/N)^(p−1) = ρ k m/(n (1 + ρ)):
-    // no further powers.
-    let rho = pow_pos(n / m, p);
-    let k = pow_pos(1.0 + rho, 1.0 / p);
-    let dk = k / (1.0 + rho);
-    (m * k, dk * dm + dk * rho * (m / n) * dn)
+    Err(NormParts { m, dm, n, dn })
 }
 
 /// The ratio `n/m` below which `(n/m)^(p−1) < 2⁻⁵⁴` (and so `(n/m)^p`):
@@ -438,15 +500,88 @@ impl Scaled {
         norm_slope(r, dr, c.y.max(0.0), dc.y, self.q, self.tiny_q)
     }
 
-    /// `G` and its right derivative at `t` (the magnitudes' signs from the
-    /// point, or from the direction where a coordinate is 0): a
-    /// subgradient where `G` is convex.
+    /// [`Scaled::eval`] at two points at once (see [`norm_slope2`]): the
+    /// same values.
     #[inline]
-    fn eval_right(&self, t: f64) -> (f64, f64) {
+    fn eval2(&self, t: [f64; 2], sign: [Vec3; 2]) -> [(f64, f64); 2] {
+        let c = [0, 1].map(|i| (self.o + t[i] * self.d) * sign[i]);
+        let dc = [0, 1].map(|i| self.d * sign[i]);
+        let xz = |i: usize| (c[i].x.max(0.0), dc[i].x, c[i].z.max(0.0), dc[i].z);
+        let [r0, r1] = norm_slope2([xz(0), xz(1)], self.p, self.tiny_p);
+        let y = |i: usize, (r, dr): (f64, f64)| (r, dr, c[i].y.max(0.0), dc[i].y);
+        norm_slope2([y(0, r0), y(1, r1)], self.q, self.tiny_q)
+    }
+
+    /// The magnitudes' signs at `t` for the right derivative: from the
+    /// point, or from the direction where a coordinate is 0.
+    #[inline]
+    fn right_sign(&self, t: f64) -> Vec3 {
         let c = self.o + t * self.d;
         let side = |c: f64, d: f64| if c > 0.0 || (c == 0.0 && d >= 0.0) { 1.0 } else { -1.0 };
-        let sign = Vec3::new(side(c.x, self.d.x), side(c.y, self.d.y), side(c.z, self.d.z));
-        self.eval(t, sign)
+        Vec3::new(side(c.x, self.d.x), side(c.y, self.d.y), side(c.z, self.d.z))
+    }
+
+    /// `G` and its right derivative at `t` (the magnitudes' signs from
+    /// [`Scaled::right_sign`]): a subgradient where `G` is convex.
+    #[inline]
+    fn eval_right(&self, t: f64) -> (f64, f64) {
+        self.eval(t, self.right_sign(t))
+    }
+}
+
+/// A function along the ray and its slope, at one point or at two at
+/// once (where that saves time, as [`Scaled::eval2`]; the same values).
+trait AlongFn {
+    fn at(&self, t: f64) -> (f64, f64);
+
+    #[inline]
+    fn at2(&self, a: f64, b: f64) -> [(f64, f64); 2] {
+        [self.at(a), self.at(b)]
+    }
+}
+
+impl<F: Fn(f64) -> (f64, f64)> AlongFn for F {
+    #[inline]
+    fn at(&self, t: f64) -> (f64, f64) {
+        self(t)
+    }
+}
+
+/// `G − 1` along the ray (`1 − G` when `flip`: concave pieces), with the
+/// magnitudes' signs `sign`, or for `None` the right derivative's.
+struct LevelAlong<'a> {
+    s: &'a Scaled,
+    sign: Option<Vec3>,
+    flip: bool,
+}
+
+impl LevelAlong<'_> {
+    #[inline]
+    fn shift(&self, (g, dg): (f64, f64)) -> (f64, f64) {
+        if self.flip {
+            (1.0 - g, -dg)
+        } else {
+            (g - 1.0, dg)
+        }
+    }
+}
+
+impl AlongFn for LevelAlong<'_> {
+    #[inline]
+    fn at(&self, t: f64) -> (f64, f64) {
+        self.shift(match self.sign {
+            Some(sign) => self.s.eval(t, sign),
+            None => self.s.eval_right(t),
+        })
+    }
+
+    #[inline]
+    fn at2(&self, a: f64, b: f64) -> [(f64, f64); 2] {
+        let sign = match self.sign {
+            Some(sign) => [sign; 2],
+            None => [self.s.right_sign(a), self.s.right_sign(b)],
+        };
+        self.s.eval2([a, b], sign).map(|v| self.shift(v))
     }
 }
 
@@ -469,9 +604,8 @@ impl Scaled {
 /// converges to it quadratically), or the midpoint when the slope at `l`
 /// is infinite. The segment is ruled out when the tangents at `l` and `r`
 /// stay above [`BOUND_MARGIN`] (their crossing is a lower bound of `h`).
-fn first_root_convex<H: Fn(f64) -> (f64, f64)>(h: &H, a: f64, b: f64, t_min: f64, any: bool) -> Option<Root> {
-    let (mut ha, sa) = h(a);
-    let (hb, sb) = h(b);
+fn first_root_convex<H: AlongFn>(h: &H, a: f64, b: f64, t_min: f64, any: bool) -> Option<Root> {
+    let [(mut ha, sa), (hb, sb)] = h.at2(a, b);
     if ha == 0.0 {
         if a > t_min {
             return Some(Root::exact(a));
@@ -532,7 +666,7 @@ fn first_root_convex<H: Fn(f64) -> (f64, f64)>(h: &H, a: f64, b: f64, t_min: f64
         } else {
             l + 0.5 * (r - l)
         };
-        let (hx, sx) = h(x);
+        let (hx, sx) = h.at(x);
         if hx <= 0.0 {
             if hx == 0.0 {
                 return Some(Root::exact(x));
@@ -586,7 +720,7 @@ fn tangent_bound(l: f64, hl: f64, sl: f64, r: f64, hr: f64, sr: f64) -> f64 {
 /// a few ulps by [`refine_bracket`], starting and falling back at the
 /// clamped secant point; the root is the bracket's far end. Shadow rays
 /// (`any`) take the bracket as it is.
-fn refine<H: Fn(f64) -> (f64, f64)>(f: &H, lo: f64, f_lo: f64, hi: f64, f_hi: f64, any: bool) -> Root {
+fn refine<H: AlongFn>(f: &H, lo: f64, f_lo: f64, hi: f64, f_hi: f64, any: bool) -> Root {
     if any {
         return Root {
             t: lo + 0.5 * (hi - lo),
@@ -606,7 +740,7 @@ fn refine<H: Fn(f64) -> (f64, f64)>(f: &H, lo: f64, f_lo: f64, hi: f64, f_hi: f6
             lo + 0.5 * w
         }
     };
-    refine_bracket(f, lo, f_lo, hi, f_hi, inside(lo, f_lo, hi, f_hi), inside)
+    refine_bracket(|t| f.at(t), lo, f_lo, hi, f_hi, inside(lo, f_lo, hi, f_hi), inside)
 }
 
 /// Most halvings of a mixed piece (as the interval search's 2⁻²⁴ of the
@@ -694,9 +828,10 @@ impl Scaled {
     /// in a few halvings; the crossing itself is bracketed and refined on
     /// `G − 1` (well scaled, unlike `F` near the flat faces).
     fn first_root_mixed(&self, a: f64, b: f64, sign: Vec3, t_min: f64) -> Option<Root> {
-        let gm1 = |t: f64| {
-            let (g, dg) = self.eval(t, sign);
-            (g - 1.0, dg)
+        let gm1 = LevelAlong {
+            s: self,
+            sign: Some(sign),
+            flip: false,
         };
         // Beyond W = 1 the ray is outside (G ≥ W): clip there, so that the
         // profile R is defined. The cut is rounded and a crossing may lie
@@ -732,7 +867,7 @@ impl Scaled {
 
     /// The subdivision of [`first_root_mixed`](Self::first_root_mixed) on
     /// `[a, b]` where `W ≤ 1`.
-    fn search_mixed<H: Fn(f64) -> (f64, f64)>(&self, a: f64, b: f64, sign: Vec3, t_min: f64, gm1: &H) -> Option<Root> {
+    fn search_mixed<H: AlongFn>(&self, a: f64, b: f64, sign: Vec3, t_min: f64, gm1: &H) -> Option<Root> {
         // Pending far halves: one per level at most, on a fixed array.
         let mut stack = [(self.dc(a, sign), self.dc(b, sign), 0usize); MAX_MIXED_DEPTH + 2];
         let mut len = 1;
@@ -831,7 +966,7 @@ fn dc_upper(l: &Dc, r: &Dc) -> f64 {
 
 /// A bottom piece the bounds could not settle: a crossing of `G − 1` at
 /// its ends or midpoint, else a touch (as the interval search does).
-fn resolve_bottom<H: Fn(f64) -> (f64, f64)>(f: &H, a: f64, b: f64, t_min: f64, any: bool) -> Option<Root> {
+fn resolve_bottom<H: AlongFn>(f: &H, a: f64, b: f64, t_min: f64, any: bool) -> Option<Root> {
     if let Some(root) = resolve_monotone(f, a, b, t_min, any) {
         return Some(root);
     }
@@ -848,8 +983,8 @@ fn resolve_bottom<H: Fn(f64) -> (f64, f64)>(f: &H, a: f64, b: f64, t_min: f64, a
 
 /// A segment on which `f` is monotone: a root only where the ends' signs
 /// differ (or an end is a zero, at `a` only past `t_min`).
-fn resolve_monotone<H: Fn(f64) -> (f64, f64)>(f: &H, a: f64, b: f64, t_min: f64, any: bool) -> Option<Root> {
-    let (fa, fb) = (f(a).0, f(b).0);
+fn resolve_monotone<H: AlongFn>(f: &H, a: f64, b: f64, t_min: f64, any: bool) -> Option<Root> {
+    let [(fa, _), (fb, _)] = f.at2(a, b);
     if fa == 0.0 {
         return (a > t_min).then(|| Root::exact(a));
     }
