@@ -43,7 +43,7 @@
 //! axis where the box is flat).
 
 use super::box_clip::clipped_interval;
-use super::Shape;
+use super::{Candidate, Shape};
 use crate::geometry::cell_search::shrink_to_cells;
 use crate::geometry::{Aabb, Hit, Ray};
 use crate::math::{max_abs, roots::solve_quadratic, Vec2, Vec3, ERROR_SCALE};
@@ -126,14 +126,13 @@ impl Quadric {
         (&self.local, self.center, &self.bounds)
     }
 
-    /// The nearest root in the ray's interval inside the box: `(t, u,
-    /// local origin, a)`, with the hit at `origin + u·dir` relative to the
-    /// centre. Where the CPU has FMA the same code is compiled for it, so
+    /// The nearest root in the ray's interval inside the box (its hit is
+    /// [`Quadric::hit_at`]). Where the CPU has FMA the same code is compiled for it, so
     /// that the discriminant's fused multiply-adds are instructions, not
     /// libm calls that spill every live register (the same bits: Rust
     /// never fuses other operations).
     #[inline]
-    fn closest(&self, ray: &Ray) -> Option<(f64, f64, Vec3, f64)> {
+    fn closest(&self, ray: &Ray) -> Option<f64> {
         #[cfg(target_arch = "x86_64")]
         if crate::accel::bvh::has_avx2_fma() {
             // SAFETY: the CPU has AVX2 and FMA.
@@ -148,12 +147,12 @@ impl Quadric {
     /// The CPU must have AVX2 and FMA.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2,fma")]
-    unsafe fn closest_fma(&self, ray: &Ray) -> Option<(f64, f64, Vec3, f64)> {
+    unsafe fn closest_fma(&self, ray: &Ray) -> Option<f64> {
         self.closest_any_cpu(ray)
     }
 
     #[inline(always)]
-    fn closest_any_cpu(&self, ray: &Ray) -> Option<(f64, f64, Vec3, f64)> {
+    fn closest_any_cpu(&self, ray: &Ray) -> Option<f64> {
         let (lo, hi) = clipped_interval(&self.bounds, ray)?;
         let origin = (ray.origin - self.center) + lo * ray.dir;
         let q = &self.local;
@@ -163,7 +162,7 @@ impl Quadric {
         let width = hi - lo;
         let accept = |u: f64| {
             let t = lo + u;
-            (t >= lo && t <= hi && ray.accepts(t)).then_some((t, u, origin, a))
+            (t >= lo && t <= hi && ray.accepts(t)).then_some(t)
         };
         if a == 0.0 || a.abs() * width * width <= f64::EPSILON * (b.abs() * width + c.abs()) {
             // Linear along the ray (a ray lying in the surface has b = 0).
@@ -260,9 +259,29 @@ fn fraction(x: f64, lo: f64, hi: f64) -> f64 {
     }
 }
 
-impl Shape for Quadric {
-    fn intersect(&self, ray: &Ray) -> Option<Hit> {
-        let (t, u, origin, a) = self.closest(ray)?;
+impl Quadric {
+    /// The hit at `t`, a root that [`Quadric::closest`] found along this
+    /// ray (its `t_max` may have changed since: the frame depends only on
+    /// where the clipped interval starts), without solving again: the
+    /// local origin and `a` are recomputed as the solve made them, and the
+    /// root's offset `u` as `t − lo` (within an ulp of the solve's; the
+    /// hit point is then moved onto the surface by a Newton step anyway).
+    pub fn hit_at(&self, ray: &Ray, t: f64) -> Option<Hit> {
+        let (lo, _) = clipped_interval(
+            &self.bounds,
+            &Ray {
+                t_max: f64::INFINITY,
+                ..*ray
+            },
+        )?;
+        let origin = (ray.origin - self.center) + lo * ray.dir;
+        let a = quadratic_form(&self.local, ray.dir);
+        Some(self.hit_from_root(ray, t, t - lo, origin, a))
+    }
+
+    /// The hit of a root: `t`, its offset `u` from the local `origin`,
+    /// and the quadratic's `a`.
+    fn hit_from_root(&self, ray: &Ray, t: f64, u: f64, origin: Vec3, a: f64) -> Hit {
         let q = &self.local;
         let mut p = origin + u * ray.dir;
         let g = gradient(q, p);
@@ -293,12 +312,24 @@ impl Shape for Quadric {
         let error = ERROR_SCALE * (max_abs(self.center) + max_abs(p)) + off_surface;
         let (lo, hi) = (self.clip_box.min, self.clip_box.max);
         let uv = Vec2::new(fraction(point.x, lo.x, hi.x), fraction(point.y, lo.y, hi.y));
-        Some(Hit::new(t, point, error, normal, uv))
+        Hit::new(t, point, error, normal, uv)
+    }
+}
+
+impl Shape for Quadric {
+    /// The hit is built from the root's `t` alone ([`Quadric::hit_at`]),
+    /// so that a hit found by a [`super::QuadricSet`]'s walk is this one.
+    fn intersect(&self, ray: &Ray) -> Option<Hit> {
+        self.hit_at(ray, self.closest(ray)?)
     }
 
     #[inline]
     fn intersect_t(&self, ray: &Ray) -> Option<f64> {
-        self.closest(ray).map(|c| c.0)
+        self.closest(ray)
+    }
+
+    fn hit_from(&self, ray: &Ray, candidate: &Candidate) -> Option<Hit> {
+        self.hit_at(ray, candidate.t)
     }
 
     #[inline]

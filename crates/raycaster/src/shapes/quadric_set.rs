@@ -307,7 +307,7 @@ impl Shape for QuadricSet {
     }
 
     fn hit_from(&self, ray: &Ray, c: &Candidate) -> Option<Hit> {
-        self.members[c.slot as usize].intersect(ray)
+        self.members[c.slot as usize].hit_at(ray, c.t)
     }
 
     fn bounds(&self) -> Aabb {
