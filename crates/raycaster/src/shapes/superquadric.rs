@@ -309,7 +309,8 @@ fn norm(s: f64, t: f64, p: f64) -> f64 {
     if m == 0.0 {
         return 0.0;
     }
-    m * (1.0 + (n / m).powf(p)).powf(1.0 / p)
+    // (`pow_pos` of `n/m = 0` is 0: `exp(−∞)`.)
+    m * pow_pos(1.0 + pow_pos(n / m, p), 1.0 / p)
 }
 
 /// `∂N_p/∂s = sign(s) (|s|/N)^(p−1)` for `N = N_p(s, ·)`; the ratio is
@@ -317,7 +318,20 @@ fn norm(s: f64, t: f64, p: f64) -> f64 {
 #[inline]
 fn partial(s: f64, n: f64, p: f64) -> f64 {
     let ratio = if n > 0.0 { s.abs() / n } else { 0.0 };
-    ratio.powf(p - 1.0).copysign(s)
+    let e = p - 1.0;
+    // `ratio^e` as `powf` has it at 0 and for `e = 0`.
+    let power = if e == 0.0 {
+        1.0
+    } else if ratio == 0.0 {
+        if e > 0.0 {
+            0.0
+        } else {
+            f64::INFINITY
+        }
+    } else {
+        pow_pos(ratio, e)
+    };
+    power.copysign(s)
 }
 
 /// Most probes of the convex search on one segment (each one evaluation of
