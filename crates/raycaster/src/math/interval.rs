@@ -350,11 +350,13 @@ impl Interval {
         // the slack alone spans every residue.
         let (q_lo, q_hi) = (self.lo / FRAC_PI_2, self.hi / FRAC_PI_2);
         let slack = 8.0 * f64::EPSILON * (1.0 + q_lo.abs().max(q_hi.abs()));
-        let (first, last) = ((q_lo - slack).ceil(), (q_hi + slack).floor());
+        let (first, last) = (super::ceil(q_lo - slack), super::floor(q_hi + slack));
         let span = last - first;
         let mut held = [span >= 3.0; 4];
         if (0.0..3.0).contains(&span) {
-            let first = first.rem_euclid(4.0) as usize;
+            // `rem_euclid(4.0)` without `fmod`: exact for this integer
+            // (below 2⁵²: larger quotients span every residue).
+            let first = (first - 4.0 * super::floor(0.25 * first)) as usize;
             for k in 0..=span as usize {
                 held[(first + k) % 4] = true;
             }
@@ -433,7 +435,7 @@ impl Interval {
         let q_lo = (self.lo - phase) / TAU;
         let q_hi = (self.hi - phase) / TAU;
         let slack = 8.0 * f64::EPSILON * (1.0 + q_lo.abs().max(q_hi.abs()));
-        (q_lo - slack).ceil() <= (q_hi + slack).floor()
+        super::ceil(q_lo - slack) <= super::floor(q_hi + slack)
     }
 
     /// `[max(lo, 0), hi]`, or `None` when the interval has no non-negative
