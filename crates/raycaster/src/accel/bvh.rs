@@ -411,11 +411,10 @@ impl Bvh {
         // a tree that is one leaf has its box as its only cull.
         let (mut index, mut count) = (0u32, root.count);
         if count > 0 {
-            // One leaf: no lanes to prepare, no stack.
             if RayBoxTest::new(ray).entry(&root.bounds.to_aabb(), ray.t_max).is_none() {
                 return false;
             }
-            return test.test(root.first as usize, count as usize, ray);
+            index = root.first;
         }
         let mut hit = false;
         // SAFETY: the caller guarantees what `L` needs.
