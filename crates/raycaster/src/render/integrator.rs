@@ -382,9 +382,9 @@ fn shade(scene: &Scene, ray: &Ray, hit: &Hit, material: u32, path: PathState, ct
 /// interfaces crossed.
 fn light_visibility(scene: &Scene, hit: &Hit, l: Vec3, dist: f64, last_blocker: &mut Blocker) -> f64 {
     let origin = hit.spawn_origin(l);
-    // Shorten the segment by the offset so it never reaches past the light:
-    // by its L1 length, at least its length and no square root on the
-    // way to the walk (the sum of magnitudes rounds up by ulps of itself).
+    // Shorten the segment by the offset so it never reaches past the light,
+    // by the offset's L1 length: at least its Euclidean length, with no
+    // square root on the way to the walk.
     let t_max = dist - (origin - hit.point).abs().element_sum();
     let ray = Ray::segment(origin, l, t_max);
     if scene.has_transmissive() {

@@ -371,9 +371,9 @@ fn norm_slope(a: f64, da: f64, b: f64, db: f64, p: f64, tiny: f64) -> (f64, f64)
 }
 
 /// [`norm_slope`] at two points at once: the same values, the two chains
-/// of powers interleaved (each is four `ln`/`exp` calls, one waiting on
-/// the other, so side by side they overlap where one after the other
-/// they could not).
+/// of powers interleaved (each chain is four `ln`/`exp` calls, each
+/// waiting for the one before: side by side the two overlap, one after
+/// the other they could not).
 #[inline]
 fn norm_slope2(x: [(f64, f64, f64, f64); 2], p: f64, tiny: f64) -> [(f64, f64); 2] {
     let [(a0, da0, b0, db0), (a1, da1, b1, db1)] = x;
@@ -1204,6 +1204,48 @@ mod tests {
     }
 
     const RADII: Vec3 = Vec3::new(1.0, 2.0, 0.5);
+
+    #[test]
+    fn evaluations_in_pairs_equal_single_ones_bit_for_bit() {
+        let mut rng = Rng(3);
+        let mut general = 0;
+        for _ in 0..20_000 {
+            // Exponents from 0.1 to 4, and now and then 1 or 2 exactly.
+            let e = |r: f64| match (r * 10.0) as u32 {
+                0 => 1.0,
+                1 => 2.0,
+                _ => 0.1 + 3.9 * r,
+            };
+            let (e1, e2) = (e(rng.next()), e(rng.next()));
+            let shape = Superquadric::new(RADII, [e1, e2]);
+            let s = Scaled {
+                o: rng.vec(Vec3::splat(3.0)),
+                d: rng.vec(Vec3::ONE),
+                p: shape.p,
+                q: shape.q,
+                tiny_p: shape.tiny[0],
+                tiny_q: shape.tiny[1],
+                any: false,
+            };
+            // Points on both sides of the coordinate planes, some on them.
+            let t = [rng.next() * 4.0 - 2.0, rng.next() * 4.0 - 2.0];
+            let sign = [0, 1].map(|_| Vec3::select(rng.vec(Vec3::ONE).cmpge(Vec3::ZERO), Vec3::ONE, -Vec3::ONE));
+            let pair = s.eval2(t, sign);
+            for i in 0..2 {
+                let one = s.eval(t[i], sign[i]);
+                assert_eq!(
+                    (pair[i].0.to_bits(), pair[i].1.to_bits()),
+                    (one.0.to_bits(), one.1.to_bits()),
+                    "exponents {e1} {e2}, t {}",
+                    t[i]
+                );
+                general += usize::from(one.0 > 0.0 && one.0.is_finite());
+            }
+            let on_plane = s.eval2([-s.o.x / s.d.x, t[1]], sign);
+            assert_eq!(on_plane[0].0.to_bits(), s.eval(-s.o.x / s.d.x, sign[0]).0.to_bits());
+        }
+        assert!(general > 20_000, "only {general} evaluations off the centre");
+    }
 
     /// The first sign change of `G − 1` on a dense sampling of the ray
     /// through the (padded) box: the interval of samples holding it.
