@@ -938,16 +938,11 @@ unsafe fn avx2_setup(
     usize,
 ) {
     use std::arch::x86_64::*;
-    // Field by field: a camera ray has just been written, and one wide
-    // load across fields stored apart misses store-to-load forwarding (the
-    // compiler merged them into a 32-byte load: primary rays 11 % slower).
-    // SAFETY: each pointer is a field of `ray`, valid and aligned.
-    let read = |x: &f64| unsafe { std::ptr::read_volatile(x) };
-    let (o, d) = (&ray.origin, &ray.dir);
-    let (o, d) = (
-        Vec3::new(read(&o.x), read(&o.y), read(&o.z)),
-        Vec3::new(read(&d.x), read(&d.y), read(&d.z)),
-    );
+    // Field by field (`Ray::read_fields`): a camera ray has just been
+    // written, and the compiler merged the reads into one 32-byte load,
+    // which missed store-to-load forwarding (primary rays 11 % slower).
+    let fields = ray.read_fields();
+    let (o, d) = (fields.origin, fields.dir);
     let inv = _mm256_cvtpd_ps(_mm256_div_pd(_mm256_set1_pd(1.0), _mm256_set_pd(1.0, d.z, d.y, d.x)));
     // The three kinds of lane, as in `RayLanes::new`: a normal reciprocal;
     // an infinite one (a parallel axis), replaced by ±PARALLEL_INV with
@@ -967,7 +962,7 @@ unsafe fn avx2_setup(
     let normal = _mm_or_ps(normal, parallel);
     // `f32_bracket` of `o · inv` in four lanes; lane 3 carries t_min (its
     // reciprocal is 1, so the product is t_min itself).
-    let c = _mm256_mul_pd(_mm256_set_pd(read(&ray.t_min), o.z, o.y, o.x), _mm256_cvtps_pd(inv));
+    let c = _mm256_mul_pd(_mm256_set_pd(fields.t_min, o.z, o.y, o.x), _mm256_cvtps_pd(inv));
     let y = _mm_max_ps(
         _mm_min_ps(_mm256_cvtpd_ps(c), _mm_set1_ps(f32::MAX)),
         _mm_set1_ps(-f32::MAX),

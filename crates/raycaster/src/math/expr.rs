@@ -1091,12 +1091,7 @@ fn split_min(ops: &[Op]) -> Option<(&[Op], &[Op])> {
     // operand: each instruction produces one and consumes its arity.
     let mut need = 1usize;
     for i in (0..rest.len()).rev() {
-        let arity = match rest[i] {
-            Op::Const(_) | Op::X | Op::Y | Op::Z | Op::Load(_) => 0,
-            Op::Add | Op::Sub | Op::Mul | Op::Div | Op::Pow | Op::Min | Op::Max => 2,
-            _ => 1,
-        };
-        need = need - 1 + arity;
+        need = need - 1 + arity(rest[i]);
         if need == 0 {
             return Some((&rest[..i], &rest[i..]));
         }
@@ -1126,15 +1121,20 @@ fn min_pieces(ops: &[Op], out: &mut Vec<Expr>) -> bool {
     true
 }
 
+/// How many values instruction `op` takes from the stack (each leaves one).
+fn arity(op: Op) -> usize {
+    match op {
+        Op::Const(_) | Op::X | Op::Y | Op::Z | Op::Load(_) => 0,
+        Op::Add | Op::Sub | Op::Mul | Op::Div | Op::Pow | Op::Min | Op::Max => 2,
+        _ => 1,
+    }
+}
+
 /// The most values the postfix program `ops` holds at once.
 fn stack_depth(ops: &[Op]) -> usize {
     let (mut depth, mut most) = (0usize, 0usize);
-    for op in ops {
-        match op {
-            Op::Const(_) | Op::X | Op::Y | Op::Z | Op::Load(_) => depth += 1,
-            Op::Add | Op::Sub | Op::Mul | Op::Div | Op::Pow | Op::Min | Op::Max => depth -= 1,
-            _ => {}
-        }
+    for &op in ops {
+        depth = depth + 1 - arity(op);
         most = most.max(depth);
     }
     most

@@ -217,7 +217,7 @@ pub fn trace_primary(scene: &Scene, ray: &Ray, ctx: &mut TraceContext) -> (Color
     };
     match scene.intersect(ray) {
         None => (scene.settings.background, None),
-        Some(hit) => (shade(scene, ray, &hit, hit.material, path, ctx), Some(hit)),
+        Some(hit) => (shade(scene, ray, &hit, path, ctx), Some(hit)),
     }
 }
 
@@ -227,7 +227,7 @@ fn trace(scene: &Scene, ray: &Ray, path: PathState, ctx: &mut TraceContext) -> C
     // Borrowed where the scene built it (see `Hit::material`).
     match &scene.intersect(ray) {
         None => scene.settings.background,
-        Some(hit) => shade(scene, ray, hit, hit.material, path, ctx),
+        Some(hit) => shade(scene, ray, hit, path, ctx),
     }
 }
 
@@ -271,7 +271,8 @@ pub fn oriented_normals(hit: &Hit, d: Vec3) -> (Vec3, Vec3) {
     (ng, ns)
 }
 
-fn shade(scene: &Scene, ray: &Ray, hit: &Hit, material: u32, path: PathState, ctx: &mut TraceContext) -> Color {
+fn shade(scene: &Scene, ray: &Ray, hit: &Hit, path: PathState, ctx: &mut TraceContext) -> Color {
+    let material = hit.material;
     let m = &scene.materials[material as usize];
     let s = &scene.settings;
     let d = ray.dir;
