@@ -270,12 +270,21 @@ fn refine<F: AlongRay>(f: &F, lo: f64, f_lo: f64, hi: f64, f_hi: f64) -> Root {
     refine_bracket(|t| f.value_and_slope(t), lo, f_lo, hi, f_hi, start, bisect)
 }
 
+/// The least step of [`refine_bracket`] on the bracket `[lo, hi]`: a
+/// couple of ulps of its larger end.
+#[inline]
+pub(crate) fn bracket_tol(lo: f64, hi: f64) -> f64 {
+    2.0 * f64::EPSILON * lo.abs().max(hi.abs()) + f64::MIN_POSITIVE
+}
+
 /// Safeguarded Newton on the bracket `[lo, hi]` (`f(lo)`, `f(hi)` of
 /// opposite signs; `f` gives value and slope), from `start`: each Newton
-/// step is made at least a couple of ulps long, and one that leaves the
-/// bracket is replaced by `fallback(lo, f(lo), hi, f(hi))`, a point inside
-/// the current bracket (the midpoint, or a clamped secant point). Stops at
-/// a bracket of a few ulps and reports its far end, or an exact zero.
+/// step is made at least a couple of ulps long (into the bracket), one
+/// that crosses the far end by little is replaced by a probe as far inside
+/// that end, and any other that leaves the bracket by `fallback(lo, f(lo),
+/// hi, f(hi))`, a point inside the current bracket (the midpoint, or a
+/// clamped secant point). Stops at a bracket of a few ulps and reports its
+/// far end, or an exact zero.
 pub(crate) fn refine_bracket(
     f: impl Fn(f64) -> (f64, f64),
     mut lo: f64,
@@ -297,19 +306,32 @@ pub(crate) fn refine_bracket(
         } else {
             (hi, f_hi) = (t, v);
         }
-        let tol = 2.0 * f64::EPSILON * lo.abs().max(hi.abs()) + f64::MIN_POSITIVE;
+        let tol = bracket_tol(lo, hi);
         if hi - lo <= 2.0 * tol {
             break;
         }
+        // `t` is now an end of the bracket; a step shorter than `tol` is
+        // made `tol` long, into the bracket (a Newton step that rounds to
+        // nothing has no sign to go by).
         let newton = t - v / slope;
-        let step = newton - t;
-        let next = if step.abs() < tol {
-            t + tol.copysign(step)
+        let next = if (newton - t).abs() < tol {
+            if t == lo {
+                t + tol
+            } else {
+                t - tol
+            }
         } else {
             newton
         };
         t = if next > lo && next < hi {
             next
+        } else if t == lo && next >= hi {
+            // Newton across the far end: the root is most likely just
+            // inside it, by about the overshoot (Newton's error being of
+            // second order): probe there, unless the fallback is nearer.
+            (hi - tol - (next - hi)).max(fallback(lo, f_lo, hi, f_hi))
+        } else if t == hi && next <= lo {
+            (lo + tol + (lo - next)).min(fallback(lo, f_lo, hi, f_hi))
         } else {
             fallback(lo, f_lo, hi, f_hi)
         };
@@ -351,6 +373,54 @@ mod tests {
     }
 
     /// (t − 1)(t − 1.5)(t − 4): the nearest root past each start.
+    /// Roots less than an ulp inside an end of a wide bracket, where the
+    /// value at that end is below the slope's ulp (so that Newton's step
+    /// from there rounds to nothing), with a clamped-secant fallback (the
+    /// superquadric's) that rounds onto that end once the bracket is a few
+    /// ulps wide: each refinement must close in a few evaluations, on a
+    /// bracket of a few ulps around the root. (A step that rounded to
+    /// nothing was once taken outwards, and every later probe repeated the
+    /// end, to the step limit.)
+    #[test]
+    fn refine_closes_on_a_root_next_to_an_end_in_a_few_steps() {
+        let secant = |lo: f64, f_lo: f64, hi: f64, f_hi: f64| {
+            let w = hi - lo;
+            (lo - f_lo * w / (f_hi - f_lo)).clamp(lo + w / 16.0, hi - w / 16.0)
+        };
+        let mut most = 0;
+        for k in 0..2000 {
+            let end = 20.0 + k as f64 * 0.0137;
+            let slope = -(0.3 + (k % 7) as f64 * 0.2);
+            let ulp = f64::EPSILON * end;
+            // The root `δ` inside `end`, at either end of the bracket.
+            let delta = (0.05 + 0.4 * (k % 9) as f64 / 9.0) * ulp;
+            for near_hi in [true, false] {
+                // Widths spread over a factor 16 (a fallback's shrink).
+                let width = 1e-9 * (1.0 + 15.0 * ((k * 7) % 64) as f64 / 64.0);
+                let (lo, hi, root) = if near_hi {
+                    (end - width, end, end - delta)
+                } else {
+                    (end, end + width, end + delta)
+                };
+                let evaluations = std::cell::Cell::new(0);
+                let f = |t: f64| {
+                    evaluations.set(evaluations.get() + 1);
+                    let from_end = if near_hi { (t - end) + delta } else { (t - end) - delta };
+                    (slope * from_end, slope)
+                };
+                let (f_lo, f_hi) = (f(lo).0, f(hi).0);
+                evaluations.set(0);
+                let r = refine_bracket(f, lo, f_lo, hi, f_hi, secant(lo, f_lo, hi, f_hi), secant);
+                assert!(
+                    (r.t - root).abs() <= 8.0 * ulp && r.width <= 8.0 * ulp,
+                    "root {root}: {r:?}"
+                );
+                most = most.max(evaluations.get());
+            }
+        }
+        assert!(most <= 8, "{most} evaluations");
+    }
+
     #[test]
     fn finds_roots_in_order() {
         let p = Poly(vec![1.0, -6.5, 11.5, -6.0]);

@@ -21,7 +21,8 @@
 //! that ball) and reaches a ball inside it (`G ≤ C_p C_q |(u, v, w)|`,
 //! [`inner_ball`]) is blocked without a search. No interval arithmetic: shape
 //! arguments make a few point evaluations of `G` and its slope along the
-//! ray (4 `exp` and 4 `ln`, no `powf`) prove where the roots can be.
+//! ray (4 `exp` and 5 `ln`, three of them side by side, no `powf`) prove
+//! where the roots can be.
 //!
 //! - Both exponents ≤ 2 (`p, q ≥ 1`): `N_p` is a norm and `N_q` a monotone
 //!   norm, so `G` is a norm and `G − 1` convex along the whole ray.
@@ -77,9 +78,9 @@ use super::{Candidate, Shape};
 use crate::geometry::{Aabb, Hit, Ray};
 #[cfg(test)]
 use crate::math::expr::{Number, Slope};
+use crate::math::interval_search::{bracket_tol, refine_bracket, Root, RootKind};
 #[cfg(test)]
 use crate::math::interval_search::{first_root, AlongRay, Enclosure};
-use crate::math::interval_search::{refine_bracket, Root, RootKind};
 #[cfg(test)]
 use crate::math::Interval;
 use crate::math::{max_abs, Vec2, Vec3, ERROR_SCALE};
@@ -100,12 +101,9 @@ pub struct Superquadric {
     radii: Vec3,
     /// `1 / radii`: the scaling of every ray, by multiplications.
     inv_radii: Vec3,
-    /// `2/e2`: the power across x and z.
-    p: f64,
-    /// `2/e1`: the power between the xz "radius" and y.
-    q: f64,
-    /// [`negligible_ratio`] of `p` and `q`, fixed per shape.
-    tiny: [f64; 2],
+    /// `p = 2/e2`, the power across x and z, and `q = 2/e1`, the power
+    /// between the xz "radius" and y.
+    powers: [NormPower; 2],
     /// The squared radius of a ball (in scaled space) holding the shape,
     /// widened for rounding, when it is smaller than the box's corners
     /// (see [`outer_ball`]); infinite otherwise.
@@ -157,31 +155,36 @@ impl Superquadric {
         Superquadric {
             radii,
             inv_radii: radii.recip(),
-            p,
-            q,
-            tiny: [negligible_ratio(p), negligible_ratio(q)],
+            powers: [NormPower::new(p), NormPower::new(q)],
             ball2: outer_ball(p, q),
             core2: inner_ball(p, q),
         }
+    }
+
+    /// `(p, q)`.
+    fn exponent_powers(&self) -> (f64, f64) {
+        (self.powers[0].p, self.powers[1].p)
     }
 
     /// `G` at `pos` (1 on the surface, < 1 inside).
     #[cfg(test)]
     fn level(&self, pos: Vec3) -> f64 {
         let s = pos / self.radii;
-        norm(norm(s.x, s.z, self.p), s.y, self.q)
+        let (p, q) = self.exponent_powers();
+        norm(norm(s.x, s.z, p), s.y, q)
     }
 
     /// `G` and its gradient at `pos`.
     fn level_and_gradient(&self, pos: Vec3) -> (f64, Vec3) {
         let s = pos / self.radii;
-        let r = norm(s.x, s.z, self.p);
-        let g = norm(r, s.y, self.q);
-        let dg_dr = partial(r, g, self.q);
+        let (p, q) = self.exponent_powers();
+        let r = norm(s.x, s.z, p);
+        let g = norm(r, s.y, q);
+        let dg_dr = partial(r, g, q);
         let d = Vec3::new(
-            dg_dr * partial(s.x, r, self.p),
-            partial(s.y, g, self.q),
-            dg_dr * partial(s.z, r, self.p),
+            dg_dr * partial(s.x, r, p),
+            partial(s.y, g, q),
+            dg_dr * partial(s.z, r, p),
         );
         (g, d / self.radii)
     }
@@ -215,15 +218,7 @@ impl Superquadric {
         // Often a ray just mapped into object space: see `Ray::read_fields`.
         let ray = &ray.read_fields();
         let (ta, tb) = self.clip(ray)?;
-        let s = Scaled {
-            o: ray.origin * self.inv_radii,
-            d: ray.dir * self.inv_radii,
-            p: self.p,
-            q: self.q,
-            tiny_p: self.tiny[0],
-            tiny_q: self.tiny[1],
-            any,
-        };
+        let s = Scaled::new(self, ray.origin * self.inv_radii, ray.dir * self.inv_radii, any);
         if s.misses_ball(ta, tb, self.ball2) {
             return None;
         }
@@ -234,7 +229,8 @@ impl Superquadric {
                 kind: RootKind::Crossing,
             });
         }
-        let root = if self.p >= 1.0 && self.q >= 1.0 {
+        let (p, q) = self.exponent_powers();
+        let root = if p >= 1.0 && q >= 1.0 {
             let h = LevelAlong {
                 s: &s,
                 sign: None,
@@ -264,7 +260,8 @@ impl Superquadric {
         }
         cuts[1..n].sort_unstable_by(f64::total_cmp);
         cuts[n] = tb;
-        let concave = self.p <= 1.0 && self.q <= 1.0;
+        let (p, q) = self.exponent_powers();
+        let concave = p <= 1.0 && q <= 1.0;
         for i in 0..n {
             let (a, b) = (cuts[i], cuts[i + 1]);
             if a >= b {
@@ -353,46 +350,58 @@ fn pow_pos(x: f64, y: f64) -> f64 {
     (y * x.ln()).exp()
 }
 
-/// `N_p(a, b)` for magnitudes `a, b ≥ 0` and its derivative along the ray
-/// from the magnitudes' derivatives `da, db`, one-sided where a magnitude
-/// is 0: the caller makes `da` the derivative of `a` on the side it looks
-/// at (≥ 0 on the side where `a` grows from 0, ≤ 0 where it shrinks to 0),
-/// and the result is the derivative on that side (±∞ for `p < 1`, whose
-/// power has a vertical tangent at 0). Scalars only: no allocation.
-#[inline]
-fn norm_slope(a: f64, da: f64, b: f64, db: f64, p: f64, tiny: f64) -> (f64, f64) {
-    match norm_slope_without_powers(a, da, b, db, p, tiny) {
-        Ok(done) => done,
-        Err(parts) => {
-            let rho = pow_pos(parts.n / parts.m, p);
-            parts.finish(rho, pow_pos(1.0 + rho, 1.0 / p))
+/// The power of a p-norm and what [`norm_slope`] needs of it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct NormPower {
+    p: f64,
+    /// `1/p`, kept: a division less per evaluation.
+    inv: f64,
+    /// [`negligible_ratio`] of `p`.
+    tiny: f64,
+}
+
+impl NormPower {
+    fn new(p: f64) -> NormPower {
+        NormPower {
+            p,
+            inv: 1.0 / p,
+            tiny: negligible_ratio(p),
         }
     }
 }
 
-/// [`norm_slope`] at two points at once: the same values, the two chains
-/// of powers interleaved (each chain is four `ln`/`exp` calls, each
-/// waiting for the one before: side by side the two overlap, one after
-/// the other they could not).
+/// A magnitude `≥ 0` along the ray: its value, its logarithm (`−∞` at 0)
+/// and its derivative (one-sided at 0, see [`norm_slope`]).
+type Magnitude = (f64, f64, f64);
+
+/// `N_p(a, b)` for magnitudes `a, b ≥ 0`, as a [`Magnitude`]: the value, its
+/// logarithm and its derivative along the ray from the magnitudes'
+/// derivatives, one-sided where a magnitude is 0: the caller makes `a`'s
+/// derivative the one on the side it looks at (≥ 0 on the side where `a`
+/// grows from 0, ≤ 0 where it shrinks to 0), and the result is the
+/// derivative on that side (±∞ for `p < 1`, whose power has a vertical
+/// tangent at 0). Scalars only: no allocation.
+///
+/// The ratio's logarithm is `ln n − ln m`, from logarithms the caller takes
+/// of all three coordinates side by side, and `ln N = ln m + ln(1 + ρ)/p`
+/// comes without a further call: a chain of three calls (`exp`, `ln`,
+/// `exp`) per norm where `ln(n/m)` made it four, after a division. The
+/// difference of logarithms is off by a few ulps of the larger `|ln|`, and
+/// enters `ln N` damped by `ρ/(1 + ρ) ≤ 1/2`; where a magnitude is small
+/// enough for its `|ln|` to matter, `ρ` is small with it (or the norm's
+/// share of `G` is): `G` stays within a few ulps, as before.
 #[inline]
-fn norm_slope2(x: [(f64, f64, f64, f64); 2], p: f64, tiny: f64) -> [(f64, f64); 2] {
-    let [(a0, da0, b0, db0), (a1, da1, b1, db1)] = x;
-    match (
-        norm_slope_without_powers(a0, da0, b0, db0, p, tiny),
-        norm_slope_without_powers(a1, da1, b1, db1, p, tiny),
-    ) {
-        (Err(u), Err(v)) => {
-            // `pow_pos` spelt out, in the same operations.
-            let (lu, lv) = ((u.n / u.m).ln(), (v.n / v.m).ln());
-            let (rho_u, rho_v) = ((p * lu).exp(), (p * lv).exp());
-            let (ku, kv) = ((1.0 + rho_u).ln(), (1.0 + rho_v).ln());
-            let (ku, kv) = ((1.0 / p * ku).exp(), (1.0 / p * kv).exp());
-            [u.finish(rho_u, ku), v.finish(rho_v, kv)]
+fn norm_slope(a: Magnitude, b: Magnitude, power: NormPower) -> Magnitude {
+    let (m, n) = if a.0 >= b.0 { (a, b) } else { (b, a) };
+    match norm_slope_without_powers(a.0, a.2, b.0, b.2, power.p, power.tiny) {
+        // The result is `m` (0 when `m` is, with `ln m = −∞`).
+        Ok((v, s)) => (v, m.1, s),
+        Err(parts) => {
+            let rho = (power.p * (n.1 - m.1)).exp();
+            let ln_k = power.inv * (1.0 + rho).ln();
+            let (v, s) = parts.finish(rho, ln_k.exp());
+            (v, m.1 + ln_k, s)
         }
-        _ => [
-            norm_slope(a0, da0, b0, db0, p, tiny),
-            norm_slope(a1, da1, b1, db1, p, tiny),
-        ],
     }
 }
 
@@ -462,16 +471,25 @@ fn negligible_ratio(p: f64) -> f64 {
 struct Scaled {
     o: Vec3,
     d: Vec3,
-    p: f64,
-    q: f64,
-    /// [`negligible_ratio`] of `p` and `q`.
-    tiny_p: f64,
-    tiny_q: f64,
+    /// The powers across x and z (`p`) and between their norm and y (`q`).
+    xz: NormPower,
+    y: NormPower,
     /// Only whether there is a root (see [`Superquadric::closest_root`]).
     any: bool,
 }
 
 impl Scaled {
+    /// The ray `(o, d)`, already in scaled space, for `shape`.
+    fn new(shape: &Superquadric, o: Vec3, d: Vec3, any: bool) -> Scaled {
+        Scaled {
+            o,
+            d,
+            xz: shape.powers[0],
+            y: shape.powers[1],
+            any,
+        }
+    }
+
     /// Whether the segment `[ta, tb]` stays outside the ball `|x|² ≤ r2`
     /// (in scaled space): its nearest point to the centre, at the clamped
     /// vertex of the convex `|o + t·d|²`, is outside by more than the
@@ -508,22 +526,26 @@ impl Scaled {
     /// one-sided one on the side where the coordinates have these signs.
     #[inline]
     fn eval(&self, t: f64, sign: Vec3) -> (f64, f64) {
-        let c = (self.o + t * self.d) * sign;
+        let c = ((self.o + t * self.d) * sign).max(Vec3::ZERO);
         let dc = self.d * sign;
-        let (r, dr) = norm_slope(c.x.max(0.0), dc.x, c.z.max(0.0), dc.z, self.p, self.tiny_p);
-        norm_slope(r, dr, c.y.max(0.0), dc.y, self.q, self.tiny_q)
+        let (lx, lz, ly) = (c.x.ln(), c.z.ln(), c.y.ln());
+        let r = norm_slope((c.x, lx, dc.x), (c.z, lz, dc.z), self.xz);
+        let (g, _, dg) = norm_slope(r, (c.y, ly, dc.y), self.y);
+        (g, dg)
     }
 
-    /// [`Scaled::eval`] at two points at once (see [`norm_slope2`]): the
-    /// same values.
+    /// [`Scaled::eval`] at two points at once, each step for both before
+    /// the next, so that the two chains of calls overlap: the same values.
     #[inline]
     fn eval2(&self, t: [f64; 2], sign: [Vec3; 2]) -> [(f64, f64); 2] {
-        let c = [0, 1].map(|i| (self.o + t[i] * self.d) * sign[i]);
+        let c = [0, 1].map(|i| ((self.o + t[i] * self.d) * sign[i]).max(Vec3::ZERO));
         let dc = [0, 1].map(|i| self.d * sign[i]);
-        let xz = |i: usize| (c[i].x.max(0.0), dc[i].x, c[i].z.max(0.0), dc[i].z);
-        let [r0, r1] = norm_slope2([xz(0), xz(1)], self.p, self.tiny_p);
-        let y = |i: usize, (r, dr): (f64, f64)| (r, dr, c[i].y.max(0.0), dc[i].y);
-        norm_slope2([y(0, r0), y(1, r1)], self.q, self.tiny_q)
+        let ln = c.map(|c| (c.x.ln(), c.z.ln(), c.y.ln()));
+        let r = [0, 1].map(|i| norm_slope((c[i].x, ln[i].0, dc[i].x), (c[i].z, ln[i].1, dc[i].z), self.xz));
+        [0, 1].map(|i| {
+            let (g, _, dg) = norm_slope(r[i], (c[i].y, ln[i].2, dc[i].y), self.y);
+            (g, dg)
+        })
     }
 
     /// The magnitudes' signs at `t` for the right derivative: from the
@@ -637,7 +659,7 @@ fn first_root_convex<H: AlongFn>(h: &H, a: f64, b: f64, t_min: f64, any: bool) -
         } else if hb == 0.0 {
             Some(Root::exact(b))
         } else {
-            Some(refine(h, a, ha, b, hb, any))
+            Some(refine(h, (a, ha, sa), (b, hb, sb), any))
         };
     }
     // Both ends positive (`h(b)` maybe 0: then `b` is a root after all
@@ -657,7 +679,7 @@ fn first_root_convex<H: AlongFn>(h: &H, a: f64, b: f64, t_min: f64, any: bool) -
         if sl >= 0.0 || sr <= 0.0 || tangent_bound(l, hl, sl, r, hr, sr) > BOUND_MARGIN {
             return if r == b { at_b() } else { None };
         }
-        let tol = 2.0 * f64::EPSILON * l.abs().max(r.abs()) + f64::MIN_POSITIVE;
+        let tol = bracket_tol(l, r);
         if r - l <= 4.0 * tol {
             // A touch (or a miss by less than rounding) within a few ulps.
             return (l > t_min).then_some(Root {
@@ -692,7 +714,7 @@ fn first_root_convex<H: AlongFn>(h: &H, a: f64, b: f64, t_min: f64, any: bool) -
                     kind: RootKind::Crossing,
                 });
             }
-            return Some(refine(h, l, hl, x, hx, any));
+            return Some(refine(h, (l, hl, sl), (x, hx, sx), any));
         }
         if sx < 0.0 {
             (l, hl, sl) = (x, hx, sx);
@@ -730,11 +752,15 @@ fn tangent_bound(l: f64, hl: f64, sl: f64, r: f64, hr: f64, sr: f64) -> f64 {
     }
 }
 
-/// Shrinks the bracket `[lo, hi]` (`f(lo)`, `f(hi)` of opposite signs) to
-/// a few ulps by [`refine_bracket`], starting and falling back at the
-/// clamped secant point; the root is the bracket's far end. Shadow rays
-/// (`any`) take the bracket as it is.
-fn refine<H: AlongFn>(f: &H, lo: f64, f_lo: f64, hi: f64, f_hi: f64, any: bool) -> Root {
+/// Shrinks the bracket `[lo, hi]` (`f(lo)`, `f(hi)` of opposite signs,
+/// with the slopes there) to a few ulps by [`refine_bracket`]; the root is
+/// the bracket's far end. Shadow rays (`any`) take the bracket as it is.
+///
+/// The first probe is Newton's point from an end whose value is nearly 0
+/// next to the other's (a crossing within rounding of an end: one probe
+/// a couple of ulps inside settles it), else the clamped secant point,
+/// which also serves where a Newton step leaves the bracket.
+fn refine<H: AlongFn>(f: &H, (lo, f_lo, s_lo): (f64, f64, f64), (hi, f_hi, s_hi): (f64, f64, f64), any: bool) -> Root {
     if any {
         return Root {
             t: lo + 0.5 * (hi - lo),
@@ -754,7 +780,33 @@ fn refine<H: AlongFn>(f: &H, lo: f64, f_lo: f64, hi: f64, f_hi: f64, any: bool) 
             lo + 0.5 * w
         }
     };
-    refine_bracket(|t| f.at(t), lo, f_lo, hi, f_hi, inside(lo, f_lo, hi, f_hi), inside)
+    let (end, f_end, s_end, f_other) = if f_lo.abs() <= f_hi.abs() {
+        (lo, f_lo, s_lo, f_hi)
+    } else {
+        (hi, f_hi, s_hi, f_lo)
+    };
+    // A slope that is large at the end and falls off (a rounded edge) makes
+    // Newton's point from there creep; only a value already next to 0 is
+    // trusted to mean the crossing is that close.
+    let start = if f_end.abs() < 1e-6 * f_other.abs() {
+        let newton = end - f_end / s_end;
+        let tol = bracket_tol(lo, hi);
+        let newton = if (newton - end).abs() >= tol {
+            newton
+        } else if end == lo {
+            lo + tol
+        } else {
+            hi - tol
+        };
+        if newton > lo && newton < hi {
+            newton
+        } else {
+            inside(lo, f_lo, hi, f_hi)
+        }
+    } else {
+        inside(lo, f_lo, hi, f_hi)
+    };
+    refine_bracket(|t| f.at(t), lo, f_lo, hi, f_hi, start, inside)
 }
 
 /// Most halvings of a mixed piece (as the interval search's 2⁻²⁴ of the
@@ -785,11 +837,13 @@ impl Scaled {
     fn dc(&self, t: f64, sign: Vec3) -> Dc {
         let c = ((self.o + t * self.d) * sign).max(Vec3::ZERO);
         let dc = self.d * sign;
-        let (r, dr) = norm_slope(c.x, dc.x, c.z, dc.z, self.p, self.tiny_p);
-        let (w, dw, q) = (c.y.min(1.0), dc.y, self.q);
-        let wq = if w > 0.0 { pow_pos(w, q) } else { 0.0 };
+        let (w, dw, q) = (c.y.min(1.0), dc.y, self.y.p);
+        // The three logarithms side by side, then two independent chains.
+        let (lx, lz, lw) = (c.x.ln(), c.z.ln(), w.ln());
+        let (r, _, dr) = norm_slope((c.x, lx, dc.x), (c.z, lz, dc.z), self.xz);
+        let wq = if w > 0.0 { (q * lw).exp() } else { 0.0 };
         let rest = 1.0 - wq;
-        let big_r = if rest > 0.0 { pow_pos(rest, 1.0 / q) } else { 0.0 };
+        let big_r = if rest > 0.0 { pow_pos(rest, self.y.inv) } else { 0.0 };
         // dR/dW = −(W/R)^(q−1) = −(W^q/W)(R/R^q): no further power; at the
         // ends of the profile 0 or −∞ (one-sided, as in `norm_slope`).
         let steep = if w > 0.0 && big_r > 0.0 {
@@ -807,7 +861,7 @@ impl Scaled {
         // left out (a forward bound is infinite at W = 1, where every piece
         // through a flat face's edge starts, and nothing could be ruled out).
         let err = 16.0 * f64::EPSILON * (1.0 + r + big_r);
-        if self.p > 1.0 {
+        if self.xz.p > 1.0 {
             Dc {
                 t,
                 g: r,
@@ -998,14 +1052,14 @@ fn resolve_bottom<H: AlongFn>(f: &H, a: f64, b: f64, t_min: f64, any: bool) -> O
 /// A segment on which `f` is monotone: a root only where the ends' signs
 /// differ (or an end is a zero, at `a` only past `t_min`).
 fn resolve_monotone<H: AlongFn>(f: &H, a: f64, b: f64, t_min: f64, any: bool) -> Option<Root> {
-    let [(fa, _), (fb, _)] = f.at2(a, b);
+    let [(fa, sa), (fb, sb)] = f.at2(a, b);
     if fa == 0.0 {
         return (a > t_min).then(|| Root::exact(a));
     }
     if fb == 0.0 {
         return Some(Root::exact(b));
     }
-    ((fa < 0.0) != (fb < 0.0)).then(|| refine(f, a, fa, b, fb, any))
+    ((fa < 0.0) != (fb < 0.0)).then(|| refine(f, (a, fa, sa), (b, fb, sb), any))
 }
 
 /// `G − 1` along one ray, for the interval search: the previous method,
@@ -1027,7 +1081,7 @@ impl AlongRay for Along<'_> {
         };
         let (x, y, z) = (coord(0), coord(1), coord(2));
         let scaled = |c: Slope, k: usize| c.div(Slope::constant(r[k])).abs();
-        let (p, q) = (self.shape.p, self.shape.q);
+        let (p, q) = self.shape.exponent_powers();
         let xz = scaled(x, 0).powf(p).add(scaled(z, 2).powf(p)).powf(1.0 / p);
         let g = xz.powf(q).add(scaled(y, 1).powf(q)).powf(1.0 / q);
         let slope_sign_known = g.d.lo >= 0.0 || g.d.hi <= 0.0;
@@ -1166,15 +1220,7 @@ mod tests {
                     assert_eq!(shape.closest_root(&ray, true).is_some(), shadow, "{e1} {e2}: {ray:?}");
                     assert_eq!(shadow, b.is_some(), "{e1} {e2}: {ray:?}");
                     if let Some((ta, tb)) = shape.clip(&ray) {
-                        let s = Scaled {
-                            o: ray.origin / shape.radii,
-                            d: ray.dir / shape.radii,
-                            p: shape.p,
-                            q: shape.q,
-                            tiny_p: 0.0,
-                            tiny_q: 0.0,
-                            any: false,
-                        };
+                        let s = Scaled::new(&shape, ray.origin / shape.radii, ray.dir / shape.radii, false);
                         culled += usize::from(s.misses_ball(ta, tb, shape.ball2));
                         cored += usize::from(s.enters_core(ta, tb, shape.ball2.min(3.0), shape.core2));
                     }
@@ -1218,15 +1264,8 @@ mod tests {
             };
             let (e1, e2) = (e(rng.next()), e(rng.next()));
             let shape = Superquadric::new(RADII, [e1, e2]);
-            let s = Scaled {
-                o: rng.vec(Vec3::splat(3.0)),
-                d: rng.vec(Vec3::ONE),
-                p: shape.p,
-                q: shape.q,
-                tiny_p: shape.tiny[0],
-                tiny_q: shape.tiny[1],
-                any: false,
-            };
+            let (o, d) = (rng.vec(Vec3::splat(3.0)), rng.vec(Vec3::ONE));
+            let s = Scaled::new(&shape, o, d, false);
             // Points on both sides of the coordinate planes, some on them.
             let t = [rng.next() * 4.0 - 2.0, rng.next() * 4.0 - 2.0];
             let sign = [0, 1].map(|_| Vec3::select(rng.vec(Vec3::ONE).cmpge(Vec3::ZERO), Vec3::ONE, -Vec3::ONE));
@@ -1245,6 +1284,47 @@ mod tests {
             assert_eq!(on_plane[0].0.to_bits(), s.eval(-s.o.x / s.d.x, sign[0]).0.to_bits());
         }
         assert!(general > 20_000, "only {general} evaluations off the centre");
+    }
+
+    /// The evaluation along the ray (logarithms of the coordinates, their
+    /// differences for the ratios) against `G` from the powers of the
+    /// ratios ([`Superquadric::level`]), near the surface (where the bounds'
+    /// margins assume a few ulps), with coordinates down to 1e-12 (large
+    /// `|ln|`) and exponents from 0.1 to 4.
+    #[test]
+    fn evaluation_matches_the_ratios_powers_to_a_few_ulps() {
+        let mut rng = Rng(11);
+        let (mut checked, mut worst) = (0, 0.0f64);
+        for _ in 0..200_000 {
+            let (e1, e2) = (0.1 + 3.9 * rng.next(), 0.1 + 3.9 * rng.next());
+            let shape = Superquadric::new(Vec3::ONE, [e1, e2]);
+            // A point on the surface's scale, with each coordinate now and
+            // then shrunk towards its plane.
+            let mut x = rng.vec(Vec3::ONE);
+            for k in 0..3 {
+                if rng.next() < 0.3 {
+                    x[k] *= 10f64.powf(-12.0 * rng.next());
+                }
+            }
+            let g = shape.level(x);
+            if !(0.5..2.0).contains(&g) {
+                continue;
+            }
+            let s = Scaled::new(&shape, x, rng.vec(Vec3::ONE), false);
+            let (along, _) = s.eval_right(0.0);
+            let ulps = (along - g).abs() / (g * f64::EPSILON);
+            worst = worst.max(ulps);
+            assert!(
+                ulps <= 8.0,
+                "exponents {e1} {e2} at {x}: {along} against {g} ({ulps} ulps)"
+            );
+            checked += 1;
+        }
+        assert!(checked > 50_000, "only {checked} points near the surface");
+        assert!(
+            worst > 0.0,
+            "no rounding difference at all: the test compares a formula with itself"
+        );
     }
 
     /// The first sign change of `G − 1` on a dense sampling of the ray
