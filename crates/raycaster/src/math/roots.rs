@@ -424,6 +424,19 @@ fn quartic_critical_points(c: &[f64; 5], lo: f64, hi: f64) -> ([f64; 3], usize) 
     (crit, m)
 }
 
+/// A magnitude below which the polynomial `c` (highest power first) has no
+/// root: `|c₀| / (|c₀| + max |cₖ|)` for the constant term `c₀` (Cauchy's
+/// bound on the roots of the reversed polynomial), less a few ulps for its
+/// rounding; 0 when `c₀ = 0`, and ignored (by `max`) when NaN.
+#[inline]
+fn root_floor<const N: usize>(c: &[f64; N]) -> f64 {
+    let Some((&c0, rest)) = c.split_last() else {
+        return 0.0;
+    };
+    let largest = rest.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+    c0.abs() / (c0.abs() + largest) * (1.0 - 4.0 * f64::EPSILON)
+}
+
 /// A bound `B` with every root in `(−B, B)` (Fujiwara's, widened by 1 %),
 /// or `None` when the leading coefficient is zero or too small for `B` to
 /// be finite. For `c[0] tⁿ = 0` (every other coefficient zero) it is 1.
@@ -598,15 +611,17 @@ const MAX_ITERATIONS: usize = 200;
 /// A point strictly inside `(a, b)` (a < b) that halves the bracket: 0 when
 /// it straddles zero, the geometric mean when the ends differ by more than
 /// a factor 4 (so a bracket such as [1e-300, 1e150] shrinks by exponents,
-/// not by 500 halvings), else the midpoint.
+/// not by 500 halvings), else the midpoint. `floor` is a magnitude below
+/// which no root lies ([`root_floor`]): a near end closer to 0 than that is
+/// taken there, so that a bracket from 0 is not split at 1e-154 first.
 #[inline]
-fn split(a: f64, b: f64) -> f64 {
+fn split(a: f64, b: f64, floor: f64) -> f64 {
     if a < 0.0 && b > 0.0 {
         return 0.0;
     }
     // Both ends on one side of zero (one may be zero): magnitudes and side.
     let (near, far, side) = if b <= 0.0 { (-b, -a, -1.0) } else { (a, b, 1.0) };
-    let near = near.max(f64::MIN_POSITIVE);
+    let near = near.max(floor).max(f64::MIN_POSITIVE);
     if far > 4.0 * near {
         side * (near.sqrt() * far.sqrt())
     } else {
@@ -626,9 +641,14 @@ fn split(a: f64, b: f64) -> f64 {
 /// at least geometrically, no forced bisection slows the quadratic
 /// convergence near the root, and the bracket keeps holding the root.
 /// Stops when the step falls below an ulp or the bracket cannot shrink
-/// further.
+/// further. A split never goes nearer 0 than [`root_floor`]: a torus's
+/// brackets often start at 0, and splitting those at the geometric mean
+/// with the least positive double cost five wasted steps (1e-154, 1e-78,
+/// … 1e-5) before Newton could start.
 fn bracketed_newton<const N: usize>(c: &[f64; N], (mut a, mut fa): (f64, f64), (mut b, mut fb): (f64, f64)) -> f64 {
     let rising = fa < 0.0;
+    let floor = root_floor(c);
+    let split = |a: f64, b: f64| split(a, b, floor);
     // The secant point of [a, b] when it lies in the bracket's middle 90 %.
     let secant = |a: f64, fa: f64, b: f64, fb: f64| {
         let x = a - fa * ((b - a) / (fb - fa));
@@ -733,6 +753,29 @@ mod tests {
             c = next;
         }
         c
+    }
+
+    /// Every root [`solve_quartic`] finds lies at least [`root_floor`] from
+    /// 0: roots at scales from 1e-6 to 1e6, some near 0, some clustered.
+    #[test]
+    fn no_root_below_the_floor() {
+        let mut seed = 7u64;
+        let mut next = || {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let mut tight = 0;
+        for _ in 0..20_000 {
+            let roots = [0; 4].map(|_| (next() - 0.5) * 10f64.powf(12.0 * next() - 6.0));
+            let c = quartic(roots);
+            let floor = root_floor(&c);
+            let (found, n) = solve_quartic(c);
+            for &x in &found[..n] {
+                assert!(x.abs() >= floor, "{c:?}: root {x} below {floor}");
+                tight += usize::from(x.abs() < 4.0 * floor);
+            }
+        }
+        assert!(tight > 100, "the floor was near a root only {tight} times");
     }
 
     fn quartic(roots: [f64; 4]) -> [f64; 5] {
