@@ -759,11 +759,8 @@ mod tests {
     /// 0: roots at scales from 1e-6 to 1e6, some near 0, some clustered.
     #[test]
     fn no_root_below_the_floor() {
-        let mut seed = 7u64;
-        let mut next = || {
-            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-            (seed >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut rng = crate::render::sampling::PixelRng::from_state(7);
+        let mut next = || rng.next_f64();
         let mut tight = 0;
         for _ in 0..20_000 {
             let roots = [0; 4].map(|_| (next() - 0.5) * 10f64.powf(12.0 * next() - 6.0));
