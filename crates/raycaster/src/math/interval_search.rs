@@ -372,7 +372,6 @@ mod tests {
         }
     }
 
-    /// (t − 1)(t − 1.5)(t − 4): the nearest root past each start.
     /// Roots less than an ulp inside an end of a wide bracket, where the
     /// value at that end is below the slope's ulp (so that Newton's step
     /// from there rounds to nothing), with a clamped-secant fallback (the
@@ -421,6 +420,7 @@ mod tests {
         assert!(most <= 8, "{most} evaluations");
     }
 
+    /// (t − 1)(t − 1.5)(t − 4): the nearest root past each start.
     #[test]
     fn finds_roots_in_order() {
         let p = Poly(vec![1.0, -6.5, 11.5, -6.0]);

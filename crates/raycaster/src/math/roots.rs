@@ -756,7 +756,7 @@ mod tests {
     }
 
     /// Every root [`solve_quartic`] finds lies at least [`root_floor`] from
-    /// 0: roots at scales from 1e-6 to 1e6, some near 0, some clustered.
+    /// 0, on quartics with random roots at scales from 1e-6 to 1e6.
     #[test]
     fn no_root_below_the_floor() {
         let mut rng = crate::render::sampling::PixelRng::from_state(7);
