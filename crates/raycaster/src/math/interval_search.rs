@@ -284,7 +284,8 @@ pub(crate) fn bracket_tol(lo: f64, hi: f64) -> f64 {
 /// that end, and any other that leaves the bracket by `fallback(lo, f(lo),
 /// hi, f(hi))`, a point inside the current bracket (the midpoint, or a
 /// clamped secant point). Stops at a bracket of a few ulps and reports its
-/// far end, or an exact zero.
+/// far end, or an exact zero; also where the next probe would be the point
+/// just evaluated (nothing could change after it).
 pub(crate) fn refine_bracket(
     f: impl Fn(f64) -> (f64, f64),
     mut lo: f64,
@@ -323,7 +324,7 @@ pub(crate) fn refine_bracket(
         } else {
             newton
         };
-        t = if next > lo && next < hi {
+        let probe = if next > lo && next < hi {
             next
         } else if t == lo && next >= hi {
             // Newton across the far end: the root is most likely just
@@ -335,6 +336,13 @@ pub(crate) fn refine_bracket(
         } else {
             fallback(lo, f_lo, hi, f_hi)
         };
+        // The same point again (a fallback rounded onto the end just
+        // found) would give the same state and the same probe after it, to
+        // the last step: stop with the bracket those steps would end with.
+        if probe == t {
+            break;
+        }
+        t = probe;
     }
     Root {
         t: hi,
