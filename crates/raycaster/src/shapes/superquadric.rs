@@ -536,6 +536,8 @@ impl Scaled {
 
     /// [`Scaled::eval`] at two points at once, each step for both before
     /// the next, so that the two chains of calls overlap: the same values.
+    /// (One generic body for both, over `[f64; N]`, was 8 % slower on the
+    /// superquadrics scene.)
     #[inline]
     fn eval2(&self, t: [f64; 2], sign: [Vec3; 2]) -> [(f64, f64); 2] {
         let c = [0, 1].map(|i| ((self.o + t[i] * self.d) * sign[i]).max(Vec3::ZERO));
