@@ -22,7 +22,12 @@
 //! a few ulps, see `box_clip`), equivalent to testing the point.
 //!
 //! Guarantees: a tangent ray hits at its double root; a ray lying in the
-//! surface (`a = b = c = 0`, e.g. along a cone's ruling) reports no hit. The
+//! surface (`a = b = c = 0`, e.g. along a cone's ruling) reports no hit.
+//! A shadow ray asks only whether a root lies in the interval
+//! ([`Quadric::crosses`]), decided from the signs of `f` at the interval's
+//! ends and the vertex's position (no square root, no division); it
+//! answers as the closest-hit test but for a root within rounding of the
+//! interval's ends (see [`root_within`]). The
 //! normal is the normalised gradient `(2Ax+Dy+Ez+G, 2By+Dx+Fz+H,
 //! 2Cz+Ex+Fy+I)`, oriented as the gradient (outward where `f > 0` is
 //! outside); where it vanishes (a cone's apex) the normal is `−dir`
@@ -171,6 +176,81 @@ impl Quadric {
         let (u0, u1) = solve_quadratic(a, b, c)?;
         accept(u0).or_else(|| accept(u1))
     }
+}
+
+impl Quadric {
+    /// Whether the surface crosses the ray inside the box: whether there
+    /// is a root in the clipped interval, decided by [`root_within`]
+    /// without finding it (a shadow ray's test; a [`super::QuadricSet`]'s
+    /// lanes decide it bit for bit the same way). Compiled for FMA where
+    /// the CPU has it, as [`Quadric::closest`].
+    #[inline]
+    pub fn crosses(&self, ray: &Ray) -> bool {
+        #[cfg(target_arch = "x86_64")]
+        if crate::accel::bvh::has_avx2_fma() {
+            // SAFETY: the CPU has AVX2 and FMA.
+            return unsafe { self.crosses_fma(ray) };
+        }
+        self.crosses_any_cpu(ray)
+    }
+
+    /// [`Quadric::crosses`] compiled for AVX2 and FMA.
+    ///
+    /// # Safety
+    /// The CPU must have AVX2 and FMA.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn crosses_fma(&self, ray: &Ray) -> bool {
+        self.crosses_any_cpu(ray)
+    }
+
+    #[inline(always)]
+    fn crosses_any_cpu(&self, ray: &Ray) -> bool {
+        let Some((lo, hi)) = clipped_interval(&self.bounds, ray) else {
+            return false;
+        };
+        let origin = (ray.origin - self.center) + lo * ray.dir;
+        let q = &self.local;
+        let a = quadratic_form(q, ray.dir);
+        let b = gradient(q, origin).dot(ray.dir);
+        let c = value(q, origin);
+        root_within(a, b, c, hi - lo)
+    }
+}
+
+/// Whether `a u² + b u + c` has a root in `[0, w]`, decided by signs: no
+/// square root, no division. The cases are [`Quadric::closest`]'s: where
+/// `a` is negligible over the interval the equation is linear, and has a
+/// root there when `b ≠ 0` and `f(0) = c` and `f(w) = (aw + b)w + c` differ
+/// in sign (or one is zero). Else the discriminant (computed as
+/// `solve_quadratic` does) must be real, and either the signs at the ends
+/// differ (one root inside), or both ends have the sign of `a` and the
+/// vertex `−b/2a` lies inside (both roots inside: `a` and `c` of one sign,
+/// `b` of the other, `|b| < 2|a|w`).
+///
+/// In exact arithmetic this is the closest-hit test's "a root inside"; in
+/// `f64` the two can differ only for a root within rounding of an end of
+/// the interval, and where the closest-hit test takes the ends as open
+/// (`t_min`, `t_max`) this one takes them as closed: a ray that starts or
+/// ends exactly on the surface is blocked by it. A tangent ray is blocked
+/// exactly when the closest-hit test finds its double root (the same
+/// discriminant).
+#[inline(always)]
+fn root_within(a: f64, b: f64, c: f64, w: f64) -> bool {
+    let fw = a.mul_add(w, b).mul_add(w, c);
+    let change = (c <= 0.0 && fw >= 0.0) || (c >= 0.0 && fw <= 0.0);
+    if a == 0.0 || a.abs() * w * w <= f64::EPSILON * (b.abs() * w + c.abs()) {
+        return change && b != 0.0;
+    }
+    let four_ac = 4.0 * a * c;
+    let err = (-4.0 * a).mul_add(c, four_ac);
+    let disc = b.mul_add(b, -four_ac) + err;
+    if !(0.0..f64::INFINITY).contains(&disc) {
+        return false;
+    }
+    let same_ac = (a > 0.0 && c > 0.0) || (a < 0.0 && c < 0.0);
+    let opposite_ab = (a > 0.0 && b < 0.0) || (a < 0.0 && b > 0.0);
+    change || (same_ac && opposite_ab && b.abs() < 2.0 * a.abs() * w)
 }
 
 /// Halvings per axis of [`tight_box`]: cells of 1/32 of the clip box.
@@ -334,7 +414,7 @@ impl Shape for Quadric {
 
     #[inline]
     fn occluded(&self, ray: &Ray) -> bool {
-        self.closest(ray).is_some()
+        self.crosses(ray)
     }
 
     fn bounds(&self) -> Aabb {
@@ -638,6 +718,93 @@ mod tests {
             "{:?}",
             h.uv
         );
+    }
+
+    /// Whether `solve_quadratic` (or the linear root) puts a root in
+    /// `[0, w]`, and how near an end the nearest root is (relative to `w`).
+    fn roots_within(a: f64, b: f64, c: f64, w: f64) -> (bool, f64) {
+        let roots: Vec<f64> = if a == 0.0 || a.abs() * w * w <= f64::EPSILON * (b.abs() * w + c.abs()) {
+            if b != 0.0 {
+                vec![-c / b]
+            } else {
+                vec![]
+            }
+        } else {
+            solve_quadratic(a, b, c).map_or(vec![], |(u0, u1)| vec![u0, u1])
+        };
+        let inside = roots.iter().any(|&u| (0.0..=w).contains(&u));
+        let near = roots
+            .iter()
+            .map(|&u| u.abs().min((u - w).abs()) / w)
+            .fold(f64::INFINITY, f64::min);
+        (inside, near)
+    }
+
+    /// The sign test finds a root in `[0, w]` exactly when solving does,
+    /// but for roots within rounding of an end: random quadratics with
+    /// both roots inside, one, none, tangents and the linear case, over
+    /// scales from 1e-100 to 1e100 (where `b²` and `4ac` neither overflow
+    /// nor underflow: there solving goes wrong, not the signs).
+    #[test]
+    fn root_within_answers_as_solving_does() {
+        let mut rng = crate::render::sampling::PixelRng::from_state(3);
+        let (mut cases, mut inside, mut both, mut tangent) = (0, 0, 0, 0);
+        for _ in 0..200_000 {
+            let mut u = || rng.next_f64();
+            let w = 10f64.powf(u() * 4.0 - 2.0);
+            // Roots placed around the interval, or none (a pair moved off
+            // the axis), or one double root, or a linear equation.
+            let (r0, r1) = ((u() * 3.0 - 1.0) * w, (u() * 3.0 - 1.0) * w);
+            let scale = 10f64.powf(u() * 200.0 - 100.0) * if u() < 0.5 { -1.0 } else { 1.0 };
+            let (a, b, c) = match (u() * 10.0) as u32 {
+                0 => (scale, -2.0 * scale * r0, scale * r0 * r0),
+                1 => (0.0, scale, -scale * r0),
+                2 => {
+                    let (m, h) = (0.5 * (r0 + r1), (r1 - r0).abs() * 0.5 + 1e-3 * w);
+                    (scale, -2.0 * scale * m, scale * (m * m + h * h))
+                }
+                _ => (scale, -scale * (r0 + r1), scale * r0 * r1),
+            };
+            let (expected, near) = roots_within(a, b, c, w);
+            let got = root_within(a, b, c, w);
+            if got != expected {
+                assert!(
+                    near < 1e-12,
+                    "a {a} b {b} c {c} w {w}: {got} vs {expected}, nearest end {near}"
+                );
+            }
+            cases += 1;
+            inside += usize::from(expected);
+            both += usize::from(expected && (0.0..=w).contains(&r0) && (0.0..=w).contains(&r1) && r0 != r1);
+            tangent += usize::from(b * b == 4.0 * a * c && a != 0.0);
+        }
+        assert!(
+            inside > cases / 4 && both > cases / 20 && tangent > 100,
+            "{inside} {both} {tangent}"
+        );
+    }
+
+    /// A shadow ray's test and the closest-hit test agree on every kind,
+    /// from outside and inside the box, for rays that end inside it too.
+    #[test]
+    fn crosses_agrees_with_the_closest_hit() {
+        let kinds = [sphere(1.0), cylinder(), cone(), hyperboloid(), paraboloid(), plane()];
+        let mut rng = crate::render::sampling::PixelRng::from_state(9);
+        let mut hits = 0;
+        for _ in 0..100_000 {
+            let mut u = || rng.next_f64() * 2.0 - 1.0;
+            let q = &kinds[((u() + 1.0) * 3.0) as usize % kinds.len()];
+            let origin = Vec3::new(u(), u(), u()) * 4.0;
+            let dir = Vec3::new(u(), u(), u()) * 1.5 - origin;
+            let mut ray = Ray::new(origin, dir);
+            if u() < 0.0 {
+                ray.t_max = (u() + 1.0) * 4.0;
+            }
+            let closest = q.intersect_t(&ray);
+            assert_eq!(q.crosses(&ray), closest.is_some(), "{ray:?}");
+            hits += usize::from(closest.is_some());
+        }
+        assert!(hits > 20_000, "{hits}");
     }
 
     proptest! {

@@ -9,8 +9,10 @@
 //! same `t_max`. Four independent dependency chains then share the
 //! latency of one (a single quadric test is one long chain of divisions,
 //! a square root and comparisons, which out-of-order execution cannot
-//! overlap with the next test). A test in `quadric_set.rs` checks the
-//! agreement.
+//! overlap with the next test). [`crosses4`] does the same for the
+//! shadow rays' test, `Quadric::crosses` (whether a root lies in the
+//! interval, by signs: no square root or division). A test in
+//! `quadric_set.rs` checks the agreement.
 //!
 //! Only compiled for x86-64; callers must have checked that the CPU has
 //! AVX2 and FMA.
@@ -102,13 +104,19 @@ unsafe fn abs(x: __m256d) -> __m256d {
     unsafe { _mm256_andnot_pd(_mm256_set1_pd(-0.0), x) }
 }
 
+/// `c·u·v`, associated as written.
+#[inline(always)]
+unsafe fn m(c: __m256d, u: __m256d, v: __m256d) -> __m256d {
+    // SAFETY: the caller is compiled for AVX2.
+    unsafe { _mm256_mul_pd(_mm256_mul_pd(c, u), v) }
+}
+
 /// `q[0]·x·x + q[1]·y·y + q[2]·z·z + q[3]·x·y + q[4]·x·z + q[5]·y·z`,
 /// associated as the scalar `quadratic_form`.
 #[inline(always)]
 unsafe fn quadratic_form(q: &[__m256d; 10], x: __m256d, y: __m256d, z: __m256d) -> __m256d {
     // SAFETY: the caller is compiled for AVX2.
     unsafe {
-        let m = |c: __m256d, u: __m256d, v: __m256d| _mm256_mul_pd(_mm256_mul_pd(c, u), v);
         let s = _mm256_add_pd(m(q[0], x, x), m(q[1], y, y));
         let s = _mm256_add_pd(s, m(q[2], z, z));
         let s = _mm256_add_pd(s, m(q[3], x, y));
@@ -117,18 +125,87 @@ unsafe fn quadratic_form(q: &[__m256d; 10], x: __m256d, y: __m256d, z: __m256d) 
     }
 }
 
-/// The four lanes' nearest roots inside their clipped intervals and
-/// `(t_min, t_max)`: a mask of the lanes that have one (bit `k` for lane
-/// `k`) and their distances.
+/// The origin moved to the interval's start `lo`, relative to the centre,
+/// on `axis`.
+#[inline(always)]
+unsafe fn shifted(b: &QuadricBlock, r: &RayLanes4, lo: __m256d, axis: usize) -> __m256d {
+    // SAFETY: the caller is compiled for AVX2.
+    unsafe {
+        _mm256_add_pd(
+            _mm256_sub_pd(r.origin[axis], load(&b.center[axis])),
+            _mm256_mul_pd(lo, r.dir[axis]),
+        )
+    }
+}
+
+/// One component of the gradient, `2·c2·u + c3·v + c4·w + c5`, associated
+/// as the scalar `gradient`.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+unsafe fn grad(c2: __m256d, u: __m256d, c3: __m256d, v: __m256d, c4: __m256d, w: __m256d, c5: __m256d) -> __m256d {
+    // SAFETY: the caller is compiled for AVX2.
+    unsafe {
+        let two = _mm256_set1_pd(2.0);
+        let s = _mm256_add_pd(_mm256_mul_pd(_mm256_mul_pd(two, c2), u), _mm256_mul_pd(c3, v));
+        _mm256_add_pd(_mm256_add_pd(s, _mm256_mul_pd(c4, w)), c5)
+    }
+}
+
+/// A candidate root `u` (from `lo`) as a distance, and where it is
+/// accepted: inside `[lo, hi]` and the ray's open interval.
+#[inline(always)]
+unsafe fn accepts(u: __m256d, lo: __m256d, hi: __m256d, t_min: __m256d, t_max: __m256d) -> (__m256d, __m256d) {
+    // SAFETY: the caller is compiled for AVX2.
+    unsafe {
+        let t = _mm256_add_pd(lo, u);
+        let ok = _mm256_and_pd(
+            _mm256_and_pd(_mm256_cmp_pd::<_CMP_GE_OQ>(t, lo), _mm256_cmp_pd::<_CMP_LE_OQ>(t, hi)),
+            _mm256_and_pd(
+                _mm256_cmp_pd::<_CMP_GT_OQ>(t, t_min),
+                _mm256_cmp_pd::<_CMP_LT_OQ>(t, t_max),
+            ),
+        );
+        (t, ok)
+    }
+}
+
+/// The lanes where `x > 0`.
+#[inline(always)]
+unsafe fn positive(x: __m256d) -> __m256d {
+    // SAFETY: the caller is compiled for AVX2.
+    unsafe { _mm256_cmp_pd::<_CMP_GT_OQ>(x, _mm256_setzero_pd()) }
+}
+
+/// The lanes where `x < 0`.
+#[inline(always)]
+unsafe fn negative(x: __m256d) -> __m256d {
+    // SAFETY: the caller is compiled for AVX2.
+    unsafe { _mm256_cmp_pd::<_CMP_LT_OQ>(x, _mm256_setzero_pd()) }
+}
+
+/// What both tests need of four lanes along a ray: where each lane's box
+/// is crossed inside the ray's interval (`inside`), that interval
+/// `[lo, hi]` and its `width`, and the quadratic `a u² + b u + c` in `u`,
+/// the distance from `lo`.
+struct AlongRay {
+    inside: __m256d,
+    lo: __m256d,
+    hi: __m256d,
+    width: __m256d,
+    a: __m256d,
+    b: __m256d,
+    c: __m256d,
+}
+
+/// [`AlongRay`] for block `b`; `None` when the ray crosses none of its
+/// boxes inside its interval.
 ///
 /// # Safety
-/// The CPU must have AVX2 and FMA.
-#[inline]
-#[target_feature(enable = "avx2,fma")]
-pub fn closest4(b: &QuadricBlock, r: &RayLanes4, t_max: f64) -> (u32, [f64; LANES]) {
+/// The CPU must have AVX2 and FMA (the caller is compiled for them).
+#[inline(always)]
+unsafe fn along_ray(b: &QuadricBlock, r: &RayLanes4, t_max: __m256d) -> Option<AlongRay> {
     // SAFETY (loads): the block's rows are aligned (see `load`).
     unsafe {
-        let t_max = _mm256_set1_pd(t_max);
         // The slab test, as `box_interval`: a NaN distance never wins.
         let mut t_enter = _mm256_set1_pd(f64::NEG_INFINITY);
         let mut t_exit = _mm256_set1_pd(f64::INFINITY);
@@ -151,27 +228,19 @@ pub fn closest4(b: &QuadricBlock, r: &RayLanes4, t_max: f64) -> (u32, [f64; LANE
         let lo = _mm256_blendv_pd(r.t_min, t_enter, _mm256_cmp_pd::<_CMP_GT_OQ>(t_enter, r.t_min));
         let hi = _mm256_blendv_pd(t_max, t_exit, _mm256_cmp_pd::<_CMP_LT_OQ>(t_exit, t_max));
         let inside = _mm256_and_pd(crossed, _mm256_cmp_pd::<_CMP_LE_OQ>(lo, hi));
-        // Most blocks a ray reaches are missed here (a third of all single
-        // tests stop at their slab test): skip the rest then.
+        // Some blocks a ray reaches are missed here: skip the rest then.
         if _mm256_movemask_pd(inside) == 0 {
-            return (0, [0.0; LANES]);
+            return None;
         }
         // The origin moved to the interval's start, relative to the centre.
-        let p: [__m256d; 3] = [0, 1, 2].map(|a| {
-            _mm256_add_pd(
-                _mm256_sub_pd(r.origin[a], load(&b.center[a])),
-                _mm256_mul_pd(lo, r.dir[a]),
-            )
-        });
-        let q: [__m256d; 10] = [0, 1, 2, 3, 4, 5, 6, 7, 8, 9].map(|i| load(&b.q[i]));
+        let p = [shifted(b, r, lo, 0), shifted(b, r, lo, 1), shifted(b, r, lo, 2)];
+        let mut q = [_mm256_setzero_pd(); 10];
+        for (qi, row) in q.iter_mut().zip(&b.q) {
+            *qi = load(row);
+        }
         let [dx, dy, dz] = r.dir;
         let a = quadratic_form(&q, dx, dy, dz);
         // b = ∇f(p)·dir, each component as the scalar `gradient`.
-        let two = _mm256_set1_pd(2.0);
-        let grad = |c2: __m256d, u: __m256d, c3: __m256d, v: __m256d, c4: __m256d, w: __m256d, c5: __m256d| {
-            let s = _mm256_add_pd(_mm256_mul_pd(_mm256_mul_pd(two, c2), u), _mm256_mul_pd(c3, v));
-            _mm256_add_pd(_mm256_add_pd(s, _mm256_mul_pd(c4, w)), c5)
-        };
         let gx = grad(q[0], p[0], q[3], p[1], q[4], p[2], q[6]);
         let gy = grad(q[1], p[1], q[3], p[0], q[5], p[2], q[7]);
         let gz = grad(q[2], p[2], q[4], p[0], q[5], p[1], q[8]);
@@ -185,64 +254,167 @@ pub fn closest4(b: &QuadricBlock, r: &RayLanes4, t_max: f64) -> (u32, [f64; LANE
         let c = _mm256_add_pd(c, _mm256_mul_pd(q[7], p[1]));
         let c = _mm256_add_pd(c, _mm256_mul_pd(q[8], p[2]));
         let c = _mm256_add_pd(c, q[9]);
-        let width = _mm256_sub_pd(hi, lo);
-        // Where each candidate root is accepted: inside [lo, hi] and the
-        // ray's open interval.
-        let accepts = |u: __m256d| {
-            let t = _mm256_add_pd(lo, u);
-            let ok = _mm256_and_pd(
-                _mm256_and_pd(_mm256_cmp_pd::<_CMP_GE_OQ>(t, lo), _mm256_cmp_pd::<_CMP_LE_OQ>(t, hi)),
-                _mm256_and_pd(
-                    _mm256_cmp_pd::<_CMP_GT_OQ>(t, r.t_min),
-                    _mm256_cmp_pd::<_CMP_LT_OQ>(t, t_max),
-                ),
-            );
-            (t, ok)
-        };
-        let zero = _mm256_setzero_pd();
-        let sign = _mm256_set1_pd(-0.0);
-        // The linear case: `a` zero or negligible over the interval.
-        let aw2 = _mm256_mul_pd(_mm256_mul_pd(abs(a), width), width);
+        Some(AlongRay {
+            inside,
+            lo,
+            hi,
+            width: _mm256_sub_pd(hi, lo),
+            a,
+            b: bb,
+            c,
+        })
+    }
+}
+
+/// The lanes where `a` is zero or negligible over the interval, solved as
+/// linear (as the scalar test decides).
+#[inline(always)]
+unsafe fn linear_lanes(l: &AlongRay) -> __m256d {
+    // SAFETY: the caller is compiled for AVX2.
+    unsafe {
+        let aw2 = _mm256_mul_pd(_mm256_mul_pd(abs(l.a), l.width), l.width);
         let bound = _mm256_mul_pd(
             _mm256_set1_pd(f64::EPSILON),
-            _mm256_add_pd(_mm256_mul_pd(abs(bb), width), abs(c)),
+            _mm256_add_pd(_mm256_mul_pd(abs(l.b), l.width), abs(l.c)),
         );
-        let linear = _mm256_or_pd(
-            _mm256_cmp_pd::<_CMP_EQ_OQ>(a, zero),
+        _mm256_or_pd(
+            _mm256_cmp_pd::<_CMP_EQ_OQ>(l.a, _mm256_setzero_pd()),
             _mm256_cmp_pd::<_CMP_LE_OQ>(aw2, bound),
+        )
+    }
+}
+
+/// The discriminant `b² − 4ac` as `solve_quadratic` computes it (Kahan's:
+/// the product rounded once), and the lanes where it is real (finite and
+/// not negative).
+#[inline(always)]
+unsafe fn discriminant(l: &AlongRay) -> (__m256d, __m256d) {
+    // SAFETY: the caller is compiled for AVX2 and FMA.
+    unsafe {
+        let four_ac = _mm256_mul_pd(_mm256_mul_pd(_mm256_set1_pd(4.0), l.a), l.c);
+        let err = _mm256_fmadd_pd(_mm256_mul_pd(_mm256_set1_pd(-4.0), l.a), l.c, four_ac);
+        let disc = _mm256_add_pd(
+            _mm256_fmadd_pd(l.b, l.b, _mm256_xor_pd(four_ac, _mm256_set1_pd(-0.0))),
+            err,
         );
-        let (t_linear, ok_linear) = accepts(_mm256_div_pd(_mm256_xor_pd(c, sign), bb));
-        // `b != 0`, true for NaN as in the scalar code.
-        let ok_linear = _mm256_and_pd(ok_linear, _mm256_cmp_pd::<_CMP_NEQ_UQ>(bb, zero));
-        // The quadratic, as `solve_quadratic` (Kahan's discriminant).
-        let four_ac = _mm256_mul_pd(_mm256_mul_pd(_mm256_set1_pd(4.0), a), c);
-        let err = _mm256_fmadd_pd(_mm256_mul_pd(_mm256_set1_pd(-4.0), a), c, four_ac);
-        let disc = _mm256_add_pd(_mm256_fmadd_pd(bb, bb, _mm256_xor_pd(four_ac, sign)), err);
         let real = _mm256_and_pd(
-            _mm256_cmp_pd::<_CMP_GE_OQ>(disc, zero),
+            _mm256_cmp_pd::<_CMP_GE_OQ>(disc, _mm256_setzero_pd()),
             _mm256_cmp_pd::<_CMP_LT_OQ>(disc, _mm256_set1_pd(f64::INFINITY)),
         );
+        (disc, real)
+    }
+}
+
+/// The four lanes' nearest roots inside their clipped intervals and
+/// `(t_min, t_max)`: a mask of the lanes that have one (bit `k` for lane
+/// `k`) and their distances (+∞ in the other lanes).
+///
+/// Inlined into its caller's walk, which is compiled for AVX2 and FMA (a
+/// call paid a frame, spills and a return through memory per block). No
+/// closures here or in its helpers: a closure that is not inlined is
+/// compiled without the caller's target features, and its intrinsics
+/// become calls.
+///
+/// # Safety
+/// The CPU must have AVX2 and FMA.
+#[inline(always)]
+pub unsafe fn closest4(b: &QuadricBlock, r: &RayLanes4, t_max: f64) -> (u32, __m256d) {
+    // SAFETY: the caller is compiled for AVX2 and FMA.
+    unsafe {
+        let t_max = _mm256_set1_pd(t_max);
+        let Some(l) = along_ray(b, r, t_max) else {
+            return (0, _mm256_set1_pd(f64::INFINITY));
+        };
+        let (lo, hi) = (l.lo, l.hi);
+        let zero = _mm256_setzero_pd();
+        let linear = linear_lanes(&l);
+        let (t_linear, ok_linear) = accepts(
+            _mm256_div_pd(_mm256_xor_pd(l.c, _mm256_set1_pd(-0.0)), l.b),
+            lo,
+            hi,
+            r.t_min,
+            t_max,
+        );
+        // `b != 0`, true for NaN as in the scalar code.
+        let ok_linear = _mm256_and_pd(ok_linear, _mm256_cmp_pd::<_CMP_NEQ_UQ>(l.b, zero));
+        // The quadratic, as `solve_quadratic`.
+        let (disc, real) = discriminant(&l);
         let root = _mm256_sqrt_pd(disc);
         let half = _mm256_set1_pd(-0.5);
         let qq = _mm256_blendv_pd(
-            _mm256_mul_pd(half, _mm256_add_pd(bb, root)),
-            _mm256_mul_pd(half, _mm256_sub_pd(bb, root)),
-            _mm256_cmp_pd::<_CMP_LT_OQ>(bb, zero),
+            _mm256_mul_pd(half, _mm256_add_pd(l.b, root)),
+            _mm256_mul_pd(half, _mm256_sub_pd(l.b, root)),
+            _mm256_cmp_pd::<_CMP_LT_OQ>(l.b, zero),
         );
-        let t0 = _mm256_div_pd(qq, a);
-        let t1 = _mm256_div_pd(c, qq);
+        let t0 = _mm256_div_pd(qq, l.a);
+        let t1 = _mm256_div_pd(l.c, qq);
         let ordered = _mm256_cmp_pd::<_CMP_LE_OQ>(t0, t1);
         let double_zero = _mm256_cmp_pd::<_CMP_EQ_OQ>(qq, zero);
         let u0 = _mm256_andnot_pd(double_zero, _mm256_blendv_pd(t1, t0, ordered));
         let u1 = _mm256_andnot_pd(double_zero, _mm256_blendv_pd(t0, t1, ordered));
-        let (t_near, ok_near) = accepts(u0);
-        let (t_far, ok_far) = accepts(u1);
+        let (t_near, ok_near) = accepts(u0, lo, hi, r.t_min, t_max);
+        let (t_far, ok_far) = accepts(u1, lo, hi, r.t_min, t_max);
         let t_quadratic = _mm256_blendv_pd(t_far, t_near, ok_near);
         let ok_quadratic = _mm256_and_pd(real, _mm256_or_pd(ok_near, ok_far));
         let t = _mm256_blendv_pd(t_quadratic, t_linear, linear);
-        let ok = _mm256_and_pd(inside, _mm256_blendv_pd(ok_quadratic, ok_linear, linear));
-        let mut out = [0.0; LANES];
-        _mm256_storeu_pd(out.as_mut_ptr(), t);
-        (_mm256_movemask_pd(ok) as u32, out)
+        let ok = _mm256_and_pd(l.inside, _mm256_blendv_pd(ok_quadratic, ok_linear, linear));
+        let t = _mm256_blendv_pd(_mm256_set1_pd(f64::INFINITY), t, ok);
+        (_mm256_movemask_pd(ok) as u32, t)
+    }
+}
+
+/// The lanes with a root in their clipped intervals (bit `k` for lane
+/// `k`), decided by signs as `Quadric::crosses` decides it, bit for bit:
+/// no square root or division on the way (a shadow ray needs no distance).
+///
+/// # Safety
+/// The CPU must have AVX2 and FMA.
+#[inline(always)]
+pub unsafe fn crosses4(b: &QuadricBlock, r: &RayLanes4, t_max: f64) -> u32 {
+    // SAFETY: the caller is compiled for AVX2 and FMA.
+    unsafe {
+        let Some(l) = along_ray(b, r, _mm256_set1_pd(t_max)) else {
+            return 0;
+        };
+        let zero = _mm256_setzero_pd();
+        let (a, bb, c, w) = (l.a, l.b, l.c, l.width);
+        // f(w) = (a w + b) w + c.
+        let fw = _mm256_fmadd_pd(_mm256_fmadd_pd(a, w, bb), w, c);
+        let change = _mm256_or_pd(
+            _mm256_and_pd(
+                _mm256_cmp_pd::<_CMP_LE_OQ>(c, zero),
+                _mm256_cmp_pd::<_CMP_GE_OQ>(fw, zero),
+            ),
+            _mm256_and_pd(
+                _mm256_cmp_pd::<_CMP_GE_OQ>(c, zero),
+                _mm256_cmp_pd::<_CMP_LE_OQ>(fw, zero),
+            ),
+        );
+        let ok_linear = _mm256_and_pd(change, _mm256_cmp_pd::<_CMP_NEQ_UQ>(bb, zero));
+        let (_, real) = discriminant(&l);
+        let (a_pos, a_neg) = (positive(a), negative(a));
+        let same_ac = _mm256_or_pd(_mm256_and_pd(a_pos, positive(c)), _mm256_and_pd(a_neg, negative(c)));
+        let opposite_ab = _mm256_or_pd(_mm256_and_pd(a_pos, negative(bb)), _mm256_and_pd(a_neg, positive(bb)));
+        let vertex_inside =
+            _mm256_cmp_pd::<_CMP_LT_OQ>(abs(bb), _mm256_mul_pd(_mm256_mul_pd(_mm256_set1_pd(2.0), abs(a)), w));
+        let both = _mm256_and_pd(_mm256_and_pd(same_ac, opposite_ab), vertex_inside);
+        let ok_quadratic = _mm256_and_pd(real, _mm256_or_pd(change, both));
+        let ok = _mm256_and_pd(l.inside, _mm256_blendv_pd(ok_quadratic, ok_linear, linear_lanes(&l)));
+        _mm256_movemask_pd(ok) as u32
+    }
+}
+
+/// The first lane holding the smallest of `t` (no NaN in it): the one a
+/// test of the four in turn keeps, found without a branch per lane.
+///
+/// # Safety
+/// The CPU must have AVX2.
+#[inline(always)]
+pub unsafe fn first_smallest(t: __m256d) -> usize {
+    // SAFETY: the caller is compiled for AVX2.
+    unsafe {
+        let pairs = _mm256_min_pd(t, _mm256_permute_pd::<0b0101>(t));
+        let all = _mm256_min_pd(pairs, _mm256_permute2f128_pd::<0x01>(pairs, pairs));
+        (_mm256_movemask_pd(_mm256_cmp_pd::<_CMP_EQ_OQ>(t, all)) as u32).trailing_zeros() as usize
     }
 }

@@ -13,7 +13,7 @@
 //! give the same roots, bit for bit, for the same `t_max`.
 
 #[cfg(target_arch = "x86_64")]
-use super::quadric_lanes::{closest4, QuadricBlock, RayLanes4};
+use super::quadric_lanes::{closest4, crosses4, first_smallest, QuadricBlock, RayLanes4};
 use super::{Candidate, Quadric, Shape};
 #[cfg(target_arch = "x86_64")]
 use crate::accel::bvh::has_avx2_fma;
@@ -22,6 +22,8 @@ use crate::accel::Bvh;
 use crate::geometry::{Aabb, Hit, Ray};
 #[cfg(target_arch = "x86_64")]
 use crate::math::Vec3;
+#[cfg(target_arch = "x86_64")]
+use std::arch::x86_64::__m256d;
 
 /// Quadrics tested together (AVX2 lanes of `f64`).
 const LANES: usize = 4;
@@ -162,8 +164,9 @@ impl QuadricSet {
     }
 
     /// Tests the blocks of leaf `first .. first + count`, shortening `ray`
-    /// to the closest hit; returns its slot and t. With `any_hit` it stops
-    /// at the first block with a hit.
+    /// to the closest hit; returns its slot and t. With `any_hit` it
+    /// returns the first member found to cross the ray (by
+    /// [`crosses4`], which finds no distance: `t` is then the ray's end).
     ///
     /// # Safety
     /// The CPU must have AVX2 and FMA.
@@ -181,23 +184,28 @@ impl QuadricSet {
         for block in Bvh::leaf_blocks(first, count, LANES) {
             // SAFETY: leaves name whole blocks (`Bvh::pad_leaves`); the CPU
             // has AVX2 and FMA (caller).
-            let (mut mask, t) = unsafe { closest4(self.blocks.get_unchecked(block), lanes, ray.t_max) };
+            let b = unsafe { self.blocks.get_unchecked(block) };
+            if any_hit {
+                // Any member will do, and no distance is needed.
+                // SAFETY: as above.
+                let mask = unsafe { crosses4(b, lanes, ray.t_max) };
+                if mask != 0 {
+                    return Some((block * LANES + mask.trailing_zeros() as usize, ray.t_max));
+                }
+                continue;
+            }
+            // SAFETY: as above.
+            let (mask, t) = unsafe { closest4(b, lanes, ray.t_max) };
+            if mask == 0 {
+                continue;
+            }
             // The first of the closest, as testing one by one would keep.
-            let mut lane: Option<usize> = None;
-            while mask != 0 {
-                let j = mask.trailing_zeros() as usize;
-                mask &= mask - 1;
-                if lane.is_none_or(|b| t[j] < t[b]) {
-                    lane = Some(j);
-                }
-            }
-            if let Some(j) = lane {
-                ray.t_max = t[j];
-                best = Some((block * LANES + j, t[j]));
-                if any_hit {
-                    return best;
-                }
-            }
+            // SAFETY: as above.
+            let j = unsafe { first_smallest(t) };
+            // SAFETY: `j` is a lane (0..4).
+            let tj = unsafe { *std::mem::transmute::<__m256d, [f64; LANES]>(t).get_unchecked(j) };
+            ray.t_max = tj;
+            best = Some((block * LANES + j, tj));
         }
         best
     }
