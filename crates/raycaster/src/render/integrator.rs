@@ -380,7 +380,11 @@ fn shade(scene: &Scene, ray: &Ray, hit: &Hit, path: PathState, ctx: &mut TraceCo
 
 /// Fraction of the light arriving along `l` from distance `dist`: 0 behind
 /// an opaque surface, the product of `transmit` over the transparent
-/// interfaces crossed.
+/// interfaces crossed. Inlined into `shade`: called, it read `l` back
+/// from the stack with loads that straddled the stores that wrote it (no
+/// store-to-load forwarding), a stall per shadow ray that took 2–3 % of
+/// the quadrics scene's time.
+#[inline(always)]
 fn light_visibility(scene: &Scene, hit: &Hit, l: Vec3, dist: f64, last_blocker: &mut Blocker) -> f64 {
     let origin = hit.spawn_origin(l);
     // Shorten the segment by the offset so it never reaches past the light,
