@@ -35,13 +35,19 @@ impl Plane {
         }
     }
 
+    /// The ray's `t` at the plane, if in its interval. A plane behind the
+    /// origin is rejected without the division (the quotient's sign is the
+    /// signs' product, exactly): most shadow and mirror rays leave a floor
+    /// behind them.
     #[inline]
     fn hit_t(&self, ray: &Ray) -> Option<f64> {
         let denom = self.normal.dot(ray.dir);
-        if denom == 0.0 {
+        let num = self.normal.dot(self.point - ray.origin);
+        let behind = (num < 0.0 && denom > 0.0) || (num > 0.0 && denom < 0.0);
+        if denom == 0.0 || (behind && ray.t_min >= 0.0) {
             return None;
         }
-        let t = self.normal.dot(self.point - ray.origin) / denom;
+        let t = num / denom;
         ray.accepts(t).then_some(t)
     }
 }
@@ -108,6 +114,11 @@ mod tests {
     fn behind_origin_rejected() {
         let p = Plane::new(Vec3::ZERO, Vec3::Y);
         assert!(p.intersect(&Ray::new(Vec3::new(0.0, 1.0, 0.0), Vec3::Y)).is_none());
+        assert!(!p.occluded(&Ray::new(Vec3::new(0.0, -1.0, 0.0), -Vec3::Y)));
+        // Behind the origin but inside an interval that starts before it.
+        let mut back = Ray::new(Vec3::new(0.0, 1.0, 0.0), Vec3::Y);
+        back.t_min = -2.0;
+        assert_eq!(p.intersect_t(&back), Some(-1.0));
     }
 
     #[test]
