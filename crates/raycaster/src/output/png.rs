@@ -48,6 +48,21 @@ fn srgb8_thresholds() -> &'static [f64; 255] {
     })
 }
 
+/// Cells of [0, 1) that [`srgb8_starts`] indexes.
+const CELLS: usize = 4096;
+
+/// For each cell `[i / CELLS, (i + 1) / CELLS)`, the number of thresholds
+/// at or below its start: where the count for any `x` in it begins. Most
+/// cells hold one threshold or none, so a code costs a comparison or two
+/// (the binary search's eight steps were branches that went either way).
+fn srgb8_starts() -> &'static [u8; CELLS] {
+    static TABLE: std::sync::OnceLock<[u8; CELLS]> = std::sync::OnceLock::new();
+    TABLE.get_or_init(|| {
+        let t = srgb8_thresholds();
+        std::array::from_fn(|i| t.partition_point(|&t| t <= i as f64 / CELLS as f64) as u8)
+    })
+}
+
 /// The 8-bit sRGB code of a linear value, exactly as [`srgb8_by_formula`].
 #[inline]
 pub fn srgb8(x: f64) -> u8 {
@@ -57,12 +72,30 @@ pub fn srgb8(x: f64) -> u8 {
     if x.is_nan() || x <= 0.0 {
         return 0; // NaN too, as the formula's cast gives
     }
-    srgb8_thresholds().partition_point(|&t| t <= x) as u8
+    let t = srgb8_thresholds();
+    // `x · CELLS` is exact (a power of two), so `x` is at or above the
+    // start of its cell, and the count can only go up from there.
+    let mut code = srgb8_starts()[(x * CELLS as f64) as usize] as usize;
+    while code < t.len() && t[code] <= x {
+        code += 1;
+    }
+    code as u8
 }
 
-/// The film as 8-bit sRGB bytes, RGB order, row-major from the top.
+/// The film as 8-bit sRGB bytes, RGB order, row-major from the top; on
+/// all cores (it runs after the render, while the others would wait).
 pub fn to_srgb8(film: &Film) -> Vec<u8> {
-    film.pixels.iter().flat_map(|c| c.to_array().map(srgb8)).collect()
+    use rayon::prelude::*;
+    let mut bytes = vec![0u8; 3 * film.pixels.len()];
+    bytes
+        .par_chunks_mut(3 * 4096)
+        .zip(film.pixels.par_chunks(4096))
+        .for_each(|(out, pixels)| {
+            for (o, c) in out.chunks_exact_mut(3).zip(pixels) {
+                o.copy_from_slice(&c.to_array().map(srgb8));
+            }
+        });
+    bytes
 }
 
 /// Writes `film` to `path` as an sRGB PNG, atomically.
