@@ -65,7 +65,9 @@ pub struct Candidate {
     pub slot: u32,
     /// Barycentrics of vertices 1 and 2 (triangles); for a root found by
     /// search (implicit surfaces, superquadrics) its bracket's width in the
-    /// first; the torus's local root parameter in the first; else unused.
+    /// first; the torus's local root parameter in the first; for a quadric
+    /// set's member, where its clipped interval starts in the first; else
+    /// unused.
     pub barycentrics: [f64; 2],
     /// For an instance: which surface of its definition was hit.
     pub member: u32,

@@ -347,16 +347,25 @@ impl Quadric {
     /// root's offset `u` as `t − lo` (within an ulp of the solve's; the
     /// hit point is then moved onto the surface by a Newton step anyway).
     pub fn hit_at(&self, ray: &Ray, t: f64) -> Option<Hit> {
-        let (lo, _) = clipped_interval(
-            &self.bounds,
-            &Ray {
-                t_max: f64::INFINITY,
-                ..*ray
-            },
-        )?;
+        Some(self.hit_from_start(ray, t, self.interval_start(ray)?))
+    }
+
+    /// Where the solve's clipped interval starts along `ray` (whatever its
+    /// `t_max`): the local frame's origin.
+    pub fn interval_start(&self, ray: &Ray) -> Option<f64> {
+        let whole = Ray {
+            t_max: f64::INFINITY,
+            ..*ray
+        };
+        clipped_interval(&self.bounds, &whole).map(|(lo, _)| lo)
+    }
+
+    /// [`Quadric::hit_at`] given the start of the clipped interval, as
+    /// [`Quadric::interval_start`] finds it (a set's lanes kept it).
+    pub fn hit_from_start(&self, ray: &Ray, t: f64, lo: f64) -> Hit {
         let origin = (ray.origin - self.center) + lo * ray.dir;
         let a = quadratic_form(&self.local, ray.dir);
-        Some(self.hit_from_root(ray, t, t - lo, origin, a))
+        self.hit_from_root(ray, t, t - lo, origin, a)
     }
 
     /// The hit of a root: `t`, its offset `u` from the local `origin`,

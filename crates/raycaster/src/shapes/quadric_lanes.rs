@@ -307,7 +307,8 @@ unsafe fn discriminant(l: &AlongRay) -> (__m256d, __m256d) {
 
 /// The four lanes' nearest roots inside their clipped intervals and
 /// `(t_min, t_max)`: a mask of the lanes that have one (bit `k` for lane
-/// `k`) and their distances (+∞ in the other lanes).
+/// `k`), their distances (+∞ in the other lanes) and where their
+/// intervals start (`Quadric::interval_start`, for the hit).
 ///
 /// Inlined into its caller's walk, which is compiled for AVX2 and FMA (a
 /// call paid a frame, spills and a return through memory per block). No
@@ -318,12 +319,12 @@ unsafe fn discriminant(l: &AlongRay) -> (__m256d, __m256d) {
 /// # Safety
 /// The CPU must have AVX2 and FMA.
 #[inline(always)]
-pub unsafe fn closest4(b: &QuadricBlock, r: &RayLanes4, t_max: f64) -> (u32, __m256d) {
+pub unsafe fn closest4(b: &QuadricBlock, r: &RayLanes4, t_max: f64) -> (u32, __m256d, __m256d) {
     // SAFETY: the caller is compiled for AVX2 and FMA.
     unsafe {
         let t_max = _mm256_set1_pd(t_max);
         let Some(l) = along_ray(b, r, t_max) else {
-            return (0, _mm256_set1_pd(f64::INFINITY));
+            return (0, _mm256_set1_pd(f64::INFINITY), _mm256_setzero_pd());
         };
         let (lo, hi) = (l.lo, l.hi);
         let zero = _mm256_setzero_pd();
@@ -359,7 +360,7 @@ pub unsafe fn closest4(b: &QuadricBlock, r: &RayLanes4, t_max: f64) -> (u32, __m
         let t = _mm256_blendv_pd(t_quadratic, t_linear, linear);
         let ok = _mm256_and_pd(l.inside, _mm256_blendv_pd(ok_quadratic, ok_linear, linear));
         let t = _mm256_blendv_pd(_mm256_set1_pd(f64::INFINITY), t, ok);
-        (_mm256_movemask_pd(ok) as u32, t)
+        (_mm256_movemask_pd(ok) as u32, t, lo)
     }
 }
 

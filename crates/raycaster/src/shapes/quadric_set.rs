@@ -107,10 +107,13 @@ impl QuadricSet {
         self.ids[c.slot as usize].expect("candidates name members")
     }
 
+    /// The candidate of member `slot`'s root `t`, its clipped interval
+    /// starting at `lo` (kept for the hit: see `hit_from`).
     #[inline(always)]
-    fn candidate(slot: usize, t: f64) -> Candidate {
+    fn candidate(slot: usize, t: f64, lo: f64) -> Candidate {
         let mut c = Candidate::at(t);
         c.slot = slot as u32;
+        c.barycentrics[0] = lo;
         c
     }
 
@@ -124,7 +127,8 @@ impl QuadricSet {
             .traverse(&mut ray.clone(), false, |k, r| match self.members[k].intersect_t(r) {
                 Some(t) => {
                     r.t_max = t;
-                    best = Some(Self::candidate(k, t));
+                    let lo = self.members[k].interval_start(r).expect("a hit lies in the interval");
+                    best = Some(Self::candidate(k, t, lo));
                     true
                 }
                 None => false,
@@ -179,7 +183,7 @@ impl QuadricSet {
         count: usize,
         ray: &mut Ray,
         any_hit: bool,
-    ) -> Option<(usize, f64)> {
+    ) -> Option<(usize, f64, f64)> {
         let mut best = None;
         for block in Bvh::leaf_blocks(first, count, LANES) {
             // SAFETY: leaves name whole blocks (`Bvh::pad_leaves`); the CPU
@@ -190,12 +194,12 @@ impl QuadricSet {
                 // SAFETY: as above.
                 let mask = unsafe { crosses4(b, lanes, ray.t_max) };
                 if mask != 0 {
-                    return Some((block * LANES + mask.trailing_zeros() as usize, ray.t_max));
+                    return Some((block * LANES + mask.trailing_zeros() as usize, ray.t_max, 0.0));
                 }
                 continue;
             }
             // SAFETY: as above.
-            let (mask, t) = unsafe { closest4(b, lanes, ray.t_max) };
+            let (mask, t, lo) = unsafe { closest4(b, lanes, ray.t_max) };
             if mask == 0 {
                 continue;
             }
@@ -203,9 +207,12 @@ impl QuadricSet {
             // SAFETY: as above.
             let j = unsafe { first_smallest(t) };
             // SAFETY: `j` is a lane (0..4).
-            let tj = unsafe { *std::mem::transmute::<__m256d, [f64; LANES]>(t).get_unchecked(j) };
+            let (tj, loj) = unsafe {
+                let lane = |v: __m256d| *std::mem::transmute::<__m256d, [f64; LANES]>(v).get_unchecked(j);
+                (lane(t), lane(lo))
+            };
             ray.t_max = tj;
-            best = Some((block * LANES + j, tj));
+            best = Some((block * LANES + j, tj, loj));
         }
         best
     }
@@ -225,8 +232,8 @@ impl QuadricSet {
                 &mut ray.clone(),
                 false,
                 |first: usize, count: usize, r: &mut Ray| match self.leaf_avx2(&lanes, first, count, r, false) {
-                    Some((k, t)) => {
-                        best = Some(Self::candidate(k, t));
+                    Some((k, t, lo)) => {
+                        best = Some(Self::candidate(k, t, lo));
                         true
                     }
                     None => false,
@@ -262,7 +269,7 @@ impl QuadricSet {
                 &mut ray.clone(),
                 true,
                 |first: usize, count: usize, r: &mut Ray| match self.leaf_avx2(&lanes, first, count, r, true) {
-                    Some((k, _)) => {
+                    Some((k, _, _)) => {
                         *blocker = k as u32;
                         true
                     }
@@ -315,7 +322,7 @@ impl Shape for QuadricSet {
     }
 
     fn hit_from(&self, ray: &Ray, c: &Candidate) -> Option<Hit> {
-        self.members[c.slot as usize].hit_at(ray, c.t)
+        Some(self.members[c.slot as usize].hit_from_start(ray, c.t, c.barycentrics[0]))
     }
 
     fn bounds(&self) -> Aabb {
