@@ -37,6 +37,17 @@
 //! either way their distance from tangency is below rounding. Roots of
 //! odd multiplicity ≥ 3 are reported once. No allocation: fixed arrays.
 
+/// `b² − 4ac` with the product `4ac` rounded once (Kahan's trick: its
+/// rounding error recovered by a fused multiply–add), which keeps tangent
+/// rays stable. Shared by [`solve_quadratic`] and the quadrics' shadow
+/// test, so that both call the same rays tangent.
+#[inline(always)]
+pub fn discriminant(a: f64, b: f64, c: f64) -> f64 {
+    let four_ac = 4.0 * a * c;
+    let err = (-4.0 * a).mul_add(c, four_ac); // rounding error of 4ac
+    b.mul_add(b, -four_ac) + err
+}
+
 /// Real roots of `a t² + b t + c = 0`, smaller first.
 ///
 /// Uses the cancellation-free form (Numerical Recipes §5.6):
@@ -50,10 +61,7 @@ pub fn solve_quadratic(a: f64, b: f64, c: f64) -> Option<(f64, f64)> {
     if a == 0.0 {
         return None;
     }
-    // disc = b² - 4ac, with the product 4ac rounded once (Kahan's trick).
-    let four_ac = 4.0 * a * c;
-    let err = (-4.0 * a).mul_add(c, four_ac); // rounding error of 4ac
-    let disc = b.mul_add(b, -four_ac) + err;
+    let disc = discriminant(a, b, c);
     // Negative, infinite or NaN: no roots (two compares; `is_finite` is
     // a dozen integer instructions).
     if !(0.0..f64::INFINITY).contains(&disc) {

@@ -51,7 +51,7 @@ use super::box_clip::clipped_interval;
 use super::{Candidate, Shape};
 use crate::geometry::cell_search::shrink_to_cells;
 use crate::geometry::{Aabb, Hit, Ray};
-use crate::math::{max_abs, roots::solve_quadratic, Vec2, Vec3, ERROR_SCALE};
+use crate::math::{max_abs, roots::discriminant, roots::solve_quadratic, Vec2, Vec3, ERROR_SCALE};
 
 /// A quadric surface clipped to a box; an open surface.
 #[derive(Clone, Debug)]
@@ -222,8 +222,8 @@ impl Quadric {
 /// square root, no division. The cases are [`Quadric::closest`]'s: where
 /// `a` is negligible over the interval the equation is linear, and has a
 /// root there when `b ≠ 0` and `f(0) = c` and `f(w) = (aw + b)w + c` differ
-/// in sign (or one is zero). Else the discriminant (computed as
-/// `solve_quadratic` does) must be real, and either the signs at the ends
+/// in sign (or one is zero). Else the discriminant (`solve_quadratic`'s,
+/// [`discriminant`]) must be real, and either the signs at the ends
 /// differ (one root inside), or both ends have the sign of `a` and the
 /// vertex `−b/2a` lies inside (both roots inside: `a` and `c` of one sign,
 /// `b` of the other, `|b| < 2|a|w`).
@@ -242,9 +242,7 @@ fn root_within(a: f64, b: f64, c: f64, w: f64) -> bool {
     if a == 0.0 || a.abs() * w * w <= f64::EPSILON * (b.abs() * w + c.abs()) {
         return change && b != 0.0;
     }
-    let four_ac = 4.0 * a * c;
-    let err = (-4.0 * a).mul_add(c, four_ac);
-    let disc = b.mul_add(b, -four_ac) + err;
+    let disc = discriminant(a, b, c);
     if !(0.0..f64::INFINITY).contains(&disc) {
         return false;
     }
