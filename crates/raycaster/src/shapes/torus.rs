@@ -3,8 +3,11 @@
 //! axis of revolution), the zero set of
 //! `f(p) = (|p|² + R² − r²)² − 4R²(x² + z²)`, solid where `f < 0`.
 //!
-//! Method: the ray is clipped to the bounding box first (most rays stop
-//! there), then culled when the clipped segment stays outside the cylinder
+//! Method: a ray from outside the solid that moves away from every point
+//! of the core circle (`o·d ≥ R·|d_xz|`, with margins) misses at once
+//! (`Torus::moves_away`): most shadow and mirror rays that leave a torus
+//! on its outer side. Otherwise the ray is clipped to the bounding box
+//! (most rays stop there), then culled when the clipped segment stays outside the cylinder
 //! `ρ = R + r` or inside the hole `ρ < R − r` (ρ² is a convex quadratic
 //! along the ray; radii widened by 1e-9 of `R + r`, so no segment that
 //! reaches the tube is culled); its origin is moved to where the clipped interval starts (the
@@ -124,6 +127,15 @@ impl Torus {
     /// parameter `u` (the quartic's later pieces are not solved).
     #[inline]
     fn closest(&self, ray: &Ray) -> Option<(f64, f64)> {
+        if self.moves_away(ray) {
+            return None;
+        }
+        self.closest_solved(ray)
+    }
+
+    /// [`Torus::closest`] by the quartic alone.
+    #[inline(always)]
+    fn closest_solved(&self, ray: &Ray) -> Option<(f64, f64)> {
         let local = LocalRay::new(self, ray)?;
         let accepted = |u: f64| ray.accepts(local.t_at(u));
         let u = first_quartic_root_in(local.quartic(self), 0.0, local.u_end, accepted)?;
@@ -134,11 +146,47 @@ impl Torus {
     /// without polishing a root that lies between two accepted knots.
     #[inline]
     fn any_root(&self, ray: &Ray) -> bool {
+        if self.moves_away(ray) {
+            return false;
+        }
         let Some(local) = LocalRay::new(self, ray) else {
             return false;
         };
         let accepted = |u: f64| ray.accepts(local.t_at(u));
         any_quartic_root_in(local.quartic(self), 0.0, local.u_end, accepted)
+    }
+
+    /// Whether the ray, from an origin outside the solid, moves away from
+    /// every point of the core circle: then it meets the torus nowhere at
+    /// `t > 0`. The solid is the union of the balls of radius r about the
+    /// core points c; along the ray `|o + t·d − c|² = |o − c|² + 2t(o −
+    /// c)·d + t²|d|²`, which for `(o − c)·d ≥ 0` stays above `|o − c|² ≥
+    /// r²` for every `t > 0`. The largest `c·d` over the circle is
+    /// `R·|d_xz|`, so `o·d ≥ R·|d_xz|` is the condition. Most of all a
+    /// shadow or mirror ray leaving the torus's own surface on its outer
+    /// side passes this test, which spares it the clip, the cull and the
+    /// quartic. Both sides are taken with margins above their rounding
+    /// (16ε of the terms' sizes); the origin must be outside by as much
+    /// (`dist(o, C) − r`, the factored form of `f(o)` the quartic uses too;
+    /// a spawned ray's origin is offset by more than 100ε of the scene).
+    #[inline]
+    fn moves_away(&self, ray: &Ray) -> bool {
+        let (o, d) = (ray.origin, ray.dir);
+        let along = o.dot(d);
+        // (Written so that NaN fails too.)
+        let heads_out = along > 0.0 && ray.t_min >= 0.0;
+        if !heads_out {
+            return false;
+        }
+        let d_xz = (d.x * d.x + d.z * d.z).sqrt();
+        let scale = max_abs(o) + self.size();
+        let margin = 16.0 * f64::EPSILON * scale * (d.x.abs() + d.y.abs() + d.z.abs());
+        if along - self.major * d_xz <= margin {
+            return false;
+        }
+        let rho = (o.x * o.x + o.z * o.z).sqrt();
+        let core_distance = ((rho - self.major).powi(2) + o.y * o.y).sqrt();
+        core_distance - self.minor > 16.0 * f64::EPSILON * scale
     }
 
     /// The hit at the root `u` of [`Torus::closest`] for this ray (whose
@@ -690,6 +738,45 @@ mod tests {
     /// From a point inside the tube every ray leaves exactly once first: the
     /// nearest hit has the normal along the ray, the segment up to it
     /// crosses once, and the midpoint is inside.
+    /// Rays that `moves_away` lets skip the quartic have no root there:
+    /// from points just outside the tube (as spawned rays start) and
+    /// farther, any direction, on thin, fat and spindle tori. And the
+    /// skip is taken often for rays leaving the outer side.
+    #[test]
+    fn rays_moving_away_from_the_core_circle_never_hit() {
+        let mut rng = crate::render::sampling::PixelRng::from_state(17);
+        let (mut skipped, mut leaving) = (0, 0);
+        for (big, small) in [(0.7, 0.05), (0.7, 0.3), (1.0, 1.5)] {
+            let t = Torus::new(big, small);
+            for _ in 0..100_000 {
+                let mut u = || rng.next_f64() * 2.0 - 1.0;
+                // A point on the tube, pushed out by up to 1e-12 or far.
+                let (theta, phi) = (u() * std::f64::consts::PI, u() * std::f64::consts::PI);
+                let radial = Vec3::new(theta.cos(), 0.0, theta.sin());
+                let n = radial * phi.cos() + Vec3::Y * phi.sin();
+                let push = if u() < 0.0 {
+                    1e-12 * (1.0 + u())
+                } else {
+                    (u() + 1.0) * 2.0
+                };
+                let origin = radial * big + n * (small + push);
+                let dir = Vec3::new(u(), u(), u());
+                let ray = Ray::new(origin, dir);
+                if dir.dot(n) > 0.0 {
+                    leaving += 1;
+                }
+                if t.moves_away(&ray) {
+                    skipped += 1;
+                    assert_eq!(t.closest_solved(&ray), None, "{ray:?} on R {big} r {small}");
+                }
+                // From inside the solid, never skipped.
+                let inside = Ray::new(radial * big + n * small * 0.99, dir);
+                assert!(!t.moves_away(&inside), "{inside:?}");
+            }
+        }
+        assert!(skipped > leaving / 5, "{skipped} of {leaving} leaving rays skipped");
+    }
+
     #[test]
     fn rays_from_inside_the_tube_hit_once_before_leaving() {
         let mut seed = 99u64;
