@@ -86,10 +86,12 @@ pub fn srgb8(x: f64) -> u8 {
 /// all cores (it runs after the render, while the others would wait).
 pub fn to_srgb8(film: &Film) -> Vec<u8> {
     use rayon::prelude::*;
+    // Pixels per task: enough to make a task's overhead small.
+    const CHUNK: usize = 4096;
     let mut bytes = vec![0u8; 3 * film.pixels.len()];
     bytes
-        .par_chunks_mut(3 * 4096)
-        .zip(film.pixels.par_chunks(4096))
+        .par_chunks_mut(3 * CHUNK)
+        .zip(film.pixels.par_chunks(CHUNK))
         .for_each(|(out, pixels)| {
             for (o, c) in out.chunks_exact_mut(3).zip(pixels) {
                 o.copy_from_slice(&c.to_array().map(srgb8));

@@ -52,17 +52,6 @@ impl Blocker {
     };
 }
 
-/// Whether unbounded surface `s` lies along `ray`, a plane's test inlined
-/// here (every shadow ray asks it, and the call read the ray back through
-/// store-forwarding stalls).
-#[inline(always)]
-fn occluded_unbounded(s: &Surface, ray: &Ray) -> bool {
-    match s {
-        Surface::Plane(p) => p.occluded(ray),
-        s => s.occluded(ray),
-    }
-}
-
 /// Whether `s` lies along `ray`; a quadric set tries `member` first and
 /// notes there the member that blocked.
 #[inline]
@@ -299,7 +288,7 @@ impl Group {
     /// [`Group::closest_of_many`]).
     #[inline(never)]
     fn occluded_by_many(&self, ray: &Ray) -> bool {
-        if self.unbounded.iter().any(|(s, _)| occluded_unbounded(s, ray)) {
+        if self.unbounded.iter().any(|(s, _)| s.occluded(ray)) {
             return true;
         }
         let surfaces = &self.surfaces;
@@ -328,7 +317,7 @@ impl Group {
                 return true;
             }
         }
-        if self.unbounded.iter().any(|(s, _)| occluded_unbounded(s, ray)) {
+        if self.unbounded.iter().any(|(s, _)| s.occluded(ray)) {
             return true;
         }
         let mut test = |i: usize, r: &mut Ray| {

@@ -156,20 +156,28 @@ impl Quadric {
         self.closest_any_cpu(ray)
     }
 
+    /// The ray clipped to the box, `[lo, hi]`, and `f` along it as
+    /// `a u² + b u + c` in `u = t − lo` (the origin moved to `lo`): what
+    /// both the closest-hit and the shadow test solve.
     #[inline(always)]
-    fn closest_any_cpu(&self, ray: &Ray) -> Option<f64> {
+    fn along(&self, ray: &Ray) -> Option<(f64, f64, [f64; 3])> {
         let (lo, hi) = clipped_interval(&self.bounds, ray)?;
         let origin = (ray.origin - self.center) + lo * ray.dir;
         let q = &self.local;
         let a = quadratic_form(q, ray.dir);
         let b = gradient(q, origin).dot(ray.dir);
         let c = value(q, origin);
-        let width = hi - lo;
+        Some((lo, hi, [a, b, c]))
+    }
+
+    #[inline(always)]
+    fn closest_any_cpu(&self, ray: &Ray) -> Option<f64> {
+        let (lo, hi, [a, b, c]) = self.along(ray)?;
         let accept = |u: f64| {
             let t = lo + u;
             (t >= lo && t <= hi && ray.accepts(t)).then_some(t)
         };
-        if a == 0.0 || a.abs() * width * width <= f64::EPSILON * (b.abs() * width + c.abs()) {
+        if is_linear(a, b, c, hi - lo) {
             // Linear along the ray (a ray lying in the surface has b = 0).
             return if b != 0.0 { accept(-c / b) } else { None };
         }
@@ -206,16 +214,17 @@ impl Quadric {
 
     #[inline(always)]
     fn crosses_any_cpu(&self, ray: &Ray) -> bool {
-        let Some((lo, hi)) = clipped_interval(&self.bounds, ray) else {
-            return false;
-        };
-        let origin = (ray.origin - self.center) + lo * ray.dir;
-        let q = &self.local;
-        let a = quadratic_form(q, ray.dir);
-        let b = gradient(q, origin).dot(ray.dir);
-        let c = value(q, origin);
-        root_within(a, b, c, hi - lo)
+        self.along(ray)
+            .is_some_and(|(lo, hi, [a, b, c])| root_within(a, b, c, hi - lo))
     }
+}
+
+/// Whether `a u² + b u + c` is solved as linear over `[0, w]`: `a` zero or
+/// negligible there (`|a|w² ≤ ε(|b|w + |c|)`: planes, rays along a
+/// cylinder's or paraboloid's axis). Both tests, and the lanes, decide so.
+#[inline(always)]
+fn is_linear(a: f64, b: f64, c: f64, w: f64) -> bool {
+    a == 0.0 || a.abs() * w * w <= f64::EPSILON * (b.abs() * w + c.abs())
 }
 
 /// Whether `a u² + b u + c` has a root in `[0, w]`, decided by signs: no
@@ -239,7 +248,7 @@ impl Quadric {
 fn root_within(a: f64, b: f64, c: f64, w: f64) -> bool {
     let fw = a.mul_add(w, b).mul_add(w, c);
     let change = (c <= 0.0 && fw >= 0.0) || (c >= 0.0 && fw <= 0.0);
-    if a == 0.0 || a.abs() * w * w <= f64::EPSILON * (b.abs() * w + c.abs()) {
+    if is_linear(a, b, c, w) {
         return change && b != 0.0;
     }
     let disc = discriminant(a, b, c);
@@ -730,7 +739,7 @@ mod tests {
     /// Whether `solve_quadratic` (or the linear root) puts a root in
     /// `[0, w]`, and how near an end the nearest root is (relative to `w`).
     fn roots_within(a: f64, b: f64, c: f64, w: f64) -> (bool, f64) {
-        let roots: Vec<f64> = if a == 0.0 || a.abs() * w * w <= f64::EPSILON * (b.abs() * w + c.abs()) {
+        let roots: Vec<f64> = if is_linear(a, b, c, w) {
             if b != 0.0 {
                 vec![-c / b]
             } else {

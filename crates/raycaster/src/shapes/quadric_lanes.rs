@@ -267,7 +267,7 @@ unsafe fn along_ray(b: &QuadricBlock, r: &RayLanes4, t_max: __m256d) -> Option<A
 }
 
 /// The lanes where `a` is zero or negligible over the interval, solved as
-/// linear (as the scalar test decides).
+/// linear (as the scalar `is_linear` decides).
 #[inline(always)]
 unsafe fn linear_lanes(l: &AlongRay) -> __m256d {
     // SAFETY: the caller is compiled for AVX2.

@@ -7,8 +7,8 @@
 //! of the core circle (`o·d ≥ R·|d_xz|`, with margins) misses at once
 //! (`Torus::moves_away`): most shadow and mirror rays that leave a torus
 //! on its outer side. Otherwise the ray is clipped to the bounding box
-//! (most rays stop there), then culled when the clipped segment stays outside the cylinder
-//! `ρ = R + r` or inside the hole `ρ < R − r` (ρ² is a convex quadratic
+//! (most rays stop there), then culled when the clipped segment stays
+//! outside the cylinder `ρ = R + r` or inside the hole `ρ < R − r` (ρ² is a convex quadratic
 //! along the ray; radii widened by 1e-9 of `R + r`, so no segment that
 //! reaches the tube is culled); its origin is moved to where the clipped interval starts (the
 //! box entry or `t_min`), its direction normalised and lengths divided by
@@ -735,9 +735,6 @@ mod tests {
             .is_none());
     }
 
-    /// From a point inside the tube every ray leaves exactly once first: the
-    /// nearest hit has the normal along the ray, the segment up to it
-    /// crosses once, and the midpoint is inside.
     /// Rays that `moves_away` lets skip the quartic have no root there:
     /// from points just outside the tube (as spawned rays start) and
     /// farther, any direction, on thin, fat and spindle tori. And the
@@ -777,6 +774,9 @@ mod tests {
         assert!(skipped > leaving / 5, "{skipped} of {leaving} leaving rays skipped");
     }
 
+    /// From a point inside the tube every ray leaves exactly once first: the
+    /// nearest hit has the normal along the ray, the segment up to it
+    /// crosses once, and the midpoint is inside.
     #[test]
     fn rays_from_inside_the_tube_hit_once_before_leaving() {
         let mut seed = 99u64;
