@@ -53,6 +53,7 @@
 //! value as `eval` and the gradient by the chain rule at each operation.
 
 use super::interval::{int_pow, Interval};
+use super::sin_cos::sin_cos;
 use super::Vec3;
 
 /// Most values the evaluation stack holds: deeper expressions are refused.
@@ -457,10 +458,13 @@ impl Number for f64 {
         f64::abs(self)
     }
     fn sin(self) -> Self {
-        f64::sin(self)
+        sin_cos(self).0
     }
     fn cos(self) -> Self {
-        f64::cos(self)
+        sin_cos(self).1
+    }
+    fn sin_cos(self) -> (Self, Self) {
+        sin_cos(self)
     }
     fn exp(self) -> Self {
         f64::exp(self)
@@ -612,13 +616,15 @@ impl Number for Dual {
         self.chain(self.v.abs(), if self.v < 0.0 { -1.0 } else { 1.0 })
     }
     fn sin(self) -> Self {
-        self.chain(self.v.sin(), self.v.cos())
+        let (sin, cos) = sin_cos(self.v);
+        self.chain(sin, cos)
     }
     fn cos(self) -> Self {
-        self.chain(self.v.cos(), -self.v.sin())
+        let (sin, cos) = sin_cos(self.v);
+        self.chain(cos, -sin)
     }
     fn sin_cos(self) -> (Self, Self) {
-        let (sin, cos) = self.v.sin_cos();
+        let (sin, cos) = sin_cos(self.v);
         (self.chain(sin, cos), self.chain(cos, -sin))
     }
     fn exp(self) -> Self {

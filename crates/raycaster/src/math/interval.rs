@@ -30,6 +30,7 @@
 //! interval that contains 0 gives [`Interval::ENTIRE`]; so does an
 //! operation whose ends become NaN (`∞ − ∞`).
 
+use super::sin_cos::sin_cos;
 use std::f64::consts::{FRAC_PI_2, PI, TAU};
 use std::ops::{Add, Div, Mul, Neg, Sub};
 
@@ -323,12 +324,12 @@ impl Interval {
 
     /// `sin x`: the ends' values, or ±1 where the interval may hold a peak.
     pub fn sin(self) -> Self {
-        self.periodic(f64::sin, FRAC_PI_2, -FRAC_PI_2)
+        self.periodic(|x| sin_cos(x).0, FRAC_PI_2, -FRAC_PI_2)
     }
 
     /// `cos x`: the ends' values, or ±1 where the interval may hold a peak.
     pub fn cos(self) -> Self {
-        self.periodic(f64::cos, 0.0, PI)
+        self.periodic(|x| sin_cos(x).1, 0.0, PI)
     }
 
     /// `(sin x, cos x)` together, as [`Interval::sin`] and [`Interval::cos`]
@@ -361,8 +362,8 @@ impl Interval {
                 held[(first + k) % 4] = true;
             }
         }
-        let (sa, ca) = self.lo.sin_cos();
-        let (sb, cb) = self.hi.sin_cos();
+        let (sa, ca) = sin_cos(self.lo);
+        let (sb, cb) = sin_cos(self.hi);
         let bound = |a: f64, b: f64, top: bool, bottom: bool| {
             let ends = Self::outward_by(a.min(b), a.max(b), LIBM_ULPS);
             Self {
@@ -422,7 +423,7 @@ impl Interval {
             return None;
         }
         let m = self.lo + 0.5 * width;
-        let (sin, cos) = m.sin_cos();
+        let (sin, cos) = sin_cos(m);
         Some((self.narrow_periodic(|_| sin), self.narrow_periodic(|_| cos)))
     }
 

@@ -5,6 +5,7 @@ pub mod expr;
 pub mod interval;
 pub mod interval_search;
 pub mod roots;
+pub mod sin_cos;
 pub mod transform;
 
 pub use expr::{Expr, ExprError};
