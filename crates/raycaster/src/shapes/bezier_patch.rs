@@ -89,8 +89,10 @@ const CULL: f64 = 0.5;
 type Net = [Vec3; 16];
 
 /// One patch: its control points and the forward differences its
-/// derivatives are summed from.
+/// derivatives are summed from. `repr(C)`: each array is followed by
+/// another field, which the AVX2 sums read one `f64` into (`local_avx2`).
 #[derive(Clone, Debug)]
+#[repr(C)]
 struct Patch {
     points: Net,
     /// `P[i+1][j] − P[i][j]`, 3 × 4 row-major.
@@ -169,12 +171,64 @@ impl Patch {
 
     #[inline]
     fn local(&self, u: f64, v: f64) -> Local {
+        #[cfg(target_arch = "x86_64")]
+        if crate::accel::bvh::has_avx2_fma() {
+            // SAFETY: the CPU has what `local_avx2` is compiled for.
+            return unsafe { self.local_avx2(u, v) };
+        }
+        self.local_portable(u, v)
+    }
+
+    #[inline]
+    fn local_portable(&self, u: f64, v: f64) -> Local {
         let (bu, bv) = (cubic_basis(u), cubic_basis(v));
         let (qu, qv) = (quadratic_basis(u), quadratic_basis(v));
         Local {
             point: tensor_sum(&bu, &bv, &self.points),
             du: 3.0 * tensor_sum(&qu, &bv, &self.du),
             dv: 3.0 * tensor_sum(&bu, &qv, &self.dv),
+        }
+    }
+
+    /// [`Patch::local_portable`] with each point in one register (x, y, z
+    /// and a lane that is ignored) and fused multiply–adds: a sixth of the
+    /// instructions. Results differ from the portable sums by rounding only
+    /// (each term is rounded once instead of twice); zero differences still
+    /// sum to exactly zero, as a collapsed edge needs.
+    ///
+    /// # Safety
+    /// The CPU must have AVX2 and FMA.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn local_avx2(&self, u: f64, v: f64) -> Local {
+        use std::arch::x86_64::*;
+        use std::mem::offset_of;
+        let (bu, bv) = (cubic_basis(u), cubic_basis(v));
+        let (qu, qv) = (quadratic_basis(u), quadratic_basis(v));
+        let base = (self as *const Self).cast::<f64>();
+        // Point `k` of the array at byte offset `at`, and the f64 after it.
+        // SAFETY: `repr(C)` puts another field after each array, so the
+        // fourth f64 read is still within `self` (and the pointer comes
+        // from all of `self`); unaligned loads.
+        let load = |at: usize, k: usize| unsafe { _mm256_loadu_pd(base.add(at / 8 + 3 * k)) };
+        let sum = |a: &[f64], b: &[f64], at: usize| {
+            let mut total = _mm256_setzero_pd();
+            for (i, &ai) in a.iter().enumerate() {
+                let mut row = _mm256_setzero_pd();
+                for (j, &bj) in b.iter().enumerate() {
+                    row = _mm256_fmadd_pd(_mm256_set1_pd(bj), load(at, i * b.len() + j), row);
+                }
+                total = _mm256_fmadd_pd(_mm256_set1_pd(ai), row, total);
+            }
+            let mut out = [0.0; 4];
+            // SAFETY: four writable f64s.
+            unsafe { _mm256_storeu_pd(out.as_mut_ptr(), total) };
+            Vec3::new(out[0], out[1], out[2])
+        };
+        Local {
+            point: sum(&bu, &bv, offset_of!(Patch, points)),
+            du: 3.0 * sum(&qu, &bv, offset_of!(Patch, du)),
+            dv: 3.0 * sum(&bu, &qv, offset_of!(Patch, dv)),
         }
     }
 
@@ -917,6 +971,39 @@ mod tests {
     /// At the collapsed edge of the lid's top and of the bottom (a whole row
     /// of control points is one point), the normal is finite, unit and the
     /// limit of the normals beside it; rays through the poles hit.
+    /// Where the CPU has AVX2 and FMA, its sums agree with the portable
+    /// ones to rounding, on every teapot patch (and a patch far from the
+    /// origin), and a collapsed edge's derivative is exactly zero in both.
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn avx2_sums_agree_with_the_portable_ones() {
+        if !crate::accel::bvh::has_avx2_fma() {
+            return;
+        }
+        let mut rng = PixelRng::for_pixel(7, 3);
+        let mut nets = teapot_nets();
+        nets.push(nets[5].map(|p| p * 1e-3 + Vec3::new(4e6, -2e6, 1e5)));
+        for net in nets {
+            let patch = Patch::new(net);
+            let scale = patch.magnitude;
+            for _ in 0..500 {
+                let (u, v) = (rng.next_f64(), rng.next_f64());
+                let (a, b) = (patch.local_portable(u, v), unsafe { patch.local_avx2(u, v) });
+                for (x, y) in [(a.point, b.point), (a.du, b.du), (a.dv, b.dv)] {
+                    let d = (x - y).abs().max_element();
+                    assert!(d <= 64.0 * f64::EPSILON * scale, "({u}, {v}): {x} vs {y}");
+                }
+            }
+            if net[..4].iter().all(|&p| p == net[0]) {
+                for m in 0..=10 {
+                    let v = m as f64 / 10.0;
+                    assert_eq!(unsafe { patch.local_avx2(0.0, v) }.dv, Vec3::ZERO);
+                    assert_eq!(patch.local_portable(0.0, v).dv, Vec3::ZERO);
+                }
+            }
+        }
+    }
+
     #[test]
     fn normals_at_collapsed_edges_are_the_limit() {
         let nets = teapot_nets();
