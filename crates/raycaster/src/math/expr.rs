@@ -52,8 +52,8 @@
 //! point of the box (see [`Interval`]); `eval_gradient` returns the same
 //! value as `eval` and the gradient by the chain rule at each operation.
 
+use super::elementary::sin_cos;
 use super::interval::{int_pow, Interval};
-use super::sin_cos::sin_cos;
 use super::Vec3;
 
 /// Most values the evaluation stack holds: deeper expressions are refused.

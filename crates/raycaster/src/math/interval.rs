@@ -30,7 +30,7 @@
 //! interval that contains 0 gives [`Interval::ENTIRE`]; so does an
 //! operation whose ends become NaN (`∞ − ∞`).
 
-use super::sin_cos::sin_cos;
+use super::elementary::sin_cos;
 use std::f64::consts::{FRAC_PI_2, PI, TAU};
 use std::ops::{Add, Div, Mul, Neg, Sub};
 

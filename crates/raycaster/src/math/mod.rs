@@ -1,11 +1,11 @@
 //! Numeric building blocks: vector aliases, floating-point error helpers,
 //! transforms, polynomial root solvers, intervals and compiled expressions.
 
+pub mod elementary;
 pub mod expr;
 pub mod interval;
 pub mod interval_search;
 pub mod roots;
-pub mod sin_cos;
 pub mod transform;
 
 pub use expr::{Expr, ExprError};

@@ -31,6 +31,7 @@
 
 use super::Shape;
 use crate::geometry::{Aabb, Hit, Ray};
+use crate::math::elementary::atan2;
 use crate::math::{max_abs, orthonormal_basis, roots::solve_quadratic, Vec2, Vec3, ERROR_SCALE};
 use std::f64::consts::TAU;
 
@@ -154,7 +155,7 @@ pub(super) fn disc_bounds(center: Vec3, axis: Vec3, r: f64) -> Aabb {
 /// The angle of the radial vector `p` around the axis over 2π, in [0, 1).
 #[inline]
 pub(super) fn angle_fraction(p: Vec2) -> f64 {
-    let u = p.y.atan2(p.x) / TAU;
+    let u = atan2(p.y, p.x) / TAU;
     let u = if u < 0.0 { u + 1.0 } else { u };
     // −tiny + 1 rounds to 1; keep the half-open range.
     if u >= 1.0 {

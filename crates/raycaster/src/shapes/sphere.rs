@@ -12,6 +12,7 @@
 
 use super::Shape;
 use crate::geometry::{Aabb, Hit, Ray};
+use crate::math::elementary::atan2;
 use crate::math::{max_abs, Vec2, Vec3, ERROR_SCALE};
 use std::f64::consts::PI;
 
@@ -182,7 +183,7 @@ impl Shape for Sphere {
         let n = rel / len;
         let point = self.center + n * self.radius;
         let error = ERROR_SCALE * (max_abs(self.center) + self.radius);
-        let u = 0.5 + n.x.atan2(n.z) / (2.0 * PI);
+        let u = 0.5 + atan2(n.x, n.z) / (2.0 * PI);
         let v = 1.0 - n.y.clamp(-1.0, 1.0).acos() / PI;
         Some(Hit::new(t, point, error, n, Vec2::new(u, v)))
     }

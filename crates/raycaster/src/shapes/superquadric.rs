@@ -76,6 +76,7 @@
 use super::implicit::unit_or;
 use super::{Candidate, Shape};
 use crate::geometry::{Aabb, Hit, Ray};
+use crate::math::elementary::atan2;
 #[cfg(test)]
 use crate::math::expr::{Number, Slope};
 use crate::math::interval_search::{bracket_tol, refine_bracket, Root, RootKind};
@@ -1142,7 +1143,7 @@ impl Superquadric {
         let rounding =
             ERROR_SCALE * (max_abs(ray.origin) + root.t.abs() * along + max_abs(point) + max_abs(self.radii));
         let error = root.width * along + rounding;
-        let u = 0.5 + outward.x.atan2(outward.z) / (2.0 * PI);
+        let u = 0.5 + atan2(outward.x, outward.z) / (2.0 * PI);
         let v = 1.0 - outward.y.clamp(-1.0, 1.0).acos() / PI;
         Hit::new(root.t, point, error, normal, Vec2::new(u, v))
     }

@@ -54,6 +54,7 @@
 use super::box_clip::clipped_interval;
 use super::{Candidate, Shape, MAX_CROSSINGS};
 use crate::geometry::{Aabb, Hit, Ray};
+use crate::math::elementary::{atan2, hypot};
 use crate::math::roots::{any_quartic_root_in, first_quartic_root_in, quartic_roots_in};
 use crate::math::{max_abs, Transform, Vec2, Vec3, ERROR_SCALE};
 use std::f64::consts::TAU;
@@ -205,7 +206,7 @@ impl Torus {
     /// normal there; `fallback` (a unit vector) where the normal is undefined.
     fn project(&self, p: Vec3, fallback: Vec3) -> (Vec3, Vec3) {
         let (big, small) = (self.major, self.minor);
-        let rho = p.x.hypot(p.z);
+        let rho = hypot(p.x, p.z);
         if rho == 0.0 {
             // On the axis: a spindle torus's apex (zero gradient).
             let height = ((small - big).max(0.0) * (small + big)).sqrt();
@@ -230,8 +231,8 @@ impl Torus {
 
     /// (u, v) of a point on the surface (see the module doc).
     fn uv(&self, p: Vec3) -> Vec2 {
-        let u = 0.5 + p.x.atan2(p.z) / TAU;
-        let v = p.y.atan2(p.x.hypot(p.z) - self.major) / TAU;
+        let u = 0.5 + atan2(p.x, p.z) / TAU;
+        let v = atan2(p.y, hypot(p.x, p.z) - self.major) / TAU;
         Vec2::new(unit_interval(u), unit_interval(v))
     }
 }
