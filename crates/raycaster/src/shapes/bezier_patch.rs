@@ -271,14 +271,17 @@ impl Patch {
 
 /// A flat piece of a patch: what the BVH leaf holds.
 #[derive(Clone, Copy, Debug)]
+#[repr(C, align(64))]
 struct Piece {
     patch: u32,
     /// Whether the corner triangles (c00, c10, c11) and (c00, c11, c01)
     /// are too thin for their planes to guide Newton (see [`plane_hit`]):
     /// fixed per piece, so decided once.
     thin: [bool; 2],
-    /// `[u0, u1, v0, v1]`.
-    range: [f64; 4],
+    /// `[u0, u1, v0, v1]`: multiples of 2⁻¹² (`MAX_SPLITS` halvings of
+    /// [0, 1]), so exact in `f32`, which keeps a piece at 128 bytes: two
+    /// whole cache lines, the first of which the test reads first.
+    range: [f32; 4],
     /// `S` at `(u0, v0)`: c00.
     origin: Vec3,
     /// The other corners relative to c00: `S` at `(u1, v0)`, `(u0, v1)`
@@ -286,15 +289,18 @@ struct Piece {
     edges: [Vec3; 3],
 }
 
+const _: () = assert!(std::mem::size_of::<Piece>() == 128);
+
 impl Piece {
     fn new(patch: u32, range: [f64; 4], [c00, c10, c01, c11]: [Vec3; 4]) -> Piece {
         let edges = [c10 - c00, c01 - c00, c11 - c00];
         let thin =
             |e1: Vec3, e2: Vec3| e1.cross(e2).length_squared() <= 1e-24 * e1.length_squared() * e2.length_squared();
+        debug_assert!(range.iter().all(|&r| r as f32 as f64 == r));
         Piece {
             patch,
             thin: [thin(edges[0], edges[2]), thin(edges[2], edges[1])],
-            range,
+            range: range.map(|r| r as f32),
             origin: c00,
             edges,
         }
@@ -419,7 +425,7 @@ impl BezierPatches {
         let piece = &self.pieces[k];
         let patch = &self.patches[piece.patch as usize];
         let (s, w, t) = first_guess(piece, ray)?;
-        let [u0, u1, v0, v1] = piece.range;
+        let [u0, u1, v0, v1] = piece.range.map(f64::from);
         let (u, v) = (u0 + s * (u1 - u0), v0 + w * (v1 - v0));
         let (t, u, v) = newton(patch, ray, u, v, t)?;
         if !ray.accepts(t) {
