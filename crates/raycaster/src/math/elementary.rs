@@ -229,6 +229,16 @@ pub fn hypot(x: f64, y: f64) -> f64 {
 mod tests {
     use super::*;
 
+    /// Uniform numbers in [0, 1) from an xorshift generator seeded `state`.
+    fn uniform(mut state: u64) -> impl FnMut() -> f64 {
+        move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 53) as f64
+        }
+    }
+
     /// Distance in ulps between two doubles of one sign (or zeros).
     fn ulps(a: f64, b: f64) -> u64 {
         let key = |x: f64| {
@@ -248,13 +258,7 @@ mod tests {
     /// the reduction are for) and at the special values.
     #[test]
     fn agrees_with_the_library_within_an_ulp() {
-        let mut state = 0x9e37_79b9_7f4a_7c15u64;
-        let mut uniform = move || {
-            state ^= state << 13;
-            state ^= state >> 7;
-            state ^= state << 17;
-            (state >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut uniform = uniform(0x9e37_79b9_7f4a_7c15u64);
         let mut worst = 0;
         let mut check = |x: f64| {
             let (s, c) = sin_cos(x);
@@ -298,13 +302,7 @@ mod tests {
     /// coordinates from 1e-300 to 1e300; the special values exactly.
     #[test]
     fn atan2_agrees_with_the_library() {
-        let mut state = 0x2545_f491_4f6c_dd1du64;
-        let mut uniform = move || {
-            state ^= state << 13;
-            state ^= state >> 7;
-            state ^= state << 17;
-            (state >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut uniform = uniform(0x2545_f491_4f6c_dd1du64);
         for scale in [1e-300, 1e-10, 1.0, 1e10, 1e300] {
             for _ in 0..200_000 {
                 let ratio = 2f64.powf(140.0 * uniform() - 70.0);
@@ -349,13 +347,7 @@ mod tests {
     /// overflow or underflow.
     #[test]
     fn hypot_agrees_with_the_library() {
-        let mut state = 0x1234_5678_9abc_def1u64;
-        let mut uniform = move || {
-            state ^= state << 13;
-            state ^= state >> 7;
-            state ^= state << 17;
-            (state >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut uniform = uniform(0x1234_5678_9abc_def1u64);
         for scale in [1e-320, 1e-160, 1e-100, 1e-3, 1.0, 1e100, 1e160, 1e300] {
             for _ in 0..100_000 {
                 let (x, y) = ((uniform() - 0.5) * scale, (uniform() - 0.5) * scale * uniform());
