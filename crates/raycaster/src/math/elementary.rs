@@ -68,25 +68,24 @@ fn reduce(x: f64) -> (f64, f64, u64) {
     let exponent = |v: f64| (v.to_bits() >> 52) & 0x7ff;
     let e = exponent(x);
     // First part: exact (Sterbenz), good to 85 bits.
-    let mut r = x - k * PIO2_1;
-    let mut w = k * PIO2_1T;
-    let mut y0 = r - w;
+    let (mut r, mut w) = (x - k * PIO2_1, k * PIO2_1T);
+    // A further part of π/2 taken off `r`, its rounding error kept in the
+    // new tail `w`.
+    let next = |r: f64, part: f64, tail: f64| {
+        let p = k * part;
+        let s = r - p;
+        (s, k * tail - ((r - s) - p))
+    };
     // Cancellation of more than 16 bits (x near a multiple of π/2): the
     // second part, good to 118 bits; past 49, the third, 151 bits.
-    if e.wrapping_sub(exponent(y0)) as i64 > 16 {
-        let t = r;
-        w = k * PIO2_2;
-        r = t - w;
-        w = k * PIO2_2T - ((t - r) - w);
-        y0 = r - w;
-        if e.wrapping_sub(exponent(y0)) as i64 > 49 {
-            let t = r;
-            w = k * PIO2_3;
-            r = t - w;
-            w = k * PIO2_3T - ((t - r) - w);
-            y0 = r - w;
+    let cancelled = |bits: i64, r: f64, w: f64| e.wrapping_sub(exponent(r - w)) as i64 > bits;
+    if cancelled(16, r, w) {
+        (r, w) = next(r, PIO2_2, PIO2_2T);
+        if cancelled(49, r, w) {
+            (r, w) = next(r, PIO2_3, PIO2_3T);
         }
     }
+    let y0 = r - w;
     let y1 = (r - y0) - w;
     (y0, y1, n)
 }
