@@ -1,7 +1,8 @@
 //! Elementary functions inlined rather than called in the C library:
 //! `sin_cos`, `atan2` and `hypot`, on the paths where the renderer takes
-//! them per ray (implicit surfaces' sines and cosines, the (u, v) and
-//! normals of tori and spheres). A library call cannot overlap with the
+//! them per ray (implicit surfaces' sines and cosines; the (u, v) of tori,
+//! spheres, cylinders and superquadrics, and the torus normal). A library
+//! call cannot overlap with the
 //! caller's work, and glibc's `sincos`, `atan2` and `hypot` took 20–30 ns
 //! each here (a gyroid's implicit search spent a fifth of its time in
 //! `sincos`; a torus hit made four of these calls).
