@@ -2,10 +2,10 @@
 //! `sin_cos`, `atan2` and `hypot`, on the paths where the renderer takes
 //! them per ray (implicit surfaces' sines and cosines; the (u, v) of tori,
 //! spheres, cylinders and superquadrics, and the torus normal). A library
-//! call cannot overlap with the
-//! caller's work, and glibc's `sincos`, `atan2` and `hypot` took 20–30 ns
-//! each here (a gyroid's implicit search spent a fifth of its time in
-//! `sincos`; a torus hit made four of these calls).
+//! call cannot overlap with the caller's work, and glibc's `sincos`,
+//! `atan2` and `hypot` took 20–30 ns each here (a gyroid's implicit search
+//! spent a fifth of its time in `sincos`; a torus hit made four of these
+//! calls).
 //!
 //! - [`sin_cos`]: FreeBSD's libm (`e_rem_pio2.c`'s medium path, `k_sin.c`,
 //!   `k_cos.c`; the same code as musl's), below 1 ulp of the exact values.
