@@ -66,8 +66,7 @@ fn reduce(x: f64) -> (f64, f64, u64) {
     let shifted = x * INV_PIO2 + TO_INT;
     let n = shifted.to_bits();
     let k = shifted - TO_INT;
-    let exponent = |v: f64| (v.to_bits() >> 52) & 0x7ff;
-    let e = exponent(x);
+    let e = biased_exponent(x);
     // First part: exact (Sterbenz), good to 85 bits.
     let (mut r, mut w) = (x - k * PIO2_1, k * PIO2_1T);
     // A further part of π/2 taken off `r`, its rounding error kept in the
@@ -79,7 +78,7 @@ fn reduce(x: f64) -> (f64, f64, u64) {
     };
     // Cancellation of more than 16 bits (x near a multiple of π/2): the
     // second part, good to 118 bits; past 49, the third, 151 bits.
-    let cancelled = |bits: i64, r: f64, w: f64| e.wrapping_sub(exponent(r - w)) as i64 > bits;
+    let cancelled = |bits: i64, r: f64, w: f64| e - biased_exponent(r - w) > bits;
     if cancelled(16, r, w) {
         (r, w) = next(r, PIO2_2, PIO2_2T);
         if cancelled(49, r, w) {
@@ -193,12 +192,12 @@ pub fn atan2(y: f64, x: f64) -> f64 {
     if !(x.is_finite() && y.is_finite()) || x == 0.0 || y == 0.0 {
         return y.atan2(x);
     }
-    let exponent = |v: f64| ((v.to_bits() >> 52) & 0x7ff) as i64;
-    let k = exponent(y) - exponent(x);
-    let z = if k > 60 {
+    let k = biased_exponent(y) - biased_exponent(x);
+    if k > 60 {
         // |y/x| > 2⁶⁰: ±π/2 whatever the sign of x.
         return (std::f64::consts::FRAC_PI_2 + 0.5 * PI_LO).copysign(y);
-    } else if x < 0.0 && k < -60 {
+    }
+    let z = if x < 0.0 && k < -60 {
         // |y|/x tiny and x negative: ±π.
         0.0
     } else {
@@ -210,6 +209,12 @@ pub fn atan2(y: f64, x: f64) -> f64 {
         (false, true) => PI - (z - PI_LO),
         (true, true) => (z - PI_LO) - PI,
     }
+}
+
+/// The biased exponent field of `v` (0 for zeros and subnormals).
+#[inline(always)]
+fn biased_exponent(v: f64) -> i64 {
+    ((v.to_bits() >> 52) & 0x7ff) as i64
 }
 
 /// `√(x² + y²)` (see the module doc).

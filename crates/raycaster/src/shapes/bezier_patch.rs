@@ -191,8 +191,8 @@ impl Patch {
     }
 
     /// [`Patch::local_portable`] with each point in one register (x, y, z
-    /// and a lane that is ignored) and fused multiply–adds: a sixth of the
-    /// instructions. Results differ from the portable sums by rounding only
+    /// and a lane that is ignored) and fused multiply–adds: one
+    /// instruction per term instead of six. Results differ from the portable sums by rounding only
     /// (each term is rounded once instead of twice); zero differences still
     /// sum to exactly zero, as a collapsed edge needs.
     ///

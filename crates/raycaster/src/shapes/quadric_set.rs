@@ -127,13 +127,14 @@ impl QuadricSet {
             .traverse(&mut ray.clone(), false, |k, r| match self.members[k].intersect_t(r) {
                 Some(t) => {
                     r.t_max = t;
-                    let lo = self.members[k].interval_start(r).expect("a hit lies in the interval");
-                    best = Some(Self::candidate(k, t, lo));
+                    best = Some((k, t));
                     true
                 }
                 None => false,
             });
-        best
+        // The winner's interval start, once (it does not depend on `t_max`).
+        let (k, t) = best?;
+        Some(Self::candidate(k, t, self.members[k].interval_start(ray)?))
     }
 
     fn occluded_portable(&self, ray: &Ray) -> bool {

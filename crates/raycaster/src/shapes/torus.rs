@@ -8,11 +8,12 @@
 //! (`Torus::moves_away`): most shadow and mirror rays that leave a torus
 //! on its outer side. Otherwise the ray is clipped to the bounding box
 //! (most rays stop there), then culled when the clipped segment stays
-//! outside the cylinder `ρ = R + r` or inside the hole `ρ < R − r` (ρ² is a convex quadratic
-//! along the ray; radii widened by 1e-9 of `R + r`, so no segment that
-//! reaches the tube is culled); its origin is moved to where the clipped interval starts (the
-//! box entry or `t_min`), its direction normalised and lengths divided by
-//! `R + r`, so the quartic's coefficients are of order 1 whatever the
+//! outside the cylinder `ρ = R + r` or inside the hole `ρ < R − r` (ρ² is
+//! a convex quadratic along the ray; radii widened by 1e-9 of `R + r`, so
+//! no segment that reaches the tube is culled); its origin is moved to
+//! where the clipped interval starts (the box entry or `t_min`), its
+//! direction normalised and lengths divided by `R + r`, so the quartic's
+//! coefficients are of order 1 whatever the
 //! torus's size, its distance from the ray origin or the direction's
 //! length. `f(origin)`, the constant coefficient, is evaluated factored as
 //! `(d₁² − r²)(d₂² − r²)`, `d₁, d₂` the distances to the nearest and
