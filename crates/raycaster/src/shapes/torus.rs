@@ -10,12 +10,16 @@
 //! (most rays stop there), then culled when the clipped segment stays
 //! outside the cylinder `ρ = R + r` or inside the hole `ρ < R − r` (ρ² is
 //! a convex quadratic along the ray; radii widened by 1e-9 of `R + r`, so
-//! no segment that reaches the tube is culled); its origin is moved to
+//! no segment that reaches the tube is culled). Its origin is moved to
 //! where the clipped interval starts (the box entry or `t_min`), its
 //! direction normalised and lengths divided by `R + r`, so the quartic's
-//! coefficients are of order 1 whatever the
-//! torus's size, its distance from the ray origin or the direction's
-//! length. `f(origin)`, the constant coefficient, is evaluated factored as
+//! coefficients are of order 1 whatever the torus's size, its distance
+//! from the ray origin or the direction's length. In these units a second
+//! cull, a quadratic bound below the squared distance to the core circle
+//! (the distance from the axis lies below its chord over the segment;
+//! `LocalRay::stays_outside_the_tube`), settles most shadow rays that
+//! leave their own torus towards the axis, which `moves_away` keeps.
+//! `f(origin)`, the constant coefficient, is evaluated factored as
 //! `(d₁² − r²)(d₂² − r²)`, `d₁, d₂` the distances to the nearest and
 //! farthest points of the core circle, each factor as `(d − r)(d + r)`, so
 //! a ray starting on the surface keeps its digits. The quartic is solved
@@ -340,14 +344,75 @@ impl Clipped {
 
 impl LocalRay {
     /// The ray in the solve's units, or `None` when it misses the box or
-    /// is culled by [`Clipped::misses_between_cylinders`].
+    /// is culled by [`Clipped::misses_between_cylinders`] or
+    /// [`LocalRay::stays_outside_the_tube`].
     #[inline(always)]
     fn new(torus: &Torus, ray: &Ray) -> Option<Self> {
         let clipped = Clipped::new(torus, ray)?;
         if clipped.misses_between_cylinders(torus) {
             return None;
         }
-        clipped.local(torus)
+        let local = clipped.local(torus)?;
+        (!local.stays_outside_the_tube(torus)).then_some(local)
+    }
+
+    /// True when the segment `[0, u_end]` provably stays outside the solid
+    /// (every point farther than r from the core circle), by a convex
+    /// bound on the squared distance to the circle less r², in these units
+    /// `F(u) = |p(u)|² + R² − r² − 2R·ρ(u)`: the distance from the axis
+    /// `ρ(u) = |o_xz + u·d_xz|` is convex in `u` (a norm of an affine
+    /// map), so on the segment it lies below its chord, and `F` above the
+    /// quadratic `h(u) = |p(u)|² + R² − r² − 2R·chord(u)` (equal at both
+    /// ends). `h(u) = C + B·u + A·u²`, `C = F(0)` (evaluated factored, as in
+    /// [`LocalRay::quartic`], so that an origin just off the surface keeps
+    /// its digits) and `A = |d|²`; it stays positive when `C` clears its
+    /// rounding and either `h` rises from 0 (`B` above its rounding) or its
+    /// least value on the segment clears a margin of 1e-12 (these units are
+    /// of order 1, the rounding of the few operations about 1e-14). Most
+    /// rays it settles are shadow rays leaving their own torus towards the
+    /// axis, which [`Torus::moves_away`] keeps; their segments are short,
+    /// and the chord of a short segment nearly tight. (Counted at 512² on
+    /// the tori scene: 573 000 of 1 231 000 segments settled; the shadow
+    /// rays' quartic solves fall from 804 000 to 378 000, those from
+    /// their own torus from 405 000 to 84 000, which still find all of
+    /// their 20 600 roots; 2.7 % fewer instructions.) Outside all the
+    /// balls of radius r about the core circle, the ray misses a spindle
+    /// torus's lemon too (which lies inside them).
+    #[inline]
+    fn stays_outside_the_tube(&self, torus: &Torus) -> bool {
+        const MARGIN: f64 = 1e-12;
+        let (big, small) = (torus.unit_major, torus.unit_minor);
+        let (o, d, w) = (self.origin, self.dir, self.u_end);
+        let rho0 = (o.x * o.x + o.z * o.z).sqrt();
+        let core = ((rho0 - big) * (rho0 - big) + o.y * o.y).sqrt();
+        // C = F(0) must be positive: the origin outside the solid.
+        if !(core - small > 16.0 * f64::EPSILON * (1.0 + max_abs(o))) {
+            return false;
+        }
+        let c = (core - small) * (core + small);
+        let (ex, ez) = (o.x + w * d.x, o.z + w * d.z);
+        let rho1 = (ex * ex + ez * ez).sqrt();
+        // The chord's slope (ρ(w) − ρ(0)) / w, as (ρ(w)² − ρ(0)²) / (w·(ρ(w)
+        // + ρ(0))) with no cancellation; not where the segment runs along
+        // the axis (its ends' distances from it summing to under 0.1, where
+        // the division would magnify the numerator's rounding past MARGIN).
+        let sum = rho0 + rho1;
+        if !(sum > 0.1) {
+            return false;
+        }
+        let slope = (2.0 * (o.x * d.x + o.z * d.z) + w * (d.x * d.x + d.z * d.z)) / sum;
+        let b = 2.0 * (o.dot(d) - big * slope);
+        if b > MARGIN {
+            return true;
+        }
+        let a = d.dot(d);
+        let vertex = -b / (2.0 * a);
+        let least = if vertex >= w {
+            c + w * (b + w * a)
+        } else {
+            c + 0.5 * b * vertex
+        };
+        least > MARGIN
     }
 
     #[inline]
@@ -560,6 +625,78 @@ mod tests {
         let past_corner = Ray::new(Vec3::new(-2.6, 0.0, 7.4), Vec3::new(1.0, 0.0, -1.0));
         let clipped = Clipped::new(&t, &past_corner).unwrap();
         assert!(clipped.misses_between_cylinders(&t));
+    }
+
+    /// The chord cull (`LocalRay::stays_outside_the_tube`) never drops a
+    /// ray through a point of the surface, and what it drops has no root:
+    /// rays leaving the surface from just outside it (as shadow rays do)
+    /// and rays from anywhere, on ring, thin, spindle and huge tori. It
+    /// also culls most of the leaving rays that `moves_away` keeps (it
+    /// fails if the cull is never taken).
+    #[test]
+    fn the_chord_cull_keeps_every_ray_through_the_surface_and_drops_only_misses() {
+        let mut rng = crate::render::sampling::PixelRng::from_state(13);
+        let mut uniform = |lo: f64, hi: f64| lo + (hi - lo) * rng.next_f64();
+        let (mut leaving, mut leaving_culled, mut culled_misses) = (0, 0, 0);
+        for (big, small) in [(2.0, 0.5), (1.0, 1e-3), (0.5, 2.0), (1.0, 1.0), (1e4, 3e3)] {
+            let t = Torus::new(big, small);
+            for _ in 0..20000 {
+                let (theta, phi) = (uniform(0.0, TAU), uniform(0.0, TAU));
+                let radial = Vec3::new(theta.sin(), 0.0, theta.cos());
+                let normal = phi.cos() * radial + Vec3::new(0.0, phi.sin(), 0.0);
+                let p = big * radial + small * normal;
+                let dir = Vec3::new(uniform(-1.0, 1.0), uniform(-1.0, 1.0), uniform(-1.0, 1.0));
+                if dir.length() < 1e-3 {
+                    continue;
+                }
+                // Through the surface point, from outside the box: kept.
+                let through = Ray::new(p - 3.0 * t.size() * dir.normalize(), dir);
+                if Clipped::new(&t, &through).is_some() {
+                    assert!(
+                        LocalRay::new(&t, &through).is_some(),
+                        "R = {big}, r = {small}, {through:?}"
+                    );
+                }
+                // Leaving from just outside the surface, and from anywhere
+                // near the torus: what is culled has no root, and stays
+                // farther than r from the core circle at every sample.
+                let out = if dir.dot(normal) > 0.0 { dir } else { -dir };
+                let from_surface = Ray::new(p + 1e-9 * t.size() * normal, out);
+                let anywhere = Ray::new(
+                    Vec3::new(uniform(-2.0, 2.0), uniform(-2.0, 2.0), uniform(-2.0, 2.0)) * t.size(),
+                    dir,
+                );
+                for (k, ray) in [from_surface, anywhere].into_iter().enumerate() {
+                    let Some(clipped) = Clipped::new(&t, &ray) else {
+                        continue;
+                    };
+                    if clipped.misses_between_cylinders(&t) {
+                        continue;
+                    }
+                    let local = clipped.local(&t).unwrap();
+                    let away = t.moves_away(&ray);
+                    if k == 0 && !away {
+                        leaving += 1;
+                    }
+                    if !local.stays_outside_the_tube(&t) {
+                        continue;
+                    }
+                    if k == 0 && !away {
+                        leaving_culled += 1;
+                    }
+                    culled_misses += 1;
+                    let (_, n) = quartic_roots_in(local.quartic(&t), 0.0, local.u_end);
+                    assert_eq!(n, 0, "R = {big}, r = {small}, {ray:?}");
+                    for i in 0..=64 {
+                        let q = local.point_at(local.u_end * i as f64 / 64.0) * t.size();
+                        let core = ((q.x * q.x + q.z * q.z).sqrt() - big).hypot(q.y);
+                        assert!(core >= small * (1.0 - 1e-9), "R = {big}, r = {small}, {ray:?} at {q}");
+                    }
+                }
+            }
+        }
+        assert!(culled_misses > 20000, "{culled_misses}");
+        assert!(leaving_culled * 2 > leaving, "{leaving_culled} of {leaving}");
     }
 
     #[test]
