@@ -386,7 +386,8 @@ impl LocalRay {
         let rho0 = (o.x * o.x + o.z * o.z).sqrt();
         let core = ((rho0 - big) * (rho0 - big) + o.y * o.y).sqrt();
         // C = F(0) must be positive: the origin outside the solid.
-        if !(core - small > 16.0 * f64::EPSILON * (1.0 + max_abs(o))) {
+        let outside = core - small > 16.0 * f64::EPSILON * (1.0 + max_abs(o));
+        if !outside {
             return false;
         }
         let c = (core - small) * (core + small);
@@ -397,7 +398,8 @@ impl LocalRay {
         // the axis (its ends' distances from it summing to under 0.1, where
         // the division would magnify the numerator's rounding past MARGIN).
         let sum = rho0 + rho1;
-        if !(sum > 0.1) {
+        let off_axis = sum > 0.1;
+        if !off_axis {
             return false;
         }
         let slope = (2.0 * (o.x * d.x + o.z * d.z) + w * (d.x * d.x + d.z * d.z)) / sum;
