@@ -69,6 +69,14 @@ pub fn run(args: InfoArgs) -> Result<(), Failure> {
             bytes as f64 / triangles as f64
         );
     }
+    let (buffered, bytes) = scene.light_buffer_memory();
+    if buffered > 0 {
+        crate::outln!(
+            "light buffers: {buffered} of {} lights, {:.2} MB",
+            scene.lights.len(),
+            bytes as f64 / 1e6
+        );
+    }
     let threads = scene.build_threads();
     crate::outln!(
         "bvh: {} nodes, built on {threads} thread{}",

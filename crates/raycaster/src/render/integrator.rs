@@ -301,7 +301,7 @@ fn shade(scene: &Scene, ray: &Ray, hit: &Hit, path: PathState, ctx: &mut TraceCo
                 ctx.counts.shadow += 1;
                 let depth = (path.depth as usize - 1).min(CACHED_DEPTHS - 1);
                 let cache = &mut ctx.shadow_cache[li * CACHED_DEPTHS + depth];
-                light_visibility(scene, hit, l, dist, cache)
+                light_visibility(scene, li, hit, l, dist, cache)
             } else {
                 1.0
             };
@@ -393,16 +393,17 @@ fn shade(scene: &Scene, ray: &Ray, hit: &Hit, path: PathState, ctx: &mut TraceCo
 /// store-to-load forwarding), a stall per shadow ray that took 2–3 % of
 /// the quadrics scene's time.
 #[inline(always)]
-fn light_visibility(scene: &Scene, hit: &Hit, l: Vec3, dist: f64, last_blocker: &mut Blocker) -> f64 {
+fn light_visibility(scene: &Scene, light: usize, hit: &Hit, l: Vec3, dist: f64, last_blocker: &mut Blocker) -> f64 {
     let origin = hit.spawn_origin(l);
     // Shorten the segment by the offset so it never reaches past the light,
     // by the offset's L1 length: at least its Euclidean length, with no
     // square root on the way to the walk.
-    let t_max = dist - (origin - hit.point).abs().element_sum();
+    let offset = (origin - hit.point).abs().element_sum();
+    let t_max = dist - offset;
     let ray = Ray::segment(origin, l, t_max);
     if scene.has_transmissive() {
         scene.transmittance(&ray, last_blocker)
-    } else if scene.occluded_cached(&ray, last_blocker) {
+    } else if scene.occluded_towards(light, &ray, dist + offset, last_blocker) {
         0.0
     } else {
         1.0

@@ -7,7 +7,9 @@ use super::description::{
 };
 use super::mesh_build::mesh_surface;
 use super::{Group, Instance, RenderSettings, Scene, SurfaceTag};
+use crate::accel::light_buffer::LightBuffer;
 use crate::camera::Camera;
+use crate::geometry::Aabb;
 use crate::math::{Transform, Vec2, Vec3};
 use crate::shading::{Light, Material, Texture};
 use crate::shapes::polygon::PolygonAttributes;
@@ -17,6 +19,7 @@ use crate::shapes::{
     Superquadric, Surface, Torus, Triangle, VertexAttributes,
 };
 use glam::DMat4;
+use rayon::prelude::*;
 use std::borrow::Cow;
 use std::collections::HashMap;
 use std::sync::Arc;
@@ -148,6 +151,7 @@ impl Scene {
         let materials = builder.materials;
         let geometry = Group::new(bounded, unbounded);
         let has_transmissive = materials.iter().any(|m| m.transmit > 0.0);
+        let (light_buffers, listed_bounds) = light_buffers(&geometry, &lights);
         Ok(Scene {
             camera,
             settings: RenderSettings {
@@ -162,10 +166,49 @@ impl Scene {
             materials,
             lights,
             geometry,
+            light_buffers,
+            listed_bounds,
             has_transmissive,
             object_types,
         })
     }
+}
+
+/// Surfaces below which a scene's lights get no light buffer (the walk of
+/// a small BVH costs little).
+const LIGHT_BUFFER_MIN_SURFACES: usize = 16;
+
+/// Cells along each edge of a light buffer's faces, finest first: the
+/// coarser ones serve a light whose buffer would not fit its budget. At
+/// 128 a cell spans under 0.7°; 256 gained little more (the tori scene
+/// −5 % against −12 % at 128, its buffers 4 times larger and out of the
+/// caches), 64 lost on small objects (the superquadrics −4 % against −7 %).
+const LIGHT_BUFFER_RESOLUTIONS: [usize; 3] = [128, 64, 32];
+
+/// A light buffer for each point light (see `accel::light_buffer`), where
+/// the group has enough bounded surfaces, at the finest resolution whose
+/// entries fit 16 a surface plus a million, and at most 8 M (64 MB); past
+/// that the BVH walk serves the light. Built in parallel, one light per
+/// task (each build also spreads its surfaces over the pool).
+fn light_buffers(geometry: &Group, lights: &[Light]) -> (Vec<Option<LightBuffer>>, Vec<Aabb>) {
+    let bounds = geometry.surface_bounds();
+    if bounds.len() < LIGHT_BUFFER_MIN_SURFACES {
+        return (vec![None; lights.len()], Vec::new());
+    }
+    let budget = (16 * bounds.len() + (1 << 20)).min(1 << 23);
+    let buffers: Vec<Option<LightBuffer>> = lights
+        .par_iter()
+        .map(|l| match *l {
+            Light::Point { position, .. } => LIGHT_BUFFER_RESOLUTIONS
+                .iter()
+                .find_map(|&res| LightBuffer::build(position, &bounds, res, budget)),
+            Light::Directional { .. } => None,
+        })
+        .collect();
+    if buffers.iter().all(Option::is_none) {
+        return (buffers, Vec::new());
+    }
+    (buffers, bounds)
 }
 
 /// Lists of surfaces to put in a [`Group`]: (bounded, unbounded).

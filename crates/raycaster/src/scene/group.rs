@@ -4,8 +4,10 @@
 
 use super::SurfaceTag;
 use crate::accel::bvh::LeafCost;
+use crate::accel::light_buffer::Listed;
 use crate::accel::Bvh;
 use crate::geometry::{Aabb, Hit, Ray};
+use crate::math::Vec3;
 use crate::shading::Material;
 use crate::shapes::{Candidate, QuadricSet, Shape, Surface};
 use std::collections::BTreeMap;
@@ -59,6 +61,70 @@ fn occluded_noting(s: &Surface, ray: &Ray, member: &mut u32) -> bool {
     match s {
         Surface::Quadrics(set) => set.occluded_hinted(ray, member),
         s => s.occluded(ray),
+    }
+}
+
+/// A segment prepared for many box tests (its reciprocal direction found
+/// once): the slab test of `shapes::box_clip`, with its slack.
+struct SegmentBoxTest {
+    origin: Vec3,
+    inv: Vec3,
+    t_min: f64,
+    t_max: f64,
+}
+
+impl SegmentBoxTest {
+    #[inline]
+    fn new(ray: &Ray) -> Self {
+        Self {
+            origin: ray.origin,
+            inv: ray.dir.recip(),
+            t_min: ray.t_min,
+            t_max: ray.t_max,
+        }
+    }
+
+    /// Whether the segment may meet box `b` (never false when it does).
+    #[inline]
+    fn meets(&self, b: &Aabb) -> bool {
+        let to_min = (b.min - self.origin) * self.inv;
+        let to_max = (b.max - self.origin) * self.inv;
+        // A NaN (a ray in a slab's plane) never wins the comparisons.
+        let near = to_min.min(to_max);
+        let far = to_min.max(to_max);
+        let mut enter = self.t_min;
+        let mut exit = self.t_max;
+        for a in 0..3 {
+            if near[a] > enter {
+                enter = near[a];
+            }
+            if far[a] < exit {
+                exit = far[a];
+            }
+        }
+        let slack = 4.0 * f64::EPSILON;
+        enter - slack * enter.abs() <= exit + slack * exit.abs()
+    }
+}
+
+/// Where a shadow search notes the surface that blocked it (see
+/// `Group::occluded_remembering`).
+struct BlockerNote<'a> {
+    surfaces: &'a [Surface],
+    last: &'a mut Blocker,
+}
+
+impl BlockerNote<'_> {
+    /// Passes `hit` (surface `i`'s answer) on, noting `i` when it blocked.
+    #[inline(always)]
+    fn hit(&mut self, i: usize, hit: bool) -> bool {
+        if hit && worth_caching(&self.surfaces[i]) {
+            *self.last = Blocker {
+                surface: i as u32,
+                member: u32::MAX,
+            };
+        }
+        hit
     }
 }
 
@@ -299,6 +365,43 @@ impl Group {
         self.bvh.traverse(&mut r, true, |i, r| surfaces[i].occluded(r))
     }
 
+    /// [`Group::occluded_cached`] with the bounded surfaces to test given
+    /// by a light buffer cell instead of the BVH (see `accel::light_buffer`):
+    /// `always`, then `listed` (nearest first) up to the first surface
+    /// farther than `limit` from the light (at least the distance from the
+    /// light to the ray's origin), each behind a test of its box (`bounds`,
+    /// one per surface) against the segment. The same answer as the walk.
+    #[inline]
+    pub fn occluded_listed(
+        &self,
+        ray: &Ray,
+        (always, listed): (&[u32], &[Listed]),
+        bounds: &[Aabb],
+        limit: f64,
+        last: &mut Blocker,
+    ) -> bool {
+        self.occluded_remembering(ray, last, |tried, note| {
+            let segment = SegmentBoxTest::new(ray);
+            let near_enough = listed.iter().take_while(|e| f64::from(e.near) <= limit);
+            always.iter().copied().chain(near_enough.map(|e| e.surface)).any(|i| {
+                let i = i as usize;
+                // SAFETY: the buffer lists only indices of these surfaces,
+                // and `bounds` holds one box for each.
+                let (s, b) = unsafe { (self.surfaces.get_unchecked(i), bounds.get_unchecked(i)) };
+                i != tried && segment.meets(b) && note.hit(i, s.occluded(ray))
+            })
+        })
+    }
+
+    /// The boxes of the bounded surfaces, in the order their indices name
+    /// them (what a light buffer is built over).
+    pub fn surface_bounds(&self) -> Vec<Aabb> {
+        if self.is_few() {
+            return Vec::new();
+        }
+        self.surfaces.iter().map(|s| s.bounds()).collect()
+    }
+
     /// Like [`Group::occluded`], trying first the surface that blocked the
     /// previous shadow ray towards the same light (`last`, updated here):
     /// neighbouring pixels are usually shadowed by the same object
@@ -312,9 +415,34 @@ impl Group {
     #[inline]
     pub fn occluded_cached(&self, ray: &Ray, last: &mut Blocker) -> bool {
         let surfaces = &self.surfaces;
-        // The cached surface, once it has missed, is not tested again in
-        // the walk: a miss costs no more than the walk would anyway (a
-        // dear surface, e.g. an implicit one, is not tested twice).
+        self.occluded_remembering(ray, last, |tried, note| {
+            let mut test = |i: usize, r: &mut Ray| i != tried && note.hit(i, surfaces[i].occluded(r));
+            // As in `occluded_by_many`: few surfaces are tested without a walk.
+            if self.is_few() {
+                (0..surfaces.len()).any(|i| test(i, &mut ray.clone()))
+            } else {
+                self.bvh.traverse(&mut ray.clone(), true, test)
+            }
+        })
+    }
+
+    /// The shadow cache around a search of the bounded surfaces: the
+    /// cached surface first, then the unbounded ones, then `search(tried,
+    /// note)`, which must skip surface `tried` (a miss costs no more than
+    /// the walk would anyway, and a dear surface, e.g. an implicit one, is
+    /// not tested twice) and pass each test's answer through `note(i,
+    /// hit)`, which remembers a blocker. A set's blocking member is noted
+    /// by the next ray's first test (`occluded_noting`), not here: the
+    /// search's tests stay the plain ones. A lit ray forgets the blocker,
+    /// unless it is a quadric set (see [`Group::occluded_cached`]).
+    #[inline(always)]
+    fn occluded_remembering(
+        &self,
+        ray: &Ray,
+        last: &mut Blocker,
+        search: impl FnOnce(usize, &mut BlockerNote) -> bool,
+    ) -> bool {
+        let surfaces = &self.surfaces;
         let tried = last.surface as usize;
         if let Some(s) = surfaces.get(tried) {
             if occluded_noting(s, ray, &mut last.member) {
@@ -324,28 +452,7 @@ impl Group {
         if self.unbounded.iter().any(|(s, _)| s.occluded(ray)) {
             return true;
         }
-        let mut test = |i: usize, r: &mut Ray| {
-            if i == tried {
-                return false;
-            }
-            let hit = surfaces[i].occluded(r);
-            if hit && worth_caching(&surfaces[i]) {
-                // A set's blocking member is noted by the next ray's
-                // first test (`occluded_noting`), not here: the walk's
-                // tests stay the plain ones.
-                *last = Blocker {
-                    surface: i as u32,
-                    member: u32::MAX,
-                };
-            }
-            hit
-        };
-        // As in `occluded_by_many`: few surfaces are tested without a walk.
-        let blocked = if self.is_few() {
-            (0..surfaces.len()).any(|i| test(i, &mut ray.clone()))
-        } else {
-            self.bvh.traverse(&mut ray.clone(), true, test)
-        };
+        let blocked = search(tried, &mut BlockerNote { surfaces, last });
         if !blocked && !matches!(surfaces.get(tried), Some(Surface::Quadrics(_))) {
             // (See the doc: only a quadric set outlives a lit ray.)
             *last = Blocker::NONE;
@@ -609,5 +716,72 @@ mod tests {
             }
         }
         assert!(hits > 1000 && floor > 100 && spheres > 100, "{hits} {floor} {spheres}");
+    }
+
+    /// Tori, boxes and cylinders on a floor under four lights (one among
+    /// the objects, one far above, one level with them, one directional):
+    /// shadow rays from the surfaces' hit points give the same answer through the light buffers as by the BVH walk, with the
+    /// cache kept from ray to ray as the renderer keeps it.
+    #[test]
+    fn light_buffers_answer_as_the_walk_does() {
+        let mut toml = String::from(
+            "[camera]\neye = [0, 6, 12]\nlook_at = [0, 0, 0]\nfov = 50\n\
+             [image]\nwidth = 8\nheight = 8\n\
+             [[lights]]\ntype = \"point\"\nposition = [0.3, 0.8, 0.2]\n\
+             [[lights]]\ntype = \"point\"\nposition = [5, 30, -4]\n\
+             [[lights]]\ntype = \"point\"\nposition = [9, 0.5, 9]\n\
+             [[lights]]\ntype = \"directional\"\ndirection = [-1, -2, -1]\n\
+             [[objects]]\ntype = \"plane\"\npoint = [0, -1, 0]\nnormal = [0, 1, 0]\n",
+        );
+        let mut rng = PixelRng::from_state(21);
+        let mut u = move |lo: f64, hi: f64| lo + (hi - lo) * rng.next_f64();
+        for i in 0..120 {
+            let (x, z, y) = (u(-6.0, 6.0), u(-6.0, 6.0), u(-0.8, 1.5));
+            toml += &match i % 3 {
+                0 => format!(
+                    "[[objects]]\ntype = \"torus\"\nmajor_radius = {:.3}\nminor_radius = {:.3}\n\
+                     transform = [{{ rotate = {{ axis = [1, 0.3, 0], degrees = {:.1} }} }}, {{ translate = [{x:.3}, {y:.3}, {z:.3}] }}]\n",
+                    u(0.2, 0.7),
+                    u(0.05, 0.3),
+                    u(0.0, 180.0)
+                ),
+                1 => format!(
+                    "[[objects]]\ntype = \"box\"\nmin = [{x:.3}, {y:.3}, {z:.3}]\nmax = [{:.3}, {:.3}, {:.3}]\n",
+                    x + u(0.05, 0.8),
+                    y + u(0.05, 0.8),
+                    z + u(0.05, 0.8)
+                ),
+                _ => format!(
+                    "[[objects]]\ntype = \"cylinder\"\nbase = [{x:.3}, {y:.3}, {z:.3}]\napex = [{:.3}, {:.3}, {:.3}]\nradius = {:.3}\n",
+                    x + u(-0.5, 0.5),
+                    y + u(0.2, 1.5),
+                    z + u(-0.5, 0.5),
+                    u(0.05, 0.3)
+                ),
+            };
+        }
+        let scene = formats::parse(toml, Path::new("lb.toml")).unwrap().build().unwrap();
+        assert_eq!(scene.light_buffer_memory().0, 3, "the point lights have buffers");
+        let mut caches = vec![super::Blocker::NONE; scene.lights.len()];
+        let (mut blocked, mut lit) = (0, 0);
+        for ray in rays(40_000) {
+            // From a point on a surface, spawned as a shadow ray is.
+            let Some(start) = scene.intersect(&ray) else { continue };
+            for (li, light) in scene.lights.iter().enumerate() {
+                let (l, dist) = light.direction_from(start.point);
+                let origin = start.spawn_origin(l);
+                let offset = (origin - start.point).abs().element_sum();
+                let shadow = Ray::segment(origin, l, dist - offset);
+                let walk = scene.geometry.occluded(&shadow);
+                let listed = scene.occluded_towards(li, &shadow, dist + offset, &mut caches[li]);
+                assert_eq!(listed, walk, "light {li}, {shadow:?}");
+                if walk {
+                    blocked += 1;
+                } else {
+                    lit += 1;
+                }
+            }
+        }
+        assert!(blocked > 5000 && lit > 5000, "{blocked} {lit}");
     }
 }

@@ -13,6 +13,7 @@ pub use description::SceneDescription;
 pub use group::{Blocker, Group};
 pub use instance::Instance;
 
+use crate::accel::light_buffer::LightBuffer;
 use crate::camera::Camera;
 use crate::geometry::{Aabb, Hit, Ray};
 use crate::math::Color;
@@ -80,6 +81,11 @@ pub struct Scene {
     pub lights: Vec<Light>,
     /// The surfaces and their BVH.
     geometry: Group,
+    /// Per light, its light buffer over the bounded surfaces (point lights
+    /// of scenes with enough surfaces; see [`Scene::occluded_towards`]).
+    light_buffers: Vec<Option<LightBuffer>>,
+    /// The boxes of the bounded surfaces, which the light buffers list.
+    listed_bounds: Vec<Aabb>,
     /// Whether any material transmits light (shadow rays must then look
     /// past the first blocker).
     has_transmissive: bool,
@@ -135,6 +141,23 @@ impl Scene {
         self.geometry.occluded_cached(ray, last)
     }
 
+    /// Like [`Scene::occluded_cached`] for a shadow ray towards light
+    /// `light`: `ray` aimed at it (a unit direction), from an origin at
+    /// most `limit` from it. Through the light's buffer when it has one
+    /// (which lists the surfaces to test for the ray's direction) and
+    /// serves the ray, else by the walk; the same answer either way.
+    #[inline]
+    pub fn occluded_towards(&self, light: usize, ray: &Ray, limit: f64, last: &mut Blocker) -> bool {
+        match self.light_buffers.get(light) {
+            Some(Some(buffer)) if buffer.serves(ray.origin, ray.dir) => {
+                let listed = (buffer.always(), buffer.cell(-ray.dir));
+                self.geometry
+                    .occluded_listed(ray, listed, &self.listed_bounds, limit, last)
+            }
+            _ => self.geometry.occluded_cached(ray, last),
+        }
+    }
+
     /// Fraction of light that passes along the segment `ray` (see
     /// [`Group::transmittance`]); `last` caches the previous opaque blocker.
     #[inline]
@@ -156,6 +179,12 @@ impl Scene {
     /// hold (see [`Group::mesh_memory`]).
     pub fn mesh_memory(&self) -> (usize, usize) {
         self.geometry.mesh_memory()
+    }
+
+    /// The point lights with a light buffer, and the bytes those hold.
+    pub fn light_buffer_memory(&self) -> (usize, usize) {
+        let buffers = self.light_buffers.iter().flatten();
+        (buffers.clone().count(), buffers.map(LightBuffer::memory_bytes).sum())
     }
 
     /// Number of BVH nodes.
