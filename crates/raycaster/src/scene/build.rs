@@ -178,6 +178,14 @@ impl Scene {
 /// a small BVH costs little).
 const LIGHT_BUFFER_MIN_SURFACES: usize = 16;
 
+/// The mean [`Surface::test_cost`] below which a scene's lights get no
+/// light buffer: against spheres, polygons and cylinders the walk with
+/// their cheap tests does as well, and the buffers' build (milliseconds
+/// per light for thousands of surfaces) made the SPD's tree, lattice and
+/// rings 4–10 % slower; tori (5.5), Bézier patch sets (3 and up),
+/// superquadrics and implicit surfaces gain.
+const LIGHT_BUFFER_MIN_COST: f64 = 2.5;
+
 /// Cells along each edge of a light buffer's faces, finest first: the
 /// coarser ones serve a light whose buffer would not fit its budget. At
 /// 128 a cell spans under 0.7°; 256 gained little more (the tori scene
@@ -186,13 +194,13 @@ const LIGHT_BUFFER_MIN_SURFACES: usize = 16;
 const LIGHT_BUFFER_RESOLUTIONS: [usize; 3] = [128, 64, 32];
 
 /// A light buffer for each point light (see `accel::light_buffer`), where
-/// the group has enough bounded surfaces, at the finest resolution whose
+/// the group has enough bounded surfaces and dear enough ones, at the finest resolution whose
 /// entries fit 16 a surface plus a million, and at most 8 M (64 MB); past
 /// that the BVH walk serves the light. Built in parallel, one light per
 /// task (each build also spreads its surfaces over the pool).
 fn light_buffers(geometry: &Group, lights: &[Light]) -> (Vec<Option<LightBuffer>>, Vec<Aabb>) {
-    let bounds = geometry.surface_bounds();
-    if bounds.len() < LIGHT_BUFFER_MIN_SURFACES {
+    let (bounds, cost) = geometry.surface_bounds();
+    if bounds.len() < LIGHT_BUFFER_MIN_SURFACES || cost < LIGHT_BUFFER_MIN_COST {
         return (vec![None; lights.len()], Vec::new());
     }
     let budget = (16 * bounds.len() + (1 << 20)).min(1 << 23);

@@ -394,12 +394,14 @@ impl Group {
     }
 
     /// The boxes of the bounded surfaces, in the order their indices name
-    /// them (what a light buffer is built over).
-    pub fn surface_bounds(&self) -> Vec<Aabb> {
+    /// them (what a light buffer is built over), and their mean
+    /// [`Surface::test_cost`]; nothing for a group of few surfaces.
+    pub fn surface_bounds(&self) -> (Vec<Aabb>, f64) {
         if self.is_few() {
-            return Vec::new();
+            return (Vec::new(), 0.0);
         }
-        self.surfaces.iter().map(|s| s.bounds()).collect()
+        let cost = self.surfaces.iter().map(Surface::test_cost).sum::<f64>() / self.surfaces.len() as f64;
+        (self.surfaces.iter().map(|s| s.bounds()).collect(), cost)
     }
 
     /// Like [`Group::occluded`], trying first the surface that blocked the

@@ -144,16 +144,20 @@ impl Scene {
     /// Like [`Scene::occluded_cached`] for a shadow ray towards light
     /// `light`: `ray` aimed at it (a unit direction), from an origin at
     /// most `limit` from it. Through the light's buffer when it has one
-    /// (which lists the surfaces to test for the ray's direction) and
-    /// serves the ray, else by the walk; the same answer either way.
+    /// (which lists the surfaces to test for the ray's direction), serves
+    /// the ray and its cell is not crowded, else by the walk; the same
+    /// answer either way.
     #[inline]
     pub fn occluded_towards(&self, light: usize, ray: &Ray, limit: f64, last: &mut Blocker) -> bool {
         match self.light_buffers.get(light) {
-            Some(Some(buffer)) if buffer.serves(ray.origin, ray.dir) => {
-                let listed = (buffer.always(), buffer.cell(-ray.dir));
-                self.geometry
-                    .occluded_listed(ray, listed, &self.listed_bounds, limit, last)
-            }
+            Some(Some(buffer)) if buffer.serves(ray.origin, ray.dir) => match buffer.cell(-ray.dir) {
+                Some(cell) => {
+                    let listed = (buffer.always(), cell);
+                    self.geometry
+                        .occluded_listed(ray, listed, &self.listed_bounds, limit, last)
+                }
+                None => self.geometry.occluded_cached(ray, last),
+            },
             _ => self.geometry.occluded_cached(ray, last),
         }
     }
