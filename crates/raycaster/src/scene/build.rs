@@ -182,9 +182,11 @@ const LIGHT_BUFFER_MIN_SURFACES: usize = 16;
 /// light buffer: against spheres, polygons and cylinders the walk with
 /// their cheap tests does as well, and the buffers' build (milliseconds
 /// per light for thousands of surfaces) made the SPD's tree, lattice and
-/// rings 4–10 % slower; tori (5.5), Bézier patch sets (3 and up),
-/// superquadrics and implicit surfaces gain.
-const LIGHT_BUFFER_MIN_COST: f64 = 2.5;
+/// rings 4–10 % slower; 10 000 instances (3.0 each, a walk of their own)
+/// of balls.nff rendered 23 % slower. Tori (5.5 under a transform),
+/// placed Bézier patch sets (3.5), superquadrics and implicit surfaces
+/// gain.
+const LIGHT_BUFFER_MIN_COST: f64 = 3.5;
 
 /// Cells along each edge of a light buffer's faces, finest first: the
 /// coarser ones serve a light whose buffer would not fit its budget. At

@@ -720,7 +720,8 @@ mod tests {
         assert!(hits > 1000 && floor > 100 && spheres > 100, "{hits} {floor} {spheres}");
     }
 
-    /// Tori, boxes and cylinders on a floor under four lights (one among
+    /// Tori (three objects in five, so that the lights get buffers), boxes
+    /// and cylinders on a floor under four lights (one among
     /// the objects, one far above, one level with them, one directional):
     /// shadow rays from the surfaces' hit points give the same answer through the light buffers as by the BVH walk, with the
     /// cache kept from ray to ray as the renderer keeps it.
@@ -739,15 +740,15 @@ mod tests {
         let mut u = move |lo: f64, hi: f64| lo + (hi - lo) * rng.next_f64();
         for i in 0..120 {
             let (x, z, y) = (u(-6.0, 6.0), u(-6.0, 6.0), u(-0.8, 1.5));
-            toml += &match i % 3 {
-                0 => format!(
+            toml += &match i % 5 {
+                0..=2 => format!(
                     "[[objects]]\ntype = \"torus\"\nmajor_radius = {:.3}\nminor_radius = {:.3}\n\
                      transform = [{{ rotate = {{ axis = [1, 0.3, 0], degrees = {:.1} }} }}, {{ translate = [{x:.3}, {y:.3}, {z:.3}] }}]\n",
                     u(0.2, 0.7),
                     u(0.05, 0.3),
                     u(0.0, 180.0)
                 ),
-                1 => format!(
+                3 => format!(
                     "[[objects]]\ntype = \"box\"\nmin = [{x:.3}, {y:.3}, {z:.3}]\nmax = [{:.3}, {:.3}, {:.3}]\n",
                     x + u(0.05, 0.8),
                     y + u(0.05, 0.8),
