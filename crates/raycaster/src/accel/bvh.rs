@@ -1074,7 +1074,7 @@ impl RayLanes8 {
 /// plane; every comparison below is written so that a NaN loses, which
 /// leaves the ray's interval unchanged on that axis — the box counts as hit,
 /// which is conservative.
-struct RayBoxTest {
+pub(crate) struct RayBoxTest {
     origin: Vec3,
     inv_dir: Vec3,
     neg: [bool; 3],
@@ -1103,7 +1103,7 @@ fn lower(acc: f64, t: f64) -> f64 {
 
 impl RayBoxTest {
     #[inline]
-    fn new(ray: &Ray) -> Self {
+    pub(crate) fn new(ray: &Ray) -> Self {
         let inv_dir = ray.dir.recip();
         Self {
             origin: ray.origin,
@@ -1117,7 +1117,7 @@ impl RayBoxTest {
     /// distances are widened by 2γ₃ (pbrt) so that rounding never culls a
     /// box the ray grazes.
     #[inline(always)]
-    fn entry(&self, b: &Aabb, t_max: f64) -> Option<f64> {
+    pub(crate) fn entry(&self, b: &Aabb, t_max: f64) -> Option<f64> {
         const WIDEN: f64 = 1.0 + 4.0 * f64::EPSILON;
         let (o, inv, neg) = (self.origin, self.inv_dir, self.neg);
         let (x0, x1) = ((b.min.x - o.x) * inv.x, (b.max.x - o.x) * inv.x);

@@ -196,9 +196,9 @@ const LIGHT_BUFFER_MIN_COST: f64 = 3.5;
 const LIGHT_BUFFER_RESOLUTIONS: [usize; 3] = [128, 64, 32];
 
 /// A light buffer for each point light (see `accel::light_buffer`), where
-/// the group has enough bounded surfaces and dear enough ones, at the finest resolution whose
-/// entries fit 16 a surface plus a million, and at most 8 M (64 MB); past
-/// that the BVH walk serves the light. Built in parallel, one light per
+/// the group has enough bounded surfaces and dear enough ones, at the
+/// finest resolution whose entries fit 16 a surface plus a million, and at
+/// most 8 M (64 MB); past that the BVH walk serves the light. Built in parallel, one light per
 /// task (each build also spreads its surfaces over the pool).
 fn light_buffers(geometry: &Group, lights: &[Light]) -> (Vec<Option<LightBuffer>>, Vec<Aabb>) {
     let (bounds, cost) = geometry.surface_bounds();

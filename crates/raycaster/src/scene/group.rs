@@ -3,11 +3,10 @@
 //! instances (the lower level of a two-level BVH).
 
 use super::SurfaceTag;
-use crate::accel::bvh::LeafCost;
+use crate::accel::bvh::{LeafCost, RayBoxTest};
 use crate::accel::light_buffer::Listed;
 use crate::accel::Bvh;
 use crate::geometry::{Aabb, Hit, Ray};
-use crate::math::Vec3;
 use crate::shading::Material;
 use crate::shapes::{Candidate, QuadricSet, Shape, Surface};
 use std::collections::BTreeMap;
@@ -61,49 +60,6 @@ fn occluded_noting(s: &Surface, ray: &Ray, member: &mut u32) -> bool {
     match s {
         Surface::Quadrics(set) => set.occluded_hinted(ray, member),
         s => s.occluded(ray),
-    }
-}
-
-/// A segment prepared for many box tests (its reciprocal direction found
-/// once): the slab test of `shapes::box_clip`, with its slack.
-struct SegmentBoxTest {
-    origin: Vec3,
-    inv: Vec3,
-    t_min: f64,
-    t_max: f64,
-}
-
-impl SegmentBoxTest {
-    #[inline]
-    fn new(ray: &Ray) -> Self {
-        Self {
-            origin: ray.origin,
-            inv: ray.dir.recip(),
-            t_min: ray.t_min,
-            t_max: ray.t_max,
-        }
-    }
-
-    /// Whether the segment may meet box `b` (never false when it does).
-    #[inline]
-    fn meets(&self, b: &Aabb) -> bool {
-        let to_min = (b.min - self.origin) * self.inv;
-        let to_max = (b.max - self.origin) * self.inv;
-        // A NaN (a ray in a slab's plane) never wins the comparisons.
-        let near = to_min.min(to_max);
-        let far = to_min.max(to_max);
-        let mut enter = self.t_min;
-        let mut exit = self.t_max;
-        for a in 0..3 {
-            if near[a] > enter {
-                enter = near[a];
-            }
-            if far[a] < exit {
-                exit = far[a];
-            }
-        }
-        let slack = 4.0 * f64::EPSILON;
-        enter - slack * enter.abs() <= exit + slack * exit.abs()
     }
 }
 
@@ -381,14 +337,14 @@ impl Group {
         last: &mut Blocker,
     ) -> bool {
         self.occluded_remembering(ray, last, |tried, note| {
-            let segment = SegmentBoxTest::new(ray);
+            let segment = RayBoxTest::new(ray);
             let near_enough = listed.iter().take_while(|e| f64::from(e.near) <= limit);
             always.iter().copied().chain(near_enough.map(|e| e.surface)).any(|i| {
                 let i = i as usize;
                 // SAFETY: the buffer lists only indices of these surfaces,
                 // and `bounds` holds one box for each.
                 let (s, b) = unsafe { (self.surfaces.get_unchecked(i), bounds.get_unchecked(i)) };
-                i != tried && segment.meets(b) && note.hit(i, s.occluded(ray))
+                i != tried && segment.entry(b, ray.t_max).is_some() && note.hit(i, s.occluded(ray))
             })
         })
     }
@@ -721,10 +677,11 @@ mod tests {
     }
 
     /// Tori (three objects in five, so that the lights get buffers), boxes
-    /// and cylinders on a floor under four lights (one among
-    /// the objects, one far above, one level with them, one directional):
-    /// shadow rays from the surfaces' hit points give the same answer through the light buffers as by the BVH walk, with the
-    /// cache kept from ray to ray as the renderer keeps it.
+    /// and cylinders on a floor under four lights (one among the objects,
+    /// one far above, one level with them, one directional): shadow rays
+    /// from the surfaces' hit points give the same answer through the
+    /// light buffers as by the BVH walk, with the cache kept from ray to
+    /// ray as the renderer keeps it.
     #[test]
     fn light_buffers_answer_as_the_walk_does() {
         let mut toml = String::from(

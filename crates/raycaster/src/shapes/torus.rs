@@ -268,6 +268,11 @@ struct LocalRay {
     dir: Vec3,
     /// `u` at the end of the clipped interval.
     u_end: f64,
+    /// The local origin's distance from the axis, and from the nearest
+    /// point of the core circle (what both the chord cull and the
+    /// quartic's factored constant need, found once).
+    rho: f64,
+    core: f64,
 }
 
 /// The ray clipped to the torus's box, in the torus's own units: what the
@@ -332,12 +337,19 @@ impl Clipped {
             return None;
         }
         let (size, inv_size, inv_len) = (torus.size(), torus.inv_size, 1.0 / len);
+        let o = self.start * inv_size;
+        // Plain square roots, not `hypot`: these coordinates are of order
+        // 1 here (no overflow or underflow), and `hypot` is a libm call.
+        let rho = (o.x * o.x + o.z * o.z).sqrt();
+        let radial = rho - torus.unit_major;
         Some(LocalRay {
             t_start: self.t_start,
             t_per_u: size * inv_len,
-            origin: self.start * inv_size,
+            origin: o,
             dir: self.dir * inv_len,
             u_end: self.t_len * len * inv_size,
+            rho,
+            core: (radial * radial + o.y * o.y).sqrt(),
         })
     }
 }
@@ -383,8 +395,7 @@ impl LocalRay {
         const MARGIN: f64 = 1e-12;
         let (big, small) = (torus.unit_major, torus.unit_minor);
         let (o, d, w) = (self.origin, self.dir, self.u_end);
-        let rho0 = (o.x * o.x + o.z * o.z).sqrt();
-        let core = ((rho0 - big) * (rho0 - big) + o.y * o.y).sqrt();
+        let (rho0, core) = (self.rho, self.core);
         // C = F(0) must be positive: the origin outside the solid.
         let outside = core - small > 16.0 * f64::EPSILON * (1.0 + max_abs(o));
         if !outside {
@@ -441,20 +452,15 @@ impl LocalRay {
         let four_big2 = 4.0 * big * big;
         let d_xz = d.x * d.x + d.z * d.z;
         let od_xz = o.x * d.x + o.z * d.z;
-        // f(o) factored: (d₁ − r)(d₁ + r)(d₂ − r)(d₂ + r).
-        // Plain square roots, not `hypot`: these coordinates are of order
-        // 1 here (no overflow or underflow), and `hypot` is a libm call.
-        let rho = (o.x * o.x + o.z * o.z).sqrt();
-        let tube = |radial: f64| {
-            let dist = (radial * radial + o.y * o.y).sqrt();
-            (dist - small) * (dist + small)
-        };
+        // f(o) factored: (d₁ − r)(d₁ + r)(d₂ − r)(d₂ + r), d₁ = `core`.
+        let (rho, near) = (self.rho, self.core);
+        let far = ((rho + big) * (rho + big) + o.y * o.y).sqrt();
         [
             dd * dd,
             4.0 * k * dd,
             4.0 * k * k + 2.0 * e * dd - four_big2 * d_xz,
             4.0 * k * e - 2.0 * four_big2 * od_xz,
-            tube(rho - big) * tube(rho + big),
+            ((near - small) * (near + small)) * ((far - small) * (far + small)),
         ]
     }
 }
