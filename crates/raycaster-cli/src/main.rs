@@ -100,5 +100,5 @@ pub fn load_scene(
         None => raycaster::formats::showcase(),
     };
     edit(&mut loaded.description);
-    loaded.build().map_err(|e| Failure::Usage(e.to_string()))
+    loaded.into_scene().map_err(|e| Failure::Usage(e.to_string()))
 }

@@ -176,14 +176,21 @@ material = "blue"
     let scene = format!(
         "{HEADER}\n[define.inc]\nobjects = [{{ type = \"scene\", file = \"inner.toml\" }}]\n\
          [[objects]]\ntype = \"instance\"\nof = \"inc\"\n\
-         [[objects]]\ntype = \"instance\"\nof = \"inc\"\ntransform = [{{ translate = [1.5, 0.0, 0.0] }}]\n"
+         [[objects]]\ntype = \"instance\"\nof = \"inc\"\ntransform = [{{ translate = [1.5, 0.0, 0.0] }}]\n\
+         [[objects]]\ntype = \"scene\"\nfile = \"inner.toml\"\ntransform = [{{ translate = [-1.5, 0.0, 0.0] }}]\n"
     );
     let path = dir.join("outer.toml");
     std::fs::write(&path, &scene).unwrap();
     let s = raycaster::formats::read(&path).unwrap().build().unwrap();
     let out = render(&s, RenderOptions { threads: 1, aov: true }, &|_, _| {}).unwrap();
+    // Built by handing the description over, the scene is the same.
+    let owned = raycaster::formats::read(&path).unwrap().into_scene().unwrap();
+    let again = render(&owned, RenderOptions { threads: 1, aov: true }, &|_, _| {}).unwrap();
+    assert_eq!(out.film.pixels, again.film.pixels);
     let aov = out.aov.unwrap();
-    for object in [1, 2] {
+    let ids = |a: &raycaster::render::AovBuffer| a.samples.iter().map(|s| (s.object, s.primitive)).collect::<Vec<_>>();
+    assert_eq!(ids(&aov), ids(again.aov.as_ref().unwrap()));
+    for object in [1, 2, 3] {
         assert!(
             aov.samples.iter().any(|a| a.object == object),
             "instance {object} is seen"

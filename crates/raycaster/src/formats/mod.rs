@@ -47,35 +47,60 @@ impl LoadedScene {
     /// Builds the scene; an error points at the offending place in the file
     /// when the format allows.
     pub fn build(&self) -> Result<Scene, SceneError> {
-        let refitted;
-        let description = match self.fit_camera_to {
-            Some((lo, hi)) => {
+        let result = match self.fit_camera_to {
+            Some(fit) => {
                 let mut d = self.description.clone();
-                d.camera = bare_mesh::fitted_camera(lo, hi, d.image.width.max(1), d.image.height.max(1));
-                if let Some(crate::scene::description::LightDesc::Point { position, .. }) = d.lights.first_mut() {
-                    *position = d.camera.eye;
-                }
-                refitted = d;
-                &refitted
+                refit(&mut d, fit);
+                Scene::build(&d)
             }
-            None => &self.description,
+            None => Scene::build(&self.description),
         };
-        Scene::build(description).map_err(|e| {
-            match self.syntax {
-                Some(s) => {
-                    let message = format!("{}: {}", e.path, e.message);
-                    match locate::locate(&self.source, s, &e.path) {
-                        Some((line, col)) => SceneError::at(&self.file, line, Some(col), message),
-                        None => SceneError::new(&self.file, message),
-                    }
-                }
-                // NFF: the primitive's line, in NFF's own terms.
-                None => match object_index(&e.path).and_then(|i| self.object_lines.get(i)) {
-                    Some(&line) => SceneError::at(&self.file, line, None, e.message),
-                    None => SceneError::new(&self.file, e.message),
-                },
+        result.map_err(|e| located(e, &self.source, self.syntax, &self.object_lines, &self.file))
+    }
+
+    /// [`LoadedScene::build`], handing the description over to the build
+    /// (see [`Scene::build_owned`]): what a renderer that is done with the
+    /// description calls.
+    pub fn into_scene(self) -> Result<Scene, SceneError> {
+        let mut description = self.description;
+        if let Some(fit) = self.fit_camera_to {
+            refit(&mut description, fit);
+        }
+        Scene::build_owned(description)
+            .map_err(|e| located(e, &self.source, self.syntax, &self.object_lines, &self.file))
+    }
+}
+
+/// Fits a bare mesh's camera, and its first light at the eye, to the box
+/// `(lo, hi)` for the description's image size.
+fn refit(d: &mut SceneDescription, (lo, hi): ([f32; 3], [f32; 3])) {
+    d.camera = bare_mesh::fitted_camera(lo, hi, d.image.width.max(1), d.image.height.max(1));
+    if let Some(crate::scene::description::LightDesc::Point { position, .. }) = d.lights.first_mut() {
+        *position = d.camera.eye;
+    }
+}
+
+/// A build error with its place in the file, where the format allows.
+fn located(
+    e: crate::scene::BuildError,
+    source: &str,
+    syntax: Option<Syntax>,
+    object_lines: &[usize],
+    file: &Path,
+) -> SceneError {
+    match syntax {
+        Some(s) => {
+            let message = format!("{}: {}", e.path, e.message);
+            match locate::locate(source, s, &e.path) {
+                Some((line, col)) => SceneError::at(file, line, Some(col), message),
+                None => SceneError::new(file, message),
             }
-        })
+        }
+        // NFF: the primitive's line, in NFF's own terms.
+        None => match object_index(&e.path).and_then(|i| object_lines.get(i)) {
+            Some(&line) => SceneError::at(file, line, None, e.message),
+            None => SceneError::new(file, e.message),
+        },
     }
 }
 

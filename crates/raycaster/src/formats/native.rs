@@ -34,6 +34,9 @@ fn parse_toml_split(source: &str) -> Option<SceneDescription> {
     if !description.objects.is_empty() {
         return None;
     }
+    // Exactly as many slots as tables: ten thousand instances' descriptions
+    // stay alive through the build, and doubling leaves up to half unused.
+    description.objects.reserve_exact(split.tables);
     for run in split.objects {
         let batch: Objects = toml::from_str(&source[run]).ok()?;
         description.objects.extend(batch.objects);

@@ -28,11 +28,16 @@ pub struct Split {
     /// Byte ranges of the source, each a run of whole consecutive
     /// `[[objects]]` tables, in file order.
     pub objects: Vec<Range<usize>>,
+    /// How many `[[objects]]` tables the runs hold.
+    pub tables: usize,
 }
 
 /// Largest run of object tables parsed together: big enough that the
-/// per-parse cost vanishes, small enough that its tree is a few MB.
-const BATCH_BYTES: usize = 256 << 10;
+/// per-parse cost vanishes, small enough that its tree (some 50 bytes per
+/// byte of text) stays under a megabyte. At 256 KB the tree of one batch
+/// was most of the peak memory of 10 000 instances; 100 000 spheres read
+/// no slower at 16 KB.
+const BATCH_BYTES: usize = 16 << 10;
 
 /// What a header line names.
 #[derive(Clone, Copy, PartialEq)]
@@ -153,6 +158,7 @@ pub fn split(source: &str) -> Option<Split> {
     let (mut depth, mut open) = (0i64, Open::None);
     // Whether the lines now being read belong to an object table.
     let mut in_object = false;
+    let mut tables = 0;
     let mut start = 0;
     for line in source.split_inclusive('\n') {
         let end = start + line.len();
@@ -161,6 +167,7 @@ pub fn split(source: &str) -> Option<Split> {
             match header(trimmed) {
                 Header::Object => {
                     in_object = true;
+                    tables += 1;
                     match objects.last_mut() {
                         Some(run) if run.end == start && run.len() < BATCH_BYTES => {}
                         _ => objects.push(start..start),
@@ -182,7 +189,7 @@ pub fn split(source: &str) -> Option<Split> {
         }
         start = end;
     }
-    (!objects.is_empty()).then_some(Split { rest, objects })
+    (!objects.is_empty()).then_some(Split { rest, objects, tables })
 }
 
 #[cfg(test)]
@@ -217,6 +224,7 @@ mod tests {
         let (rest, objects) = pieces(src);
         assert_eq!(rest, "");
         assert_eq!(objects, [src]);
+        assert_eq!(split(src).unwrap().tables, 2);
     }
 
     #[test]
@@ -241,6 +249,7 @@ mod tests {
         let (rest, objects) = pieces(src);
         assert_eq!(rest, "[camera]\n");
         assert_eq!(objects, [&src[..src.len() - "[camera]\n".len()]]);
+        assert_eq!(split(src).unwrap().tables, 1);
     }
 
     #[test]

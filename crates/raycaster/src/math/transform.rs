@@ -1,17 +1,20 @@
 //! Affine transforms with their inverse and the normal matrix kept together.
 
 use super::Vec3;
-use glam::{DMat3, DMat4};
+use glam::{DAffine3, DMat4};
 
 /// An affine transform with its inverse, so that rays can go into object
 /// space and normals come back through the inverse transpose without
 /// inverting per ray.
 #[derive(Clone, Copy, Debug, PartialEq)]
+///
+/// Each map is kept as 3×4 (a linear part and a translation): the last row
+/// of an affine 4×4 is always 0 0 0 1, and an instance carries two maps.
 pub struct Transform {
     /// Object space to world space.
-    pub world_from_object: DMat4,
+    pub world_from_object: DAffine3,
     /// World space to object space (the inverse of `world_from_object`).
-    pub object_from_world: DMat4,
+    pub object_from_world: DAffine3,
 }
 
 impl Default for Transform {
@@ -23,11 +26,12 @@ impl Default for Transform {
 impl Transform {
     /// The identity.
     pub const IDENTITY: Self = Self {
-        world_from_object: DMat4::IDENTITY,
-        object_from_world: DMat4::IDENTITY,
+        world_from_object: DAffine3::IDENTITY,
+        object_from_world: DAffine3::IDENTITY,
     };
 
-    /// Wraps an affine matrix; `None` when it is singular or not finite.
+    /// Wraps an affine matrix (its last row is taken as 0 0 0 1); `None`
+    /// when it is singular or not finite.
     pub fn from_matrix(m: DMat4) -> Option<Self> {
         let det = m.determinant();
         if !det.is_finite() || det.abs() < 1e-300 {
@@ -38,8 +42,8 @@ impl Transform {
             return None;
         }
         Some(Self {
-            world_from_object: m,
-            object_from_world: inv,
+            world_from_object: DAffine3::from_mat4(m),
+            object_from_world: DAffine3::from_mat4(inv),
         })
     }
 
@@ -47,12 +51,12 @@ impl Transform {
     /// per-axis scale followed by a translation (no rotation, shear or
     /// mirror): what a shape can absorb into its own parameters.
     pub fn as_scale_and_translation(&self) -> Option<(Vec3, Vec3)> {
-        let m = &self.world_from_object;
-        let (x, y, z, w) = (m.x_axis, m.y_axis, m.z_axis, m.w_axis);
+        let m = &self.world_from_object.matrix3;
+        let (x, y, z) = (m.x_axis, m.y_axis, m.z_axis);
         let diagonal = x.y == 0.0 && x.z == 0.0 && y.x == 0.0 && y.z == 0.0 && z.x == 0.0 && z.y == 0.0;
-        let affine = x.w == 0.0 && y.w == 0.0 && z.w == 0.0 && w.w == 1.0;
         let scale = Vec3::new(x.x, y.y, z.z);
-        (diagonal && affine && scale.min_element() > 0.0 && scale.is_finite()).then_some((scale, w.truncate()))
+        (diagonal && scale.min_element() > 0.0 && scale.is_finite())
+            .then_some((scale, self.world_from_object.translation))
     }
 
     /// Maps a point from object to world space.
@@ -83,13 +87,13 @@ impl Transform {
     /// transpose; the result is not normalized.
     #[inline]
     pub fn normal_to_world(&self, n: Vec3) -> Vec3 {
-        DMat3::from_mat4(self.object_from_world).transpose() * n
+        self.object_from_world.matrix3.transpose() * n
     }
 
     /// Largest absolute row sum of the linear part of `world_from_object`:
     /// the factor by which it can grow a component-wise error bound.
     pub fn error_gain(&self) -> f64 {
-        let m = DMat3::from_mat4(self.world_from_object).transpose();
+        let m = self.world_from_object.matrix3.transpose();
         (0..3).map(|r| m.col(r).abs().element_sum()).fold(0.0, f64::max)
     }
 }

@@ -60,6 +60,26 @@ impl Scene {
     /// call this inside `ThreadPool::install` (as the command line does for
     /// `--threads`); [`Scene::build_threads`] says how many it had.
     pub fn build(desc: &SceneDescription) -> Result<Scene, BuildError> {
+        let types = object_types(&desc.objects);
+        Self::build_objects(desc, desc.objects.iter().map(Cow::Borrowed), types)
+    }
+
+    /// [`Scene::build`], consuming the description: each object's
+    /// description is dropped once its surface is made, and the list before
+    /// the BVH is built, so that ten thousand instances do not hold their
+    /// descriptions and their surfaces at once.
+    pub fn build_owned(mut desc: SceneDescription) -> Result<Scene, BuildError> {
+        let objects = std::mem::take(&mut desc.objects);
+        let types = object_types(&objects);
+        Self::build_objects(&desc, objects.into_iter().map(Cow::Owned), types)
+    }
+
+    /// Builds `desc` with `objects` (of `object_types`) in place of its own.
+    fn build_objects<'o>(
+        desc: &SceneDescription,
+        objects: impl ExactSizeIterator<Item = Cow<'o, ObjectDesc>>,
+        object_types: Vec<(&'static str, usize)>,
+    ) -> Result<Scene, BuildError> {
         if desc.version != 1 {
             return Err(err(
                 "version",
@@ -129,14 +149,6 @@ impl Scene {
             .map(|(i, l)| light(l).map_err(|m| err(format!("lights[{i}]"), m)))
             .collect::<Result<Vec<_>, _>>()?;
 
-        let mut object_types: Vec<(&'static str, usize)> = Vec::new();
-        for o in &desc.objects {
-            let (name, n) = (o.shape.type_name(), o.shape.object_count());
-            match object_types.last_mut() {
-                Some((last, count)) if *last == name => *count += n,
-                _ => object_types.push((name, n)),
-            }
-        }
         let mut builder = Builder {
             desc,
             materials,
@@ -147,7 +159,7 @@ impl Scene {
             building: Vec::new(),
         };
         let mut lights = lights;
-        let ((bounded, unbounded), _) = builder.objects(&desc.objects, "objects", Some(&mut lights))?;
+        let ((bounded, unbounded), _) = builder.objects(objects, "objects", Some(&mut lights))?;
         let materials = builder.materials;
         let geometry = Group::new(bounded, unbounded);
         let has_transmissive = materials.iter().any(|m| m.transmit > 0.0);
@@ -172,6 +184,20 @@ impl Scene {
             object_types,
         })
     }
+}
+
+/// The type names of `objects` with their counts, runs of one type merged
+/// (for `raycaster info`).
+fn object_types(objects: &[ObjectDesc]) -> Vec<(&'static str, usize)> {
+    let mut types: Vec<(&'static str, usize)> = Vec::new();
+    for o in objects {
+        let (name, n) = (o.shape.type_name(), o.shape.object_count());
+        match types.last_mut() {
+            Some((last, count)) if *last == name => *count += n,
+            _ => types.push((name, n)),
+        }
+    }
+    types
 }
 
 /// Surfaces below which a scene's lights get no light buffer (the walk of
@@ -252,9 +278,9 @@ impl<'a> Builder<'a> {
     /// that an instance's `prim` names one primitive of its definition. An
     /// object's number is its index, except that a sphere list counts as
     /// one object (or member) per sphere.
-    fn objects(
+    fn objects<'o>(
         &mut self,
-        objects: &'a [ObjectDesc],
+        objects: impl ExactSizeIterator<Item = Cow<'o, ObjectDesc>>,
         prefix: &str,
         mut lights: Option<&mut Vec<Light>>,
     ) -> Result<(Surfaces, u32), BuildError> {
@@ -263,10 +289,9 @@ impl<'a> Builder<'a> {
         let mut next_object = 0u32;
         let mut bounded: Vec<(Surface, SurfaceTag)> = Vec::with_capacity(objects.len());
         let mut unbounded = Vec::new();
-        for (i, obj) in objects.iter().enumerate() {
-            // An included scene is one object whose members are its primitives.
-            // Members are borrowed; only an included scene's members are
-            // copied, to append the including object's transform.
+        for (i, obj) in objects.enumerate() {
+            // An included scene is one object whose members are its primitives,
+            // copied to append the including object's transform.
             let members: Vec<Cow<ObjectDesc>> = match &obj.shape {
                 ShapeDesc::Group {
                     objects,
@@ -295,9 +320,13 @@ impl<'a> Builder<'a> {
                         format!("the scene `{file}` was not read in"),
                     ));
                 }
-                _ => vec![Cow::Borrowed(obj)],
+                _ => Vec::new(),
             };
             let is_group = matches!(obj.shape, ShapeDesc::Group { .. });
+            let count = obj.shape.object_count();
+            // Anything but an included scene is its own one member, moved
+            // (an owned description is dropped once its surface is made).
+            let members = if is_group { members } else { vec![obj] };
             // The error path, built only when there is an error.
             let path = |j: usize| {
                 if is_group {
@@ -307,7 +336,7 @@ impl<'a> Builder<'a> {
                 }
             };
             let object = next_object;
-            next_object = next_object.saturating_add(u32::try_from(obj.shape.object_count()).unwrap_or(u32::MAX));
+            next_object = next_object.saturating_add(u32::try_from(count).unwrap_or(u32::MAX));
             let mut next_member = 0u32;
             for (j, member) in members.iter().enumerate() {
                 let (surface, material) = self.member(member, &|| path(j))?;
@@ -471,7 +500,11 @@ impl<'a> Builder<'a> {
             return Err(err(format!("define.{key}"), "a definition needs at least one object"));
         }
         self.building.push(key);
-        let built = self.objects(&def.objects, &format!("define.{key}.objects"), None);
+        let built = self.objects(
+            def.objects.iter().map(Cow::Borrowed),
+            &format!("define.{key}.objects"),
+            None,
+        );
         self.building.pop();
         let ((bounded, unbounded), count) = built?;
         let group = Arc::new(Group::new(bounded, unbounded).with_primitive_count(count));

@@ -408,8 +408,9 @@ pub enum TransformStep {
     },
     /// Translate.
     Translate(#[serde(deserialize_with = "vec3")] V3),
-    /// A 4×4 matrix, row-major, last row 0 0 0 1.
-    Matrix(#[serde(deserialize_with = "matrix")] [f64; 16]),
+    /// A 4×4 matrix, row-major, last row 0 0 0 1 (boxed: the other steps
+    /// are small, and ten thousand instances carry two steps each).
+    Matrix(#[serde(deserialize_with = "matrix")] Box<[f64; 16]>),
 }
 
 /// An object: its shape plus the material and transform every shape takes.
@@ -1223,8 +1224,9 @@ fn colour<'de, D: Deserializer<'de>>(d: D) -> Result<V3, D::Error> {
     Ok(c)
 }
 
-fn matrix<'de, D: Deserializer<'de>>(d: D) -> Result<[f64; 16], D::Error> {
+fn matrix<'de, D: Deserializer<'de>>(d: D) -> Result<Box<[f64; 16]>, D::Error> {
     d.deserialize_seq(FixedNumbers::<16>("a 4×4 matrix, row-major"))
+        .map(Box::new)
 }
 
 /// A list of vectors, each checked like [`vec3`].

@@ -102,11 +102,12 @@ impl Group {
             test: mean_cost,
         };
         let (bvh, order) = Bvh::build_costed(bounded.len(), cost, |i| bounded[i].0.bounds());
-        let mut slots: Vec<Option<(Surface, SurfaceTag)>> = bounded.into_iter().map(Some).collect();
-        let (surfaces, tags): (Vec<Surface>, Vec<SurfaceTag>) = order
-            .iter()
-            .map(|&i| slots[i as usize].take().expect("BVH order is a permutation"))
-            .unzip();
+        // Into BVH order in place, then the surfaces keep the list's own
+        // allocation: ten thousand instances hold no second copy.
+        let mut bounded = bounded;
+        permute(&mut bounded, order);
+        let tags: Vec<SurfaceTag> = bounded.iter().map(|&(_, tag)| tag).collect();
+        let surfaces: Vec<Surface> = bounded.into_iter().map(|(s, _)| s).collect();
         // The closest hit does not depend on the order (but for exact ties
         // in t); its cost does: a surface tested after a nearer hit is
         // culled by t early. Small things usually stand in front of large
@@ -558,6 +559,24 @@ fn worth_caching(s: &Surface) -> bool {
 /// [`QUADRIC_SET_MIN`] of them gathered into one [`QuadricSet`], which
 /// keeps each member's object and primitive numbers. The closest hit is
 /// the same either way (up to exact ties in t).
+/// Reorders `items` so that `items[k]` becomes the old `items[order[k]]`,
+/// following the permutation's cycles with swaps.
+fn permute<T>(items: &mut [T], mut order: Vec<u32>) {
+    debug_assert_eq!(items.len(), order.len());
+    for start in 0..order.len() {
+        let mut k = start;
+        while order[k] != u32::MAX {
+            let from = order[k] as usize;
+            order[k] = u32::MAX;
+            if from == start {
+                break;
+            }
+            items.swap(k, from);
+            k = from;
+        }
+    }
+}
+
 fn gather_quadrics(bounded: Vec<(Surface, SurfaceTag)>) -> Vec<(Surface, SurfaceTag)> {
     let mut per_material: BTreeMap<u32, usize> = BTreeMap::new();
     for (s, tag) in &bounded {
@@ -608,6 +627,18 @@ mod tests {
     use crate::math::Vec3;
     use crate::render::sampling::PixelRng;
     use std::path::Path;
+
+    #[test]
+    fn permuting_in_place_follows_every_cycle() {
+        // Cycles of lengths 1, 2 and 4, and the identity and reversal.
+        let orders: [&[u32]; 3] = [&[0, 2, 1, 4, 5, 6, 3], &[0, 1, 2], &[4, 3, 2, 1, 0]];
+        for order in orders {
+            let mut items: Vec<u32> = (10..10 + order.len() as u32).collect();
+            super::permute(&mut items, order.to_vec());
+            let want: Vec<u32> = order.iter().map(|&i| 10 + i).collect();
+            assert_eq!(items, want);
+        }
+    }
 
     /// A floor polygon under a run of spheres (one sphere set), as
     /// balls.nff is: few surfaces, tested one after another. Some spheres

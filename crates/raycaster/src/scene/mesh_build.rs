@@ -50,7 +50,7 @@ pub fn mesh_surface(
     };
     // A mirroring transform turns the winding inside out: swap two corners
     // so that the geometric normal still points outwards.
-    let mirrored = transform.is_some_and(|t| t.world_from_object.determinant() < 0.0);
+    let mirrored = transform.is_some_and(|t| t.world_from_object.matrix3.determinant() < 0.0);
     let triangles: Cow<[[u32; 3]]> = if mirrored {
         data.triangles.iter().map(|&[a, b, c]| [a, c, b]).collect()
     } else {

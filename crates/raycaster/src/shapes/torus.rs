@@ -110,8 +110,8 @@ impl Torus {
     /// (up to √2 wider per axis), which keeps it out of many rays' leaves.
     /// Widened by 1e-12 of its size for the rounding.
     pub fn world_bounds(&self, t: &Transform) -> Aabb {
-        let m = &t.world_from_object;
-        let (ax, ay, az) = (m.x_axis.truncate(), m.y_axis.truncate(), m.z_axis.truncate());
+        let m = &t.world_from_object.matrix3;
+        let (ax, ay, az) = (m.x_axis, m.y_axis, m.z_axis);
         let sqrt = |v: Vec3| Vec3::new(v.x.sqrt(), v.y.sqrt(), v.z.sqrt());
         let circle = sqrt(ax * ax + az * az) * self.major;
         let ball = sqrt(ax * ax + ay * ay + az * az) * self.minor;
