@@ -23,9 +23,11 @@ LIGHTS = ALL_LIGHTS[:3]
 # that POV-Ray needs several seconds at 1024 x 1024.
 GRID, SPACING, SIZE = 7, 2.4, 1.0
 # (grid, spacing, size, lights, reflect): the closed-form surfaces are
-# mirrors as well (max depth 6), or POV-Ray would finish them in under 3 s.
+# mirrors as well (max depth 6), or POV-Ray would finish them in under 3 s;
+# superquadrics and teapots are 900 copies under five lights (324 and 400
+# under four took POV-Ray 2.6-2.9 s on a fast run of the shared machines).
 LAYOUT = {"quadrics": (40, 0.45, 0.5, 5, 0.6), "tori": (36, 0.5, 0.3, 5, 0.6),
-          "superquadrics": (18, 1.0, 0.48, 4, 0.0), "teapots": (20, 0.9, 0.38, 4, 0.0),
+          "superquadrics": (30, 0.6, 0.29, 5, 0.0), "teapots": (30, 0.6, 0.29, 5, 0.0),
           "implicits": (7, 2.4, 1.0, 3, 0.0)}
 REFLECT = 0.0
 
