@@ -1,6 +1,8 @@
 //! Peak resident memory after each phase of loading a scene: reading the
-//! file, building the scene, dropping the description (Linux: `VmHWM` and
-//! `VmRSS` of /proc/self/status; elsewhere nothing is printed).
+//! file, then building the scene as the command line does, handing the
+//! description over (`LoadedScene::into_scene`, which drops each object's
+//! description once its surface is made) (Linux: `VmHWM` and `VmRSS` of
+//! /proc/self/status; elsewhere nothing is printed).
 //!
 //! `cargo run --release --example memory_phases -- FILE [--threads N]`
 
@@ -38,9 +40,7 @@ fn main() {
     let loaded = raycaster::formats::read(std::path::Path::new(file)).unwrap_or_else(|e| panic!("{e}"));
     status("read", t);
     let t = Instant::now();
-    let scene = pool.install(|| loaded.build()).unwrap_or_else(|e| panic!("{e}"));
+    let scene = pool.install(|| loaded.into_scene()).unwrap_or_else(|e| panic!("{e}"));
     status("built", t);
-    drop(loaded);
-    status("description dropped", Instant::now());
     println!("surfaces {} threads {}", scene.surface_count(), scene.build_threads());
 }
