@@ -6,10 +6,10 @@ use glam::{DAffine3, DMat4};
 /// An affine transform with its inverse, so that rays can go into object
 /// space and normals come back through the inverse transpose without
 /// inverting per ray.
-#[derive(Clone, Copy, Debug, PartialEq)]
 ///
 /// Each map is kept as 3×4 (a linear part and a translation): the last row
 /// of an affine 4×4 is always 0 0 0 1, and an instance carries two maps.
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Transform {
     /// Object space to world space.
     pub world_from_object: DAffine3,

@@ -555,10 +555,6 @@ fn worth_caching(s: &Surface) -> bool {
     !matches!(s, Surface::Spheres(_))
 }
 
-/// `bounded` with the plain quadrics of each material that has at least
-/// [`QUADRIC_SET_MIN`] of them gathered into one [`QuadricSet`], which
-/// keeps each member's object and primitive numbers. The closest hit is
-/// the same either way (up to exact ties in t).
 /// Reorders `items` so that `items[k]` becomes the old `items[order[k]]`,
 /// following the permutation's cycles with swaps.
 fn permute<T>(items: &mut [T], mut order: Vec<u32>) {
@@ -577,6 +573,10 @@ fn permute<T>(items: &mut [T], mut order: Vec<u32>) {
     }
 }
 
+/// `bounded` with the plain quadrics of each material that has at least
+/// [`QUADRIC_SET_MIN`] of them gathered into one [`QuadricSet`], which
+/// keeps each member's object and primitive numbers. The closest hit is
+/// the same either way (up to exact ties in t).
 fn gather_quadrics(bounded: Vec<(Surface, SurfaceTag)>) -> Vec<(Surface, SurfaceTag)> {
     let mut per_material: BTreeMap<u32, usize> = BTreeMap::new();
     for (s, tag) in &bounded {
