@@ -65,14 +65,24 @@ fn cpu_level() -> u8 {
     if level != 0 {
         return level;
     }
+    detect_cpu_level(&LEVEL)
+}
+
+/// The first call's detection for [`cpu_level`], out of line so that the
+/// query inlined into every walk's caller is one load and one compare.
+#[cfg(target_arch = "x86_64")]
+#[cold]
+#[inline(never)]
+fn detect_cpu_level(cache: &std::sync::atomic::AtomicU8) -> u8 {
     use std::arch::is_x86_feature_detected as has;
+    use std::sync::atomic::Ordering;
     let avx2 = has!("avx2") && has!("bmi1") && has!("popcnt");
     let level = match (avx2, has!("fma")) {
         (true, true) => CPU_AVX2_FMA,
         (true, false) => CPU_AVX2,
         _ => 1,
     };
-    LEVEL.store(level, Ordering::Relaxed);
+    cache.store(level, Ordering::Relaxed);
     level
 }
 

@@ -222,6 +222,18 @@ impl Group {
         }
     }
 
+    /// The group's one surface and its tag where that is a mesh whose
+    /// triangles are primitives of one object: the case where a
+    /// closest-hit query is the mesh's walk alone (see
+    /// [`crate::scene::Scene::intersect_primitive`]).
+    #[inline(always)]
+    pub fn only_plain_mesh(&self) -> Option<(&crate::shapes::Mesh, SurfaceTag)> {
+        match self.only_surface() {
+            Some(Surface::Mesh(m)) if !self.tags[0].objects_per_primitive => Some((m, self.tags[0])),
+            _ => None,
+        }
+    }
+
     /// The primitive number and barycentrics of a candidate of
     /// [`Group::closest`] (for the same ray), where the candidate alone
     /// gives them (a mesh's triangles, a sphere set's spheres, a plain

@@ -116,8 +116,20 @@ impl Scene {
     /// set's sphere, as Embree's; other surfaces' (u, v)), without the shading data of
     /// [`Scene::intersect`] (taken only where the walk's candidate cannot
     /// tell them).
-    #[inline]
+    #[inline(always)]
     pub fn intersect_primitive(&self, ray: &Ray) -> Option<(f64, u32, [f64; 2])> {
+        // A scene that is one mesh (a bare mesh file): the walk's
+        // candidate is the answer, with no group dispatch around it.
+        if let Some((mesh, tag)) = self.geometry.only_plain_mesh() {
+            let c = crate::shapes::Shape::intersect_candidate(mesh, ray)?;
+            return Some((c.t, tag.primitive + c.primitive, c.barycentrics));
+        }
+        self.intersect_primitive_of_many(ray)
+    }
+
+    /// [`Scene::intersect_primitive`] through the group's dispatch.
+    #[inline(never)]
+    fn intersect_primitive_of_many(&self, ray: &Ray) -> Option<(f64, u32, [f64; 2])> {
         let found = self.geometry.closest(ray);
         let candidate = found.as_ref()?;
         let member = candidate.surface;

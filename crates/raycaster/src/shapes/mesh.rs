@@ -384,7 +384,7 @@ mod dispatch {
         occluded_avx2,
         walk_avx2,
         Sheared4,
-        |ray| Sheared4::new(&Sheared::new(ray)),
+        Sheared4::from_ray,
         closest_avx2,
         any_avx2,
         #[target_feature(enable = "avx2,fma,bmi1,popcnt")]
@@ -393,7 +393,7 @@ mod dispatch {
     #[cfg(target_arch = "x86_64")]
     use crate::accel::bvh::has_avx2_fma;
 
-    #[inline]
+    #[inline(always)]
     pub fn closest(mesh: &Mesh, ray: &Ray) -> Option<Candidate> {
         #[cfg(target_arch = "x86_64")]
         if has_avx2_fma() {
@@ -420,7 +420,7 @@ impl Shape for Mesh {
         self.hit_from(ray, &c)
     }
 
-    #[inline]
+    #[inline(always)]
     fn intersect_candidate(&self, ray: &Ray) -> Option<Candidate> {
         dispatch::closest(self, ray)
     }

@@ -340,9 +340,10 @@ pub struct Sheared4 {
 
 #[cfg(target_arch = "x86_64")]
 impl Sheared4 {
-    /// Callable only where the CPU has AVX2.
+    /// Callable only where the CPU has AVX2. (The walks use
+    /// [`Self::from_ray`]; this is its reference.)
+    #[cfg(test)]
     #[target_feature(enable = "avx2")]
-    #[inline]
     pub fn new(s: &Sheared) -> Self {
         use std::arch::x86_64::*;
         let row = std::mem::size_of::<[f32; LANES]>();
@@ -350,6 +351,56 @@ impl Sheared4 {
             rows: s.k.map(|k| k * row),
             origin: s.origin_k.map(|o| _mm256_set1_pd(o)),
             shear: [s.shear.x, s.shear.y, s.shear.z].map(|x| _mm256_set1_pd(x)),
+        }
+    }
+
+    /// `Self::new(&Sheared::new(ray))` (the same bits) straight from the
+    /// ray, in vector registers: the axis order picked by one table
+    /// lookup and applied by one lane permutation per vector, each term
+    /// broadcast by one more (the scalar route cost about sixty
+    /// instructions, at the first leaf of every ray that reaches one).
+    /// Callable only where the CPU has AVX2.
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    pub fn from_ray(ray: &Ray) -> Self {
+        use std::arch::x86_64::*;
+        /// Lane indices (pairs of 32-bit halves) of the cyclic orders
+        /// `AXES[kz]`, lane 3 left as it is.
+        const ORDER: [[i32; 8]; 3] = [
+            [2, 3, 4, 5, 0, 1, 6, 7],
+            [4, 5, 0, 1, 2, 3, 6, 7],
+            [0, 1, 2, 3, 4, 5, 6, 7],
+        ];
+        let row = std::mem::size_of::<[f32; LANES]>();
+        let (o, d) = (ray.origin, ray.dir);
+        let a = d.abs();
+        // The first largest |d|, as `Sheared::new` picks it.
+        let kz = if a.z > a.x.max(a.y) { 2 } else { usize::from(a.y > a.x) };
+        // SAFETY: `ORDER[kz]` is eight i32s; unaligned load.
+        let order = unsafe { _mm256_loadu_si256(ORDER[kz].as_ptr().cast()) };
+        let permute = |v: __m256d| _mm256_castps_pd(_mm256_permutevar8x32_ps(_mm256_castpd_ps(v), order));
+        let ok = permute(_mm256_set_pd(0.0, o.z, o.y, o.x));
+        let dk = permute(_mm256_set_pd(0.0, d.z, d.y, d.x));
+        let inv = 1.0 / _mm256_cvtsd_f64(_mm256_permute4x64_pd::<0b10_10_10_10>(dk));
+        // (−dx · inv, −dy · inv, inv): the negation is exact, so the
+        // products are `Sheared::new`'s.
+        let shear = _mm256_blend_pd::<0b0100>(
+            _mm256_mul_pd(_mm256_xor_pd(dk, _mm256_set1_pd(-0.0)), _mm256_set1_pd(inv)),
+            _mm256_set1_pd(inv),
+        );
+        let [kx, ky, kz] = AXES[kz];
+        Self {
+            rows: [kx * row, ky * row, kz * row],
+            origin: [
+                _mm256_permute4x64_pd::<0b00_00_00_00>(ok),
+                _mm256_permute4x64_pd::<0b01_01_01_01>(ok),
+                _mm256_permute4x64_pd::<0b10_10_10_10>(ok),
+            ],
+            shear: [
+                _mm256_permute4x64_pd::<0b00_00_00_00>(shear),
+                _mm256_permute4x64_pd::<0b01_01_01_01>(shear),
+                _mm256_permute4x64_pd::<0b10_10_10_10>(shear),
+            ],
         }
     }
 
@@ -447,6 +498,43 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// The walks' vector set-up of the sheared ray gives exactly the
+    /// scalar one's terms, whichever axis is largest, ties, zeros and
+    /// signed zeros included.
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn the_vector_set_up_equals_the_scalar_one() {
+        if !std::arch::is_x86_feature_detected!("avx2") {
+            return;
+        }
+        let lanes = |v: std::arch::x86_64::__m256d| -> [u64; 4] {
+            // SAFETY: a __m256d is four f64s.
+            unsafe { std::mem::transmute::<std::arch::x86_64::__m256d, [f64; 4]>(v) }.map(f64::to_bits)
+        };
+        let values = [0.0, -0.0, 1.0, -1.0, 0.5, -0.75, 1e-300, -3e7, 0.3];
+        let mut checked = 0;
+        for &dx in &values {
+            for &dy in &values {
+                for &dz in &values {
+                    let dir = Vec3::new(dx, dy, dz);
+                    if dir == Vec3::ZERO {
+                        continue;
+                    }
+                    let ray = Ray::new(Vec3::new(dz - 2.0, dx * 3.0, 7.5 - dy), dir);
+                    // SAFETY: AVX2 checked above.
+                    let (a, b) = unsafe { (Sheared4::new(&Sheared::new(&ray)), Sheared4::from_ray(&ray)) };
+                    assert_eq!(a.rows, b.rows, "{dir:?}");
+                    for i in 0..3 {
+                        assert_eq!(lanes(a.origin[i]), lanes(b.origin[i]), "{dir:?}");
+                        assert_eq!(lanes(a.shear[i]), lanes(b.shear[i]), "{dir:?}");
+                    }
+                    checked += 1;
+                }
+            }
+        }
+        assert_eq!(checked, 9 * 9 * 9 - 8, "every direction but the eight zeros");
     }
 
     #[test]
