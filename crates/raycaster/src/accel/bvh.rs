@@ -102,10 +102,11 @@ const WIDTH: usize = 8;
 struct Node8 {
     /// Min x, max x, min y, max y, min z, max z; lane `k` is child `k`.
     planes: [[f32; WIDTH]; 6],
-    /// Per child: the index of its `Node8` (inner) or its first primitive (leaf).
-    child: [u32; WIDTH],
-    /// Per child: 0 for an inner node (or an unused lane), else its number of primitives.
-    count: [u32; WIDTH],
+    /// Per child, one word: the index of its `Node8` (inner) or of its
+    /// first primitive (leaf) in the low half; in the high half 0 for an
+    /// inner node (or an unused lane), else its number of primitives. One
+    /// load gives the walk both, and one store pushes both.
+    refs: [u64; WIDTH],
 }
 
 impl Node8 {
@@ -118,9 +119,31 @@ impl Node8 {
             [f32::INFINITY; WIDTH],
             [f32::NEG_INFINITY; WIDTH],
         ],
-        child: [0; WIDTH],
-        count: [0; WIDTH],
+        refs: [0; WIDTH],
     };
+
+    /// Child `k`: (index, primitive count), as [`Node8::refs`] packs them.
+    #[inline(always)]
+    fn child(&self, k: usize) -> (u32, u32) {
+        unpack(self.refs[k])
+    }
+
+    /// Sets child `k` to (index, count).
+    fn set_child(&mut self, k: usize, index: u32, count: u32) {
+        self.refs[k] = pack(index, count);
+    }
+}
+
+/// A child reference: index in the low half, count in the high half.
+#[inline(always)]
+fn pack(index: u32, count: u32) -> u64 {
+    (count as u64) << 32 | index as u64
+}
+
+/// [`pack`]'s inverse.
+#[inline(always)]
+fn unpack(r: u64) -> (u32, u32) {
+    (r as u32, (r >> 32) as u32)
 }
 
 /// The largest `f32` not above `x` (−∞ below the `f32` range).
@@ -268,8 +291,9 @@ impl Bvh {
         }
         for (n, node) in self.nodes.iter().enumerate() {
             for k in 0..WIDTH {
-                if node.count[k] > 0 {
-                    leaves.push((node.child[k], node.count[k], (n * WIDTH + k) as u32));
+                let (child, count) = node.child(k);
+                if count > 0 {
+                    leaves.push((child, count, (n * WIDTH + k) as u32));
                 }
             }
         }
@@ -281,7 +305,7 @@ impl Bvh {
             layout.extend(first..first + count);
             layout.resize(layout.len() + pad(count as usize) - count as usize, u32::MAX);
             if lane != u32::MAX {
-                self.nodes[lane as usize / WIDTH].child[lane as usize % WIDTH] = new_first;
+                self.nodes[lane as usize / WIDTH].set_child(lane as usize % WIDTH, new_first, count);
             }
         }
         layout
@@ -303,8 +327,10 @@ impl Bvh {
         }
         for node in &mut self.nodes {
             for k in 0..WIDTH {
-                if node.count[k] > 0 {
-                    (node.child[k], node.count[k]) = by_block(node.child[k], node.count[k]);
+                let (child, count) = node.child(k);
+                if count > 0 {
+                    let (first, blocks) = by_block(child, count);
+                    node.set_child(k, first, blocks);
                 }
             }
         }
@@ -438,7 +464,7 @@ impl Bvh {
         } else {
             (lanes_t_max(ray.t_max), f32_up(ray.t_max))
         };
-        // Pending children (index, primitive count, entry distance): a popped
+        // Pending children (packed child reference, entry distance): a popped
         // child is skipped when the closest hit found meanwhile lies before it.
         // (The leaf test is called from one place only, which lets the
         // compiler inline it.)
@@ -450,11 +476,12 @@ impl Bvh {
                 // The children's line (the node's fourth) is read only once
                 // the boxes are tested: ask for it with the boxes' lines, so
                 // that a node missing the cache costs one miss, not two.
-                prefetch(node.child.as_ptr().cast());
+                prefetch(node.refs.as_ptr().cast());
                 // SAFETY: as for `prepare`.
                 let (mask, near) = unsafe { lanes.entries(node, t_max) };
                 // SAFETY (all child reads): `k` is a set bit of the eight-bit mask.
-                let child = |k: usize| unsafe { (*node.child.get_unchecked(k), *node.count.get_unchecked(k)) };
+                let packed = |k: usize| unsafe { *node.refs.get_unchecked(k) };
+                let child = |k: usize| unpack(packed(k));
                 let near_of = |k: usize| unsafe { *near.get_unchecked(k) };
                 match mask.count_ones() {
                     0 => {}
@@ -467,8 +494,7 @@ impl Bvh {
                         let a = mask.trailing_zeros() as usize;
                         let b = (mask & (mask - 1)).trailing_zeros() as usize;
                         let (near_k, far_k) = if near_of(b) < near_of(a) { (b, a) } else { (a, b) };
-                        let (i, c) = child(far_k);
-                        stack.push((i, c, near_of(far_k)));
+                        stack.push((packed(far_k), near_of(far_k)));
                         (index, count) = child(near_k);
                         continue;
                     }
@@ -479,14 +505,13 @@ impl Bvh {
                         while m != 0 {
                             let k = m.trailing_zeros() as usize;
                             m &= m - 1;
-                            let (i, c) = child(k);
-                            stack.push((i, c, near_of(k)));
+                            stack.push((packed(k), near_of(k)));
                         }
                         if !any_hit {
                             stack.sort_top_far_to_near(base);
                         }
-                        let (i, c, _) = stack.pop().expect("just pushed");
-                        (index, count) = (i, c);
+                        let (r, _) = stack.pop().expect("just pushed");
+                        (index, count) = unpack(r);
                         continue;
                     }
                 }
@@ -499,11 +524,11 @@ impl Bvh {
                 cut = f32_up(ray.t_max);
             }
             loop {
-                let Some((i, c, entry)) = stack.pop() else {
+                let Some((r, entry)) = stack.pop() else {
                     return hit;
                 };
                 if entry < cut {
-                    (index, count) = (i, c);
+                    (index, count) = unpack(r);
                     break;
                 }
             }
@@ -590,8 +615,7 @@ fn collapsed(tree: &BuildTree) -> Vec<Node8> {
             } else {
                 (visit(tree, out, c), 0)
             };
-            out[index].child[k] = child;
-            out[index].count[k] = count;
+            out[index].set_child(k, child, count);
         }
         index as u32
     }
@@ -609,12 +633,12 @@ fn collapsed(tree: &BuildTree) -> Vec<Node8> {
 /// tree leaves at most seven children pending.
 const STACK_SIZE: usize = (WIDTH - 1) * MAX_DEPTH + WIDTH;
 
-/// The traversal stack: pending (child, primitive count, entry distance).
+/// The traversal stack: pending (packed child reference, entry distance).
 ///
 /// It lives on the machine stack and is deliberately left uninitialised: a
 /// zeroed 1 KiB array cost a `memset` per ray, about 8 % of a render.
 struct Stack {
-    items: [MaybeUninit<(u32, u32, f32)>; STACK_SIZE],
+    items: [MaybeUninit<(u64, f32)>; STACK_SIZE],
     len: usize,
 }
 
@@ -632,7 +656,7 @@ impl Stack {
     /// [`STACK_SIZE`]), so the index is not checked in release builds (the
     /// check kept `len` in memory, a load and a store per push and pop).
     #[inline(always)]
-    fn push(&mut self, item: (u32, u32, f32)) {
+    fn push(&mut self, item: (u64, f32)) {
         debug_assert!(self.len < STACK_SIZE);
         // SAFETY: `len < STACK_SIZE` by the depth bound above.
         unsafe { *self.items.get_unchecked_mut(self.len) = MaybeUninit::new(item) };
@@ -640,7 +664,7 @@ impl Stack {
     }
 
     #[inline(always)]
-    fn pop(&mut self) -> Option<(u32, u32, f32)> {
+    fn pop(&mut self) -> Option<(u64, f32)> {
         if self.len == 0 {
             return None;
         }
@@ -659,7 +683,7 @@ impl Stack {
             // SAFETY (all three accesses): `base <= j <= i < len <= STACK_SIZE`.
             let item = unsafe { self.items.get_unchecked(i).assume_init() };
             let mut j = i;
-            while j > base && unsafe { self.items.get_unchecked(j - 1).assume_init() }.2 < item.2 {
+            while j > base && unsafe { self.items.get_unchecked(j - 1).assume_init() }.1 < item.1 {
                 unsafe { *self.items.get_unchecked_mut(j) = *self.items.get_unchecked(j - 1) };
                 j -= 1;
             }
