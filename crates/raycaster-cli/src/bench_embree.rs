@@ -18,7 +18,7 @@ use raycaster::formats::LoadedScene;
 use raycaster::geometry::Ray;
 use raycaster::math::Vec3;
 use raycaster::render::sampling::PixelRng;
-use raycaster::scene::Scene;
+use raycaster::scene::PrimitiveQuery;
 use rayon::prelude::*;
 use std::time::Instant;
 
@@ -36,8 +36,8 @@ struct Record {
 /// `Record` returned through memory and copied on with 16-byte moves that
 /// span its separately stored fields missed store-to-load forwarding.
 #[inline(always)]
-fn record(scene: &Scene, ray: &Ray) -> Record {
-    match scene.intersect_primitive(ray) {
+fn record(query: &PrimitiveQuery, ray: &Ray) -> Record {
+    match query.intersect(ray) {
         Some((t, prim, [u, v])) => Record {
             t: t as f32,
             prim,
@@ -143,12 +143,13 @@ pub fn run(
                         let (x0, y0) = ((t as u32 % tiles_x) * 16, (t as u32 / tiles_x) * 16);
                         let (x1, y1) = ((x0 + 16).min(w), (y0 + 16).min(h));
                         let pixels = (y0..y1).flat_map(|y| (x0..x1).map(move |x| (x, y)));
+                        let query = scene.primitive_query();
                         let mut hits = 0;
                         // Each pixel's ray is made one pixel ahead: its
                         // square root and division then run while the
                         // previous ray is traced, not before this one.
                         for_each_ray_ahead(&scene.camera, pixels, |(x, y), ray| {
-                            let r = record(&scene, ray);
+                            let r = record(&query, ray);
                             hits += usize::from(r.hit);
                             out[((y - y0) * 16 + x - x0) as usize] = r;
                         });
@@ -183,9 +184,10 @@ pub fn run(
                     .par_chunks_mut(256)
                     .zip(incoherent.par_chunks(256))
                     .map(|(out, rays)| {
+                        let query = scene.primitive_query();
                         let mut hits = 0;
                         for (o, r) in out.iter_mut().zip(rays) {
-                            *o = record(&scene, r);
+                            *o = record(&query, r);
                             hits += usize::from(o.hit);
                         }
                         hits

@@ -49,6 +49,32 @@ impl SurfaceTag {
     }
 }
 
+/// A closest-hit query of [`Scene::intersect_primitive`], prepared by
+/// [`Scene::primitive_query`].
+#[derive(Clone, Copy)]
+pub enum PrimitiveQuery<'a> {
+    /// A scene that is one mesh (a bare mesh file), whose triangles are
+    /// numbered from the given first primitive number: the walk's
+    /// candidate is the answer, with no group dispatch around it.
+    Mesh(&'a crate::shapes::Mesh, u32),
+    /// Any other scene.
+    Scene(&'a Scene),
+}
+
+impl PrimitiveQuery<'_> {
+    /// The closest hit's distance, primitive number and barycentrics.
+    #[inline(always)]
+    pub fn intersect(&self, ray: &Ray) -> Option<(f64, u32, [f64; 2])> {
+        match *self {
+            Self::Mesh(mesh, first) => {
+                let c = crate::shapes::Shape::intersect_candidate(mesh, ray)?;
+                Some((c.t, first + c.primitive, c.barycentrics))
+            }
+            Self::Scene(scene) => scene.intersect_primitive_of_many(ray),
+        }
+    }
+}
+
 /// Image and integrator settings.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct RenderSettings {
@@ -118,13 +144,18 @@ impl Scene {
     /// tell them).
     #[inline(always)]
     pub fn intersect_primitive(&self, ray: &Ray) -> Option<(f64, u32, [f64; 2])> {
-        // A scene that is one mesh (a bare mesh file): the walk's
-        // candidate is the answer, with no group dispatch around it.
-        if let Some((mesh, tag)) = self.geometry.only_plain_mesh() {
-            let c = crate::shapes::Shape::intersect_candidate(mesh, ray)?;
-            return Some((c.t, tag.primitive + c.primitive, c.barycentrics));
+        self.primitive_query().intersect(ray)
+    }
+
+    /// [`Scene::intersect_primitive`] prepared once for many rays: the
+    /// question of what the scene is (one mesh, or anything else) is
+    /// settled here rather than for every ray.
+    #[inline(always)]
+    pub fn primitive_query(&self) -> PrimitiveQuery<'_> {
+        match self.geometry.only_plain_mesh() {
+            Some((mesh, tag)) => PrimitiveQuery::Mesh(mesh, tag.primitive),
+            None => PrimitiveQuery::Scene(self),
         }
-        self.intersect_primitive_of_many(ray)
     }
 
     /// [`Scene::intersect_primitive`] through the group's dispatch.

@@ -321,9 +321,11 @@ macro_rules! mesh_walks {
         fn $closest_walk(mesh: &Mesh, ray: &Ray) -> Option<Candidate> {
             // Made at the first leaf: most rays that miss reach none.
             let mut sheared = None;
-            let mut best = None;
+            // The closest hit so far: its slot, t and barycentrics (the
+            // candidate is made once, after the walk).
+            let mut best = (0, 0.0, 0.0, 0.0);
             // SAFETY: the AVX2 walk runs only where the CPU has AVX2.
-            unsafe { mesh.bvh.$walk(&mut ray.clone(), false, |first, count: usize, r: &mut Ray| {
+            let hit = unsafe { mesh.bvh.$walk(&mut ray.clone(), false, |first, count: usize, r: &mut Ray| {
                 // SAFETY: the AVX2 copy runs only where the CPU has AVX2.
                 let sheared: &$sheared = sheared.get_or_insert_with(|| unsafe { $make(ray) });
                 let blocks = Mesh::leaf_blocks(first, count);
@@ -333,20 +335,24 @@ macro_rules! mesh_walks {
                 let Some(h) = (unsafe { sheared.$closest(mesh.blocks.get_unchecked(blocks), r) }) else {
                     return false;
                 };
-                let slot = base + h.slot;
-                // SAFETY: the hit's block is one of the leaf's.
-                let block = unsafe { mesh.blocks.get_unchecked(slot / LANES) };
-                best = Some(Candidate {
-                    t: h.t,
-                    primitive: block.id(slot % LANES),
-                    slot: slot as u32,
-                    barycentrics: [h.b1, h.b2],
-                    member: 0,
-                    surface: 0,
-                });
+                best = (base + h.slot, h.t, h.b1, h.b2);
                 true
             }) };
-            best
+            // A miss returns at once: no candidate's fields to write.
+            if !hit {
+                return None;
+            }
+            let (slot, t, b1, b2) = best;
+            // SAFETY: the hit's block is one of the mesh's.
+            let block = unsafe { mesh.blocks.get_unchecked(slot / LANES) };
+            Some(Candidate {
+                t,
+                primitive: block.id(slot % LANES),
+                slot: slot as u32,
+                barycentrics: [b1, b2],
+                member: 0,
+                surface: 0,
+            })
         }
 
         $(#[$attr])*
