@@ -47,13 +47,24 @@ pub fn has_avx2_fma() -> bool {
     cpu_level() >= CPU_AVX2_FMA
 }
 
+/// [`has_avx2_fma`] and AVX-512 (F and VL): what the mesh walks' third
+/// copy is compiled for. It runs the AVX2 code with 32 vector registers
+/// instead of 16, which keeps the ray's terms out of the stack.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+pub fn has_avx512() -> bool {
+    cpu_level() >= CPU_AVX512
+}
+
 #[cfg(target_arch = "x86_64")]
 const CPU_AVX2: u8 = 2;
 #[cfg(target_arch = "x86_64")]
 const CPU_AVX2_FMA: u8 = 3;
+#[cfg(target_arch = "x86_64")]
+const CPU_AVX512: u8 = 4;
 
 /// What the CPU offers, detected once: 1 baseline, [`CPU_AVX2`],
-/// [`CPU_AVX2_FMA`]; 0 until the first call. One relaxed load per query
+/// [`CPU_AVX2_FMA`], [`CPU_AVX512`]; 0 until the first call. One relaxed load per query
 /// (the standard library's own cache costs a few checks per feature, and
 /// the shapes ask once per test).
 #[cfg(target_arch = "x86_64")]
@@ -77,9 +88,11 @@ fn detect_cpu_level(cache: &std::sync::atomic::AtomicU8) -> u8 {
     use std::arch::is_x86_feature_detected as has;
     use std::sync::atomic::Ordering;
     let avx2 = has!("avx2") && has!("bmi1") && has!("popcnt");
-    let level = match (avx2, has!("fma")) {
-        (true, true) => CPU_AVX2_FMA,
-        (true, false) => CPU_AVX2,
+    let avx512 = has!("avx512f") && has!("avx512vl");
+    let level = match (avx2, has!("fma"), avx512) {
+        (true, true, true) => CPU_AVX512,
+        (true, true, false) => CPU_AVX2_FMA,
+        (true, false, _) => CPU_AVX2,
         _ => 1,
     };
     cache.store(level, Ordering::Relaxed);

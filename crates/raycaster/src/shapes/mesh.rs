@@ -370,8 +370,10 @@ macro_rules! mesh_walks {
 }
 
 /// The mesh walks for the portable baseline and, on x86-64, for AVX2
-/// (which tests a block's four `f64` lanes in one register), chosen at
-/// run time by what the CPU has.
+/// (which tests a block's four `f64` lanes in one register) and for
+/// AVX-512 (the AVX2 code with 32 vector registers: the node test's and
+/// the triangle test's per-ray terms then all stay in registers), chosen
+/// at run time by what the CPU has. All give the same bits.
 mod dispatch {
     use super::*;
 
@@ -395,14 +397,28 @@ mod dispatch {
         any_avx2,
         #[target_feature(enable = "avx2,fma,bmi1,popcnt")]
     );
+    #[cfg(target_arch = "x86_64")]
+    mesh_walks!(
+        closest_avx512,
+        occluded_avx512,
+        walk_avx2,
+        Sheared4,
+        Sheared4::from_ray,
+        closest_avx512,
+        any_avx512,
+        #[target_feature(enable = "avx2,fma,bmi1,popcnt,avx512f,avx512vl")]
+    );
 
     #[cfg(target_arch = "x86_64")]
-    use crate::accel::bvh::has_avx2_fma;
+    use crate::accel::bvh::{has_avx2_fma, has_avx512};
 
     #[inline(always)]
     pub fn closest(mesh: &Mesh, ray: &Ray) -> Option<Candidate> {
         #[cfg(target_arch = "x86_64")]
-        if has_avx2_fma() {
+        if has_avx512() {
+            // SAFETY: the CPU has the features `closest_avx512` is compiled for.
+            return unsafe { closest_avx512(mesh, ray) };
+        } else if has_avx2_fma() {
             // SAFETY: the CPU has the features `closest_avx2` is compiled for.
             return unsafe { closest_avx2(mesh, ray) };
         }
@@ -412,11 +428,50 @@ mod dispatch {
     #[inline]
     pub fn occluded(mesh: &Mesh, ray: &Ray) -> bool {
         #[cfg(target_arch = "x86_64")]
-        if has_avx2_fma() {
+        if has_avx512() {
+            // SAFETY: as above.
+            return unsafe { occluded_avx512(mesh, ray) };
+        } else if has_avx2_fma() {
             // SAFETY: as above.
             return unsafe { occluded_avx2(mesh, ray) };
         }
         occluded_portable(mesh, ray)
+    }
+
+    /// Every copy of the walks this CPU can run, by name (for tests that
+    /// hold them to the same answers).
+    #[cfg(test)]
+    #[allow(clippy::type_complexity)]
+    pub fn all() -> Vec<(
+        &'static str,
+        fn(&Mesh, &Ray) -> Option<Candidate>,
+        fn(&Mesh, &Ray) -> bool,
+    )> {
+        let mut walks: Vec<(
+            &'static str,
+            fn(&Mesh, &Ray) -> Option<Candidate>,
+            fn(&Mesh, &Ray) -> bool,
+        )> = vec![("portable", closest_portable, occluded_portable)];
+        #[cfg(target_arch = "x86_64")]
+        {
+            // SAFETY (both): each copy is listed only where the CPU has
+            // what it is compiled for.
+            if has_avx2_fma() {
+                walks.push((
+                    "avx2",
+                    |m, r| unsafe { closest_avx2(m, r) },
+                    |m, r| unsafe { occluded_avx2(m, r) },
+                ));
+            }
+            if has_avx512() {
+                walks.push((
+                    "avx512",
+                    |m, r| unsafe { closest_avx512(m, r) },
+                    |m, r| unsafe { occluded_avx512(m, r) },
+                ));
+            }
+        }
+        walks
     }
 }
 
@@ -628,6 +683,48 @@ pub(crate) mod tests {
             checked += 1;
         }
         assert!(hits > 10_000 && checked == 20_000, "{hits} hits");
+    }
+
+    /// The portable, AVX2 and AVX-512 walks (those this CPU has) give the
+    /// same candidates, bit for bit, and the same shadow answers: rays
+    /// from outside and inside, some through vertices and edges.
+    #[test]
+    fn every_compiled_walk_gives_the_same_bits() {
+        let parts = geosphere(3);
+        let mesh = Mesh::new(parts.clone()).unwrap();
+        let walks = dispatch::all();
+        let mut rng = PixelRng::for_pixel(11, 2);
+        let mut hits = 0;
+        for i in 0..20_000u32 {
+            let origin = if i % 2 == 0 {
+                3.0 * random_unit(&mut rng)
+            } else {
+                0.5 * random_unit(&mut rng)
+            };
+            let tri = parts.triangles[(rng.next_u64() % parts.triangles.len() as u64) as usize];
+            let target = match i % 3 {
+                0 => v3(parts.positions[tri[0] as usize]),
+                1 => (v3(parts.positions[tri[0] as usize]) + v3(parts.positions[tri[1] as usize])) * 0.5,
+                _ => 0.9 * random_unit(&mut rng),
+            };
+            let mut ray = Ray::new(origin, (target - origin).normalize());
+            if i % 5 == 0 {
+                ray.t_max = 1.5 + rng.next_f64();
+            }
+            let (name, closest, occluded) = walks[0];
+            let reference = closest(&mesh, &ray);
+            let blocked = occluded(&mesh, &ray);
+            hits += usize::from(reference.is_some());
+            for &(other, closest, occluded) in &walks[1..] {
+                let got = closest(&mesh, &ray);
+                let key = |c: &Option<Candidate>| {
+                    c.map(|c| (c.t.to_bits(), c.primitive, c.slot, c.barycentrics.map(f64::to_bits)))
+                };
+                assert_eq!(key(&got), key(&reference), "{other} against {name}: {ray:?}");
+                assert_eq!(occluded(&mesh, &ray), blocked, "{other} against {name}: {ray:?}");
+            }
+        }
+        assert!(hits > 10_000, "{hits} hits");
     }
 
     #[test]

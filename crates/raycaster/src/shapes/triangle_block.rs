@@ -425,6 +425,26 @@ impl Sheared4 {
         false
     }
 
+    /// [`Self::closest_avx2`] for the AVX-512 walks (the same code; a copy
+    /// of its own, so that each walk is its only caller and inlines it).
+    #[target_feature(enable = "avx2,fma,avx512f,avx512vl")]
+    #[inline]
+    pub fn closest_avx512(&self, blocks: &[TriangleBlock], ray: &mut Ray) -> Option<LaneHit> {
+        closest_in!(blocks, ray, |block| hit4_avx2!(self, block, ray))
+    }
+
+    /// [`Self::any_avx2`] for the AVX-512 walks (see [`Self::closest_avx512`]).
+    #[target_feature(enable = "avx2,fma,avx512f,avx512vl")]
+    #[inline]
+    pub fn any_avx512(&self, blocks: &[TriangleBlock], ray: &Ray) -> bool {
+        for b in blocks {
+            if hit4_avx2!(self, b, ray).mask != 0 {
+                return true;
+            }
+        }
+        false
+    }
+
     /// [`Sheared::hit`] for the four triangles of `block` at once, in one
     /// AVX register per quantity: the same operations in the same order,
     /// so each lane's result is bit for bit the one-triangle test's.
