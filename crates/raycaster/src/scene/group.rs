@@ -719,6 +719,42 @@ mod tests {
         assert!(hits > 1000 && floor > 100 && spheres > 100, "{hits} {floor} {spheres}");
     }
 
+    /// A bare mesh file takes the prepared query's mesh path, and its
+    /// answers are the full hit's: distance, triangle number (the file's
+    /// face order) and barycentrics.
+    #[test]
+    fn a_bare_mesh_answers_by_its_walk_alone() {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/meshes/cube.obj");
+        let scene = formats::read(&path).unwrap().build().unwrap();
+        assert!(matches!(
+            scene.primitive_query(),
+            crate::scene::PrimitiveQuery::Mesh(..)
+        ));
+        let mut rng = PixelRng::from_state(8);
+        let mut u = move || (rng.next_u64() >> 11) as f64 / (1u64 << 53) as f64;
+        let (mut hits, mut triangles) = (0, std::collections::BTreeSet::new());
+        for i in 0..5_000 {
+            let origin = Vec3::new(u() * 6.0 - 2.5, u() * 6.0 - 2.5, u() * 6.0 - 2.5);
+            // Most rays aimed into the cube, some anywhere.
+            let target = Vec3::new(u(), u(), u()) * if i % 4 == 0 { 5.0 } else { 1.0 };
+            let ray = Ray::new(origin, (target - origin).normalize());
+            let full = scene.intersect(&ray);
+            let quick = scene.intersect_primitive(&ray);
+            assert_eq!(quick.is_some(), full.is_some(), "{ray:?}");
+            let (Some(h), Some((t, prim, b))) = (full, quick) else {
+                continue;
+            };
+            assert_eq!((t, prim, b), (h.t, h.primitive, [h.barycentrics.x, h.barycentrics.y]));
+            hits += 1;
+            triangles.insert(prim);
+        }
+        assert!(
+            hits > 2000 && triangles.len() == 12,
+            "{hits} hits on {} triangles",
+            triangles.len()
+        );
+    }
+
     /// Tori (three objects in five, so that the lights get buffers), boxes
     /// and cylinders on a floor under four lights (one among the objects,
     /// one far above, one level with them, one directional): shadow rays

@@ -16,8 +16,9 @@
 //! Intersection is two-phase: the walk finds the closest triangle's
 //! [`Candidate`] (t, the slot, its barycentrics); the full [`Hit`] is
 //! built once, for the winner, by [`Shape::hit_from`]. The walk is compiled
-//! twice (see `dispatch`): the portable one tests a block's triangles
-//! one after another, the AVX2 one all four at once.
+//! three times (see `dispatch`): the portable one tests a block's
+//! triangles one after another, the AVX2 one all four at once, and the
+//! AVX-512 one is the AVX2 code with 32 vector registers.
 //!
 //! Guarantees: the ray–triangle test is Woop, Benthin and Wald's watertight
 //! algorithm (JCGT 2013), in `f64` on vertices that are exact in `f64`
@@ -26,7 +27,7 @@
 //! triangle that shares it, so the 2-D edge function of a shared edge is
 //! exactly negated between its two triangles: a ray through a shared edge
 //! or vertex hits at least one of them, and a degenerate triangle (zero
-//! determinant) is never hit. Both walks give bit-identical results. The
+//! determinant) is never hit. All the walks give bit-identical results. The
 //! hit point's error bound is pbrt-v4's γ₇·Σ|bᵢ pᵢ|.
 
 #[cfg(target_arch = "x86_64")]
