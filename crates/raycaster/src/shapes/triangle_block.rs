@@ -213,6 +213,32 @@ macro_rules! hit4_avx2 {
     }};
 }
 
+/// [`Sheared4`]'s closest-hit and any-hit loops over a run of blocks with
+/// the AVX2 block test, compiled for the target features `$features`.
+#[cfg(target_arch = "x86_64")]
+macro_rules! block_loops {
+    ($closest:ident, $any:ident, $features:literal, $cpu:literal) => {
+        #[doc = concat!("[`Sheared::closest_portable`] with the AVX2 block test; callable only where the CPU has ", $cpu, ".")]
+        #[target_feature(enable = $features)]
+        #[inline]
+        pub fn $closest(&self, blocks: &[TriangleBlock], ray: &mut Ray) -> Option<LaneHit> {
+            closest_in!(blocks, ray, |block| hit4_avx2!(self, block, ray))
+        }
+
+        #[doc = concat!("[`Sheared::any_portable`] with the AVX2 block test; callable only where the CPU has ", $cpu, ".")]
+        #[target_feature(enable = $features)]
+        #[inline]
+        pub fn $any(&self, blocks: &[TriangleBlock], ray: &Ray) -> bool {
+            for b in blocks {
+                if hit4_avx2!(self, b, ray).mask != 0 {
+                    return true;
+                }
+            }
+            false
+        }
+    };
+}
+
 /// The ray in Woop–Benthin–Wald form: the axis permutation that makes the
 /// largest direction component z, and the shear that maps the ray onto +z.
 #[derive(Clone, Copy)]
@@ -404,46 +430,16 @@ impl Sheared4 {
         }
     }
 
-    /// [`Sheared::closest_portable`] with the AVX2 block test; callable
-    /// only where the CPU has AVX2 and FMA.
-    #[target_feature(enable = "avx2,fma")]
-    #[inline]
-    pub fn closest_avx2(&self, blocks: &[TriangleBlock], ray: &mut Ray) -> Option<LaneHit> {
-        closest_in!(blocks, ray, |block| hit4_avx2!(self, block, ray))
-    }
-
-    /// [`Sheared::any_portable`] with the AVX2 block test; callable only
-    /// where the CPU has AVX2 and FMA.
-    #[target_feature(enable = "avx2,fma")]
-    #[inline]
-    pub fn any_avx2(&self, blocks: &[TriangleBlock], ray: &Ray) -> bool {
-        for b in blocks {
-            if hit4_avx2!(self, b, ray).mask != 0 {
-                return true;
-            }
-        }
-        false
-    }
-
-    /// [`Self::closest_avx2`] for the AVX-512 walks (the same code; a copy
-    /// of its own, so that each walk is its only caller and inlines it).
-    #[target_feature(enable = "avx2,fma,avx512f,avx512vl")]
-    #[inline]
-    pub fn closest_avx512(&self, blocks: &[TriangleBlock], ray: &mut Ray) -> Option<LaneHit> {
-        closest_in!(blocks, ray, |block| hit4_avx2!(self, block, ray))
-    }
-
-    /// [`Self::any_avx2`] for the AVX-512 walks (see [`Self::closest_avx512`]).
-    #[target_feature(enable = "avx2,fma,avx512f,avx512vl")]
-    #[inline]
-    pub fn any_avx512(&self, blocks: &[TriangleBlock], ray: &Ray) -> bool {
-        for b in blocks {
-            if hit4_avx2!(self, b, ray).mask != 0 {
-                return true;
-            }
-        }
-        false
-    }
+    block_loops!(closest_avx2, any_avx2, "avx2,fma", "AVX2 and FMA (the AVX2 walks)");
+    // The same loops again for the AVX-512 walks: copies of their own, so
+    // that each walk is their only caller and inlines them (shared, LLVM
+    // left them out of line).
+    block_loops!(
+        closest_avx512,
+        any_avx512,
+        "avx2,fma,avx512f,avx512vl",
+        "AVX2, FMA and AVX-512 F and VL (the AVX-512 walks)"
+    );
 
     /// [`Sheared::hit`] for the four triangles of `block` at once, in one
     /// AVX register per quantity: the same operations in the same order,
